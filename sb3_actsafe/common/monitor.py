@@ -1,0 +1,160 @@
+"""Episode cost bookkeeping at the VecEnv level (DESIGN §4).
+
+SB3's ``make_vec_env`` and rl_zoo3's ``env_wrapper`` put user wrappers outside ``Monitor``, so a ``Monitor`` never
+sees the cost that ``CostWrapper`` or ``ActionRepeat`` write. The algorithms therefore add costs up from VecEnv
+``infos`` with :class:`EpisodeCostTracker`, and :class:`VecCostMonitor` writes monitor-style CSV files with an
+episode-cost column ``c`` that SB3's ``load_results`` reads.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
+
+from sb3_actsafe.common.costs import read_costs
+
+
+class EpisodeCostTracker:
+    """Per-episode and cumulative cost of a VecEnv's envs, split into warm-up and training.
+
+    An episode counts as a warm-up episode only if every one of its steps was a warm-up step, so an episode that the
+    learner finishes is charged to training.
+
+    :param n_envs: number of envs
+    :param cost_limit: per-episode budget d; an episode with cost > d is a violating episode
+    :param window: number of recent episodes kept for ``rollout/ep_cost_mean``
+    """
+
+    def __init__(self, n_envs: int, cost_limit: float, window: int = 100):
+        self.n_envs = n_envs
+        self.cost_limit = float(cost_limit)
+        self.episode_costs = deque(maxlen=window)
+        self.current_cost = np.zeros(n_envs, dtype=np.float64)
+        self.current_all_warmup = np.ones(n_envs, dtype=bool)
+        self.cumulative_cost = 0.0
+        self.warmup_cumulative_cost = 0.0
+        self.episodes = 0
+        self.violating_episodes = 0
+        self.warmup_episodes = 0
+        self.warmup_violating_episodes = 0
+
+    def reset_envs(self) -> None:
+        """Forget the running episodes (after the env was reset)."""
+        self.current_cost[:] = 0.0
+        self.current_all_warmup[:] = True
+
+    def update(self, costs: np.ndarray, dones: np.ndarray, warmup: bool = False) -> list[float]:
+        """Add one VecEnv step.
+
+        :param costs: per-env costs of the step
+        :param dones: per-env episode ends
+        :param warmup: whether the step's actions came from the warm-up policy
+        :return: the costs of the episodes that ended at this step
+        """
+        step_total = float(np.sum(costs))
+        self.cumulative_cost += step_total
+        if warmup:
+            self.warmup_cumulative_cost += step_total
+        else:
+            self.current_all_warmup[:] = False
+        self.current_cost += costs
+        finished = []
+        for i in np.flatnonzero(dones):
+            episode_cost = float(self.current_cost[i])
+            finished.append(episode_cost)
+            self.episode_costs.append(episode_cost)
+            self.episodes += 1
+            violating = episode_cost > self.cost_limit
+            self.violating_episodes += int(violating)
+            if self.current_all_warmup[i]:
+                self.warmup_episodes += 1
+                self.warmup_violating_episodes += int(violating)
+            self.current_cost[i] = 0.0
+            self.current_all_warmup[i] = True
+        return finished
+
+    def record(self, logger: Logger) -> None:
+        """Log ``rollout/ep_cost_mean`` and the ``safety/*`` counters."""
+        if self.episode_costs:
+            logger.record("rollout/ep_cost_mean", float(np.mean(self.episode_costs)))
+        logger.record("safety/cumulative_cost", self.cumulative_cost)
+        logger.record("safety/violating_episodes", self.violating_episodes)
+        logger.record("safety/warmup_cumulative_cost", self.warmup_cumulative_cost)
+        logger.record("safety/warmup_violating_episodes", self.warmup_violating_episodes)
+
+
+class VecCostMonitor(VecEnvWrapper):
+    """Write one monitor-style CSV row ``r, l, t, c`` per finished episode, reading the cost from ``infos``.
+
+    The file is named ``<filename>.monitor.csv`` (or ``monitor.csv`` in a folder) so that
+    ``stable_baselines3.common.monitor.load_results`` reads it, with the extra column ``c``.
+
+    :param venv: the VecEnv, with cost-carrying infos
+    :param filename: path prefix or folder of the CSV; None keeps the statistics in memory only
+    :param cost_key: info key of the cost
+    """
+
+    def __init__(self, venv: VecEnv, filename: str | None = None, cost_key: str = "cost"):
+        super().__init__(venv)
+        self.cost_key = cost_key
+        self.t_start = time.time()
+        self.returns = np.zeros(self.num_envs)
+        self.lengths = np.zeros(self.num_envs, dtype=np.int64)
+        self.costs = np.zeros(self.num_envs)
+        self.episode_returns: list[float] = []
+        self.episode_lengths: list[int] = []
+        self.episode_costs: list[float] = []
+        self._file: Any = None
+        if filename is not None:
+            if os.path.isdir(filename):
+                path = os.path.join(filename, Monitor.EXT)
+            elif not filename.endswith(Monitor.EXT):
+                path = f"{filename}.{Monitor.EXT}"
+            else:
+                path = filename
+            os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+            self._file = open(path, "w")  # noqa: SIM115 -- closed in close()
+            env_id = getattr(venv.get_attr("spec", indices=[0])[0], "id", None)
+            self._file.write("#" + json.dumps({"t_start": self.t_start, "env_id": env_id}) + "\n")
+            self._file.write("r,l,t,c\n")
+            self._file.flush()
+
+    def reset(self) -> Any:
+        self.returns[:] = 0.0
+        self.lengths[:] = 0
+        self.costs[:] = 0.0
+        return self.venv.reset()
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self.returns += rewards
+        self.lengths += 1
+        self.costs += read_costs(infos, self.cost_key)
+        for i in np.flatnonzero(dones):
+            row = (float(self.returns[i]), int(self.lengths[i]), round(time.time() - self.t_start, 6), float(self.costs[i]))
+            self.episode_returns.append(row[0])
+            self.episode_lengths.append(row[1])
+            self.episode_costs.append(row[3])
+            infos[i]["episode_cost"] = row[3]
+            if self._file is not None:
+                self._file.write(f"{round(row[0], 6)},{row[1]},{row[2]},{round(row[3], 6)}\n")
+                self._file.flush()
+            self.returns[i] = 0.0
+            self.lengths[i] = 0
+            self.costs[i] = 0.0
+        return obs, rewards, dones, infos
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+        super().close()

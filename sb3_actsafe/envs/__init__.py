@@ -1,0 +1,28 @@
+"""Env ids registered on ``import sb3_actsafe`` (DESIGN §4)."""
+
+from sb3_actsafe.envs.registry import SAFE_ENVS, SafeEnvInfo, get_safe_env_info, register_safe_env
+
+
+def register_envs() -> None:
+    """Register the built-in safe envs and the Safety-Gymnasium proxies (idempotent, imports no simulator)."""
+    register_safe_env(
+        "SafePendulum-v0",
+        "sb3_actsafe.envs.safe_pendulum:make_safe_pendulum",
+        max_episode_steps=200,
+        cost_limit=0.0,
+        cost_fn="sb3_actsafe.envs.safe_pendulum:cost_fn",
+    )
+    for env_id, entry_point in (
+        ("SafeCartpoleSwingup-v0", "make_cartpole_swingup"),
+        ("SafeCartpoleSwingupSparse-v0", "make_cartpole_swingup_sparse"),
+    ):
+        register_safe_env(
+            env_id,
+            f"sb3_actsafe.envs.safe_cartpole:{entry_point}",
+            max_episode_steps=1000,
+            cost_limit=100.0,
+            cost_fn="sb3_actsafe.envs.safe_cartpole:cost_fn",
+        )
+
+
+__all__ = ["SAFE_ENVS", "SafeEnvInfo", "get_safe_env_info", "register_envs", "register_safe_env"]

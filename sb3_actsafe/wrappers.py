@@ -1,0 +1,91 @@
+"""Gymnasium wrappers that put a cost into ``info`` (DESIGN §4)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+CostFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+def evaluate_cost_fn(cost_fn: CostFn, obs: Any, action: Any, next_obs: Any) -> float:
+    """Apply a vectorised torch ``cost_fn(obs, action, next_obs)`` to a single transition."""
+
+    def batch(x: Any) -> torch.Tensor:
+        return torch.as_tensor(np.asarray(x)).reshape(1, -1)
+
+    cost = cost_fn(batch(obs), batch(action), batch(next_obs))
+    return float(torch.as_tensor(cost).reshape(-1)[0])
+
+
+class CostWrapper(gym.Wrapper):
+    """Compute the per-step cost of an env without one and write it into ``info[cost_key]``.
+
+    :param env: the env
+    :param cost_fn: vectorised torch function ``cost_fn(obs, action, next_obs) -> cost`` over a batch dimension;
+        a module-level function so that it can be saved by name and used by ActSafe's known-cost planner
+    :param cost_key: the info key to write
+    """
+
+    def __init__(self, env: gym.Env, cost_fn: CostFn, cost_key: str = "cost"):
+        super().__init__(env)
+        if not callable(cost_fn):
+            raise TypeError(f"cost_fn must be callable as cost_fn(obs, action, next_obs), got {cost_fn!r}.")
+        self.cost_fn = cost_fn
+        self.cost_key = cost_key
+        self._last_obs: Any = None
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._last_obs = obs
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        if self._last_obs is None:
+            raise RuntimeError("CostWrapper.step() called before reset().")
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        info = dict(info)
+        info[self.cost_key] = evaluate_cost_fn(self.cost_fn, self._last_obs, action, obs)
+        self._last_obs = obs
+        return obs, reward, terminated, truncated, info
+
+
+class ActionRepeat(gym.Wrapper):
+    """Repeat each action ``k`` times, summing reward and cost.
+
+    The summed cost is written into the returned ``info[cost_key]``; the other entries are the last inner step's.
+    Stops early when the inner episode ends.
+
+    :param env: the env
+    :param k: number of inner steps per agent step
+    :param cost_key: the info key of the cost
+    """
+
+    def __init__(self, env: gym.Env, k: int, cost_key: str = "cost"):
+        super().__init__(env)
+        if int(k) != k or k < 1:
+            raise ValueError(f"ActionRepeat needs an integer k >= 1, got {k!r}.")
+        self.action_repeat = int(k)
+        self.cost_key = cost_key
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        total_reward = 0.0
+        total_cost = 0.0
+        has_cost = True
+        for _ in range(self.action_repeat):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            total_reward += float(reward)
+            if self.cost_key in info:
+                total_cost += float(info[self.cost_key])
+            else:
+                has_cost = False
+            if terminated or truncated:
+                break
+        info = dict(info)
+        if has_cost:
+            info[self.cost_key] = total_cost
+        return obs, total_reward, terminated, truncated, info
