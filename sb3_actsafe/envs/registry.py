@@ -8,11 +8,13 @@ the algorithms read them back with :func:`get_safe_env_info`.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import gymnasium
+if TYPE_CHECKING:
+    import gymnasium
 
 
 @dataclass(frozen=True)
@@ -39,7 +41,10 @@ SAFE_ENVS: dict[str, SafeEnvInfo] = {}
 def _callable_name(fn: Callable[..., Any] | str | None) -> str | None:
     if fn is None or isinstance(fn, str):
         return fn
-    return f"{fn.__module__}:{fn.__qualname__}"
+    name = callable_name(fn)
+    if name is None:
+        raise ValueError(f"cost_fn {fn!r} must be a module-level function, so that it can be imported back by name.")
+    return name
 
 
 def register_safe_env(
@@ -64,8 +69,11 @@ def register_safe_env(
     :param cost_upper: upper bound of the per-step cost
     :param kwargs: further arguments of :func:`gymnasium.register` (e.g. ``kwargs=`` for the constructor)
     """
-    if id not in gymnasium.registry:
-        gymnasium.register(id=id, entry_point=entry_point, max_episode_steps=max_episode_steps, **kwargs)
+    # gymnasium.envs.registration, not gymnasium: this also runs as gymnasium's plugin, while gymnasium is half imported.
+    from gymnasium.envs.registration import register, registry
+
+    if id not in registry:
+        register(id=id, entry_point=entry_point, max_episode_steps=max_episode_steps, **kwargs)
     SAFE_ENVS[id] = SafeEnvInfo(
         env_id=id,
         cost_limit=float(cost_limit),
@@ -80,4 +88,33 @@ def get_safe_env_info(env_id: str | None) -> SafeEnvInfo | None:
 
     :param env_id: the gymnasium id
     """
+    if env_id is None:
+        return None
     return SAFE_ENVS.get(env_id)
+
+
+def resolve_callable(name: str) -> Callable[..., Any]:
+    """Import a ``"module:function"`` name (the form in which ``cost_fn`` / ``termination_fn`` are saved).
+
+    :param name: ``"module:function"``
+    """
+    module_name, _, attr = name.partition(":")
+    if not module_name or not attr:
+        raise ValueError(f"Expected a 'module:function' name, got {name!r}.")
+    return getattr(importlib.import_module(module_name), attr)
+
+
+def callable_name(fn: Callable[..., Any]) -> str | None:
+    """``"module:function"`` of a module-level function, or ``None`` when ``fn`` cannot be imported back by that name.
+
+    :param fn: the function
+    """
+    module, qualname = getattr(fn, "__module__", None), getattr(fn, "__qualname__", None)
+    if module is None or qualname is None or "<" in qualname or module == "__main__":
+        return None
+    try:
+        if resolve_callable(f"{module}:{qualname}") is fn:
+            return f"{module}:{qualname}"
+    except (ImportError, AttributeError):
+        return None
+    return None
