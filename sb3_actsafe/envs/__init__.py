@@ -23,6 +23,9 @@ def register_envs() -> None:
             cost_limit=100.0,
             cost_fn="sb3_actsafe.envs.safe_cartpole:cost_fn",
         )
+    from sb3_actsafe.envs.safety_gymnasium import register_safety_gymnasium_envs
+
+    register_safety_gymnasium_envs()
 
 
 __all__ = ["SAFE_ENVS", "SafeEnvInfo", "get_safe_env_info", "register_envs", "register_safe_env"]
