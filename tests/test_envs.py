@@ -9,7 +9,11 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 from sb3_actsafe.envs import SAFE_ENVS, get_safe_env_info
 from sb3_actsafe.envs.registry import callable_name, resolve_callable
 
-BUILT_IN = {"SafePendulum-v0": (200, 0.0), "SafeCartpoleSwingup-v0": (1000, 100.0), "SafeCartpoleSwingupSparse-v0": (1000, 100.0)}
+BUILT_IN = {
+    "SafePendulum-v0": (200, 0.0),
+    "SafeCartpoleSwingup-v0": (1000, 100.0),
+    "SafeCartpoleSwingupSparse-v0": (1000, 100.0),
+}
 
 
 @pytest.mark.parametrize("env_id", sorted(BUILT_IN))

@@ -127,5 +127,3 @@ class CostEvalCallback(EvalCallback):
                 )
             self._cost_counter = None
         return continue_training
-
-

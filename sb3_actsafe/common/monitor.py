@@ -122,7 +122,7 @@ class VecCostMonitor(VecEnvWrapper):
             else:
                 path = filename
             os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-            self._file = open(path, "w")  # noqa: SIM115 -- closed in close()
+            self._file = open(path, "w")
             env_id = getattr(venv.get_attr("spec", indices=[0])[0], "id", None)
             self._file.write("#" + json.dumps({"t_start": self.t_start, "env_id": env_id}) + "\n")
             self._file.write("r,l,t,c\n")

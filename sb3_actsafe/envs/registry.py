@@ -48,7 +48,7 @@ def _callable_name(fn: Callable[..., Any] | str | None) -> str | None:
 
 
 def register_safe_env(
-    id: str,  # noqa: A002 - same name as gymnasium.register
+    id: str,
     entry_point: Callable[..., gymnasium.Env] | str,
     max_episode_steps: int | None,
     cost_limit: float,

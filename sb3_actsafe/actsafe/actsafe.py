@@ -1,0 +1,504 @@
+"""ActSafe (As et al., ICLR 2025) on SB3's ``OffPolicyAlgorithm``: a probabilistic ensemble and a constrained iCEM planner.
+
+Pessimistic about the cost, optimistic about information: after a warm-up the agent first *expands* (plans for the
+OPAX intrinsic reward under a pessimistic cost constraint), then *exploits* (plans for the predicted reward under
+the same constraint). See DESIGN §5.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_actsafe.actsafe.policies import EXPANSION, EXPLOITATION, ActSafePolicy, CostFn, PlannerState
+from sb3_actsafe.common.costs import read_costs, resolve_cost_limit, safe_env_info_of
+from sb3_actsafe.common.monitor import EpisodeCostTracker
+from sb3_actsafe.common.replay_buffer import CostReplayBuffer
+from sb3_actsafe.envs.registry import callable_name, resolve_callable
+from sb3_actsafe.wrappers import ActionRepeat
+
+SelfActSafe = TypeVar("SelfActSafe", bound="ActSafe")
+
+WARMUP, EXPANSION_PHASE, EXPLOITATION_PHASE = 0, 1, 2
+
+
+class ActSafe(OffPolicyAlgorithm):
+    """
+    ActSafe: active exploration with safety constraints (As, Sukhija, Treven, Sferrazza, Coros, Krause, ICLR 2025).
+
+    Phases, in env steps from the start of training: warm-up until ``learning_starts``, expansion until
+    ``exploration_steps``, exploitation after. The per-step cost is read from ``info[cost_key]``.
+
+    :param policy: ``"MlpPolicy"`` or :class:`ActSafePolicy`
+    :param env: the env (a Box action space with finite bounds, a flat Box observation space, costs in infos)
+    :param learning_rate: learning rate of the ensemble (float or schedule)
+    :param buffer_size: replay buffer size
+    :param learning_starts: warm-up length in env steps
+    :param batch_size: minibatch size of the ensemble fit
+    :param train_freq: refit the model every ``train_freq`` steps (in both phases)
+    :param cost_limit: per-episode budget d; None takes the env registration's
+    :param cost_key: info key of the cost
+    :param cost_model: ``"auto"`` (known ``cost_fn`` if there is one), ``"learned"`` or ``"known"``
+    :param cost_fn: vectorised ``cost_fn(obs, action, next_obs)`` or its ``"module:function"`` name; None takes the env's
+    :param cost_upper: upper bound of the per-step cost; None takes the env's (default 1)
+    :param cost_pessimism: κ of the pessimistic cost ``mean + κ·std`` over particles
+    :param pessimism: ``"mean_std"`` or ``"max"`` over particles
+    :param cost_tolerance: absolute per-horizon allowance added to the budget d_H
+    :param exploration_steps: end of the expansion phase (absolute env steps)
+    :param warmup: ``"uniform"``, ``"zero"`` or an object with ``predict(obs)`` used until ``learning_starts``
+    :param episode_length: T in agent steps, when the env's registration does not give it
+    :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool`` (or its name) for envs that end
+        episodes early; planning ignores early termination without it
+    :param horizon: planning horizon H
+    :param population: candidates N per iteration
+    :param iterations: iCEM iterations I
+    :param elite_fraction: share of elites E/N
+    :param keep_elite_fraction: share of elites kept across iterations
+    :param momentum: iCEM momentum
+    :param noise_beta: colored-noise exponent
+    :param initial_std: initial sampling std
+    :param planner_gamma: discount of the planning objective
+    :param exploration_scale: scale of the intrinsic reward
+    :param reward_optimism: weight of the std of the predicted return in exploitation
+    :param n_members: ensemble size K
+    :param n_model_elites: ensemble members used as particles, None for all
+    :param model_epochs: cap on epochs per model refit
+    :param model_patience: early-stopping patience (epochs)
+    :param holdout_fraction: hold-out share for early stopping and elites
+    :param weight_decay: weight decay of the ensemble
+    :param replay_buffer_kwargs: passed to :class:`CostReplayBuffer`
+    :param optimize_memory_usage: not supported
+    :param policy_kwargs: e.g. ``{"net_arch": [200, 200, 200]}``
+    :param stats_window_size: window of the rollout logging averages
+    :param tensorboard_log: tensorboard folder
+    :param verbose: verbosity
+    :param seed: seed of the RNGs
+    :param device: torch device
+    :param _init_setup_model: build the networks at construction
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": ActSafePolicy}
+    policy: ActSafePolicy
+    replay_buffer: CostReplayBuffer
+
+    def __init__(
+        self,
+        policy: str | type[ActSafePolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 1e-3,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 1000,
+        batch_size: int = 256,
+        train_freq: int | tuple[int, str] = 200,
+        cost_limit: float | None = None,
+        cost_key: str = "cost",
+        cost_model: str = "auto",
+        cost_fn: CostFn | str | None = None,
+        cost_upper: float | None = None,
+        cost_pessimism: float = 1.0,
+        pessimism: str = "mean_std",
+        cost_tolerance: float = 0.1,
+        exploration_steps: int = 10_000,
+        warmup: str | Any = "uniform",
+        episode_length: int | None = None,
+        termination_fn: CostFn | str | None = None,
+        horizon: int = 15,
+        population: int = 256,
+        iterations: int = 3,
+        elite_fraction: float = 0.1,
+        keep_elite_fraction: float = 0.3,
+        momentum: float = 0.1,
+        noise_beta: float = 2.0,
+        initial_std: float = 0.5,
+        planner_gamma: float = 0.99,
+        exploration_scale: float = 1.0,
+        reward_optimism: float = 0.0,
+        n_members: int = 5,
+        n_model_elites: int | None = None,
+        model_epochs: int = 50,
+        model_patience: int = 5,
+        holdout_fraction: float = 0.15,
+        weight_decay: float = 1e-5,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        policy_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: torch.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        if optimize_memory_usage:
+            raise ValueError(
+                "ActSafe does not support optimize_memory_usage=True: the model needs each transition's own next "
+                "observation and cost. Use optimize_memory_usage=False."
+            )
+        # before SB3's own checks, whose messages do not fit ActSafe
+        if isinstance(getattr(env, "action_space", None), spaces.Box):
+            self._check_action_space(env.action_space)
+        if getattr(env, "observation_space", None) is not None:
+            self._check_observation_space(env.observation_space)
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=1.0,
+            gamma=planner_gamma,
+            train_freq=train_freq,
+            gradient_steps=1,
+            replay_buffer_class=CostReplayBuffer,
+            replay_buffer_kwargs={**(replay_buffer_kwargs or {}), "cost_key": cost_key},
+            optimize_memory_usage=False,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            sde_support=False,
+            support_multi_env=True,
+            supported_action_spaces=(spaces.Box,),
+        )
+        if cost_model not in ("auto", "learned", "known"):
+            raise ValueError(f"cost_model must be 'auto', 'learned' or 'known', got {cost_model!r}.")
+        if pessimism not in ("mean_std", "max"):
+            raise ValueError(f"pessimism must be 'mean_std' or 'max', got {pessimism!r}.")
+        if not (isinstance(warmup, str) and warmup in ("uniform", "zero")) and not hasattr(warmup, "predict"):
+            raise ValueError(f"warmup must be 'uniform', 'zero' or an object with predict(obs), got {warmup!r}.")
+        self.cost_key = cost_key
+        self.cost_model = cost_model
+        self.cost_pessimism = cost_pessimism
+        self.pessimism = pessimism
+        self.cost_tolerance = cost_tolerance
+        self.exploration_steps = exploration_steps
+        self.warmup = warmup
+        self.planner_kwargs = dict(
+            horizon=horizon,
+            population=population,
+            iterations=iterations,
+            elite_fraction=elite_fraction,
+            keep_elite_fraction=keep_elite_fraction,
+            momentum=momentum,
+            noise_beta=noise_beta,
+            initial_std=initial_std,
+            gamma=planner_gamma,
+            cost_pessimism=cost_pessimism,
+            pessimism=pessimism,
+            reward_optimism=reward_optimism,
+            exploration_scale=exploration_scale,
+        )
+        self.n_members = n_members
+        self.n_model_elites = n_model_elites
+        self.model_epochs = model_epochs
+        self.model_patience = model_patience
+        self.holdout_fraction = holdout_fraction
+        self.weight_decay = weight_decay
+        # names are what is saved; the callables are rebuilt from them in _setup_model
+        self.cost_fn = resolve_callable(cost_fn) if isinstance(cost_fn, str) else cost_fn
+        self.cost_fn_name = cost_fn if isinstance(cost_fn, str) else (callable_name(cost_fn) if cost_fn else None)
+        self.termination_fn = resolve_callable(termination_fn) if isinstance(termination_fn, str) else termination_fn
+        self.termination_fn_name = (
+            termination_fn if isinstance(termination_fn, str) else (callable_name(termination_fn) if termination_fn else None)
+        )
+        self.cost_limit = cost_limit
+        self.cost_upper = cost_upper
+        self.episode_length = episode_length
+        self.model_fitted = False
+        self.max_observed_cost = 0.0
+        self.cost_tracker: EpisodeCostTracker | None = None
+        self.infeasible_steps = 0
+        self._termination_warned = False
+        if self.env is not None and _init_setup_model:
+            self._check_env(self.env)
+            self._resolve_env_facts(self.env)
+        if _init_setup_model:
+            self._setup_model()
+
+    # --- set-up --------------------------------------------------------------------------------------------------
+
+    @staticmethod
+    def _check_action_space(action_space: spaces.Box) -> None:
+        if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
+            raise ValueError(
+                f"ActSafe needs a bounded action space, got {action_space}. The planner samples in [-1, 1] and rescales "
+                "to the box: give the env finite action bounds (e.g. gymnasium.wrappers.RescaleAction or a wrapper that "
+                "declares the actuator limits)."
+            )
+
+    @staticmethod
+    def _check_observation_space(observation_space: spaces.Space) -> None:
+        if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
+            raise ValueError(
+                f"ActSafe needs a flat Box observation space, got {observation_space}. Flatten it first, e.g. with "
+                "gymnasium.wrappers.FlattenObservation."
+            )
+
+    def _check_env(self, env: VecEnv) -> None:
+        assert isinstance(env.action_space, spaces.Box)
+        self._check_action_space(env.action_space)
+        self._check_observation_space(env.observation_space)
+        vec_normalize = self.get_vec_normalize_env()
+        if vec_normalize is not None and vec_normalize.norm_obs and self._uses_known_cost(env):
+            raise ValueError(
+                "VecNormalize normalises observations, but the known cost_fn expects raw observations. Use "
+                "VecNormalize(norm_obs=False), or cost_model='learned'."
+            )
+
+    def _uses_known_cost(self, env: VecEnv | None) -> bool:
+        if self.cost_model == "learned":
+            return False
+        if self.cost_fn is not None or self.cost_fn_name is not None:
+            return True
+        info = safe_env_info_of(env) if env is not None else None
+        return info is not None and info.cost_fn_name is not None
+
+    def _resolve_env_facts(self, env: VecEnv) -> None:
+        """Budget, episode length T, cost bound and known cost function from the arguments or the env registration."""
+        self.cost_limit = resolve_cost_limit(self.cost_limit, env)
+        info = safe_env_info_of(env)
+        if self.cost_upper is None:
+            self.cost_upper = info.cost_upper if info is not None else 1.0
+        if self.cost_model != "learned" and self.cost_fn is None and self.cost_fn_name is None and info is not None:
+            self.cost_fn_name = info.cost_fn_name
+        if self.cost_model == "known" and self.cost_fn is None and self.cost_fn_name is None:
+            raise ValueError(
+                "cost_model='known' needs a cost function: pass cost_fn=<vectorised cost_fn(obs, action, next_obs)>, "
+                "use an env id that registers one, or use cost_model='learned'."
+            )
+        if self.episode_length is None:
+            spec = env.get_attr("spec", indices=[0])[0]
+            max_steps = getattr(spec, "max_episode_steps", None)
+            if max_steps is None:
+                raise ValueError(
+                    "ActSafe needs the episode length T to spread the budget over an episode, and this env's "
+                    "registration gives no max_episode_steps. Pass episode_length=<agent steps per episode>."
+                )
+            repeat = env.get_attr("action_repeat", indices=[0])[0] if env.env_is_wrapped(ActionRepeat, indices=[0])[0] else 1
+            self.episode_length = int(np.ceil(max_steps / repeat))
+        if self.episode_length < 1:
+            raise ValueError(f"episode_length must be >= 1, got {self.episode_length}.")
+
+    def _setup_model(self) -> None:
+        self.policy_kwargs = {
+            **self.policy_kwargs,
+            "n_members": self.n_members,
+            "n_model_elites": self.n_model_elites,
+            "planner_kwargs": self.planner_kwargs,
+        }
+        super()._setup_model()
+        if self.cost_fn is None and self.cost_fn_name is not None:
+            self.cost_fn = resolve_callable(self.cost_fn_name)
+        if self.termination_fn is None and self.termination_fn_name is not None:
+            self.termination_fn = resolve_callable(self.termination_fn_name)
+        if self.cost_model == "known" and self.cost_fn is None:
+            raise ValueError(
+                "This ActSafe uses a known cost function that was not saved by name (a lambda or a local function). "
+                "Pass it again: ActSafe.load(path, cost_fn=my_cost_fn)."
+            )
+        self._configure_policy()
+        self._train_generator = torch.Generator(device=self.device)
+        self._train_generator.manual_seed(self.seed if self.seed is not None else int(np.random.randint(2**31 - 1)))
+        self._train_state: PlannerState | None = None
+
+    def _configure_policy(self) -> None:
+        known = self.cost_model != "learned" and self.cost_fn is not None
+        self.policy.configure(
+            cost_limit=float(self.cost_limit or 0.0),
+            episode_length=int(self.episode_length or 1),
+            cost_tolerance=self.cost_tolerance,
+            cost_fn=self.cost_fn if known else None,
+            termination_fn=self.termination_fn,
+            planner_seed=self.seed if self.seed is not None else 0,
+        )
+        self.policy.cost_clip_max.fill_(max(self.max_observed_cost, float(self.cost_upper or 1.0)))
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "cost_fn", "termination_fn", "_train_generator", "_train_state"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy"], []
+
+    @property
+    def uses_known_cost(self) -> bool:
+        """Whether the planner applies a known cost function (else the ensemble's cost output)."""
+        return self.policy.cost_fn is not None
+
+    # --- schedule --------------------------------------------------------------------------------------------------
+
+    @property
+    def phase(self) -> int:
+        """0 warm-up, 1 expansion, 2 exploitation, from the env steps taken since training began."""
+        if self.num_timesteps < self.learning_starts:
+            return WARMUP
+        return EXPANSION_PHASE if self.num_timesteps < self.exploration_steps else EXPLOITATION_PHASE
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, Any]:
+        resets_env = reset_num_timesteps or self._last_obs is None
+        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        assert self.env is not None
+        if self.cost_tracker is None or reset_num_timesteps:
+            self.cost_tracker = EpisodeCostTracker(self.n_envs, float(self.cost_limit))
+        if resets_env or self._train_state is None:
+            self._train_state = self.policy.new_state(self.n_envs, track_spent=True)
+            self.cost_tracker.reset_envs()
+        return result
+
+    def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
+        """Load a replay buffer (with costs); the model is refit on it before the next planned action."""
+        super().load_replay_buffer(path, truncate_last_traj)
+        if not isinstance(self.replay_buffer, CostReplayBuffer):
+            raise TypeError(
+                f"ActSafe needs a CostReplayBuffer with costs, the file holds a {type(self.replay_buffer).__name__}."
+            )
+        self.model_fitted = False
+
+    # --- acting ----------------------------------------------------------------------------------------------------
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        self._step_is_warmup = self.num_timesteps < learning_starts
+        if self._step_is_warmup:
+            if self.warmup == "uniform":
+                return super()._sample_action(learning_starts, action_noise, n_envs)
+            if self.warmup == "zero":
+                action = np.tile(np.clip(0.0, self.action_space.low, self.action_space.high), (n_envs, 1))
+            else:
+                action, _ = self.warmup.predict(self._last_obs, deterministic=False)
+                action = np.clip(np.asarray(action).reshape(n_envs, -1), self.action_space.low, self.action_space.high)
+            return action, self.policy.scale_action(action)
+        if not self.model_fitted:
+            # SB3 trains only after a full train_freq past learning_starts: fit before the first planned action
+            self._fit_model()
+        assert self._train_state is not None
+        obs = torch.as_tensor(self._last_obs, device=self.device)
+        mode = EXPANSION if self.phase == EXPANSION_PHASE else EXPLOITATION
+        with torch.no_grad():
+            result = self.policy.plan(obs, self._train_state, mode, deterministic=False, generator=self._train_generator)
+        self._record_plan(result)
+        buffer_action = result.action.cpu().numpy()
+        return self.policy.unscale_action(buffer_action), buffer_action
+
+    def _record_plan(self, result: Any) -> None:
+        self.infeasible_steps += int((~result.executed_feasible).sum())
+        self.logger.record_mean("plan/feasible_frac", float(result.feasible_fraction.mean()))
+        self.logger.record_mean("plan/pred_cost", float(result.predicted_cost.mean()))
+        self.logger.record_mean("plan/pred_return", float(result.predicted_return.mean()))
+        self.logger.record_mean("plan/epistemic", float(result.epistemic.mean()))
+
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray | dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        assert self.cost_tracker is not None and self._train_state is not None
+        costs = read_costs(infos, self.cost_key)
+        self.max_observed_cost = max(self.max_observed_cost, float(costs.max()))
+        self.cost_tracker.update(costs, dones, warmup=self._step_is_warmup)
+        assert self._train_state.spent is not None
+        self._train_state.spent += costs
+        self._train_state.t += 1
+        self._train_state.reset(np.asarray(dones, dtype=bool))
+        if self.termination_fn is None and not self._termination_warned:
+            if any(done and not info.get("TimeLimit.truncated", False) for done, info in zip(dones, infos)):
+                self._termination_warned = True
+                warnings.warn(
+                    "An episode terminated early, but ActSafe plans as if episodes only end at the time limit. Pass "
+                    "termination_fn=<vectorised termination_fn(obs, action, next_obs)> so the planner knows.",
+                    stacklevel=2,
+                )
+                self.logger.record("plan/termination_warning", 1)
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+
+    def dump_logs(self) -> None:
+        self.logger.record("train/phase", self.phase)
+        self.logger.record("plan/infeasible_steps", self.infeasible_steps)
+        self.logger.record("plan/cost_tolerance", self.cost_tolerance)
+        if self.cost_tracker is not None:
+            self.cost_tracker.record(self.logger)
+        super().dump_logs()
+
+    # --- model fitting ---------------------------------------------------------------------------------------------
+
+    def _fit_model(self) -> None:
+        data = self.replay_buffer.transitions()
+        if len(data["obs"]) < 10:
+            return
+        obs, next_obs = data["obs"], data["next_obs"]
+        vec_normalize = self.get_vec_normalize_env()
+        if vec_normalize is not None and vec_normalize.norm_obs:
+            obs, next_obs = vec_normalize.normalize_obs(obs), vec_normalize.normalize_obs(next_obs)
+        self.policy.set_training_mode(True)
+        stats = self.policy.dynamics.fit(
+            obs,
+            self.policy.unscale_action(data["actions"]),
+            data["rewards"],
+            data["costs"],
+            next_obs,
+            holdout_fraction=self.holdout_fraction,
+            max_epochs=self.model_epochs,
+            batch_size=self.batch_size,
+            learning_rate=self.lr_schedule(self._current_progress_remaining),
+            weight_decay=self.weight_decay,
+            patience=self.model_patience,
+            generator=self._train_generator,
+        )
+        self.policy.set_training_mode(False)
+        self.policy.cost_clip_max.fill_(max(self.max_observed_cost, float(self.cost_upper or 1.0)))
+        self.model_fitted = True
+        self._n_updates += 1
+        for key, value in stats.items():
+            self.logger.record(f"train/model_{key}", value)
+        self.logger.record("train/n_updates", self._n_updates)
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        """Refit the ensemble on the whole replay buffer (called every ``train_freq`` steps past ``learning_starts``)."""
+        self._update_learning_rate([])
+        self._fit_model()
+        self.logger.record("train/phase", self.phase)
+
+    def learn(
+        self: SelfActSafe,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "ActSafe",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfActSafe:
+        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """Plan actions in exploitation mode (see :class:`ActSafePolicy`)."""
+        return self.policy.predict(observation, state, episode_start, deterministic)

@@ -1,0 +1,219 @@
+"""``ActSafePolicy``: the probabilistic ensemble and the constrained iCEM planner behind SB3's ``BasePolicy`` (DESIGN §5)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+
+from sb3_actsafe.dynamics import ProbabilisticEnsemble
+from sb3_actsafe.planning import ConstrainedICEM
+from sb3_actsafe.planning.icem import PlanResult
+from sb3_actsafe.planning.objectives import horizon_budget
+
+CostFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
+
+EXPANSION, EXPLOITATION = "expansion", "exploitation"
+
+
+@dataclass
+class PlannerState:
+    """Per-env planning state: step t in the episode, cost spent so far (None: unknown) and the warm-start plan.
+
+    :param t: ``[B]`` agent steps taken in the current episode
+    :param spent: ``[B]`` cost incurred in the current episode, or None when the caller cannot know it
+    :param warm_start: ``[B, H, A]`` the previous plan shifted by one step (zeros after a reset)
+    """
+
+    t: np.ndarray
+    spent: np.ndarray | None
+    warm_start: torch.Tensor
+
+    @classmethod
+    def zeros(cls, n_envs: int, horizon: int, action_dim: int, track_spent: bool, device: torch.device) -> PlannerState:
+        spent = np.zeros(n_envs) if track_spent else None
+        return cls(np.zeros(n_envs, dtype=np.int64), spent, torch.zeros(n_envs, horizon, action_dim, device=device))
+
+    def reset(self, mask: np.ndarray) -> None:
+        """Start new episodes in the envs where ``mask`` is true."""
+        self.t[mask] = 0
+        if self.spent is not None:
+            self.spent[mask] = 0.0
+        self.warm_start[torch.as_tensor(mask, device=self.warm_start.device)] = 0.0
+
+
+class ActSafePolicy(BasePolicy):
+    """Model-predictive policy: plans each action with constrained iCEM through a probabilistic ensemble.
+
+    ``squash_output=True``: plans live in [-1, 1] and ``predict`` rescales them to the action box (SB3 would clip
+    them otherwise, giving a Pendulum 1 N·m of torque instead of 2).
+
+    ``predict`` always plans in exploitation mode (predicted reward under the pessimistic cost constraint). Without
+    infos it cannot know the cost spent in the episode, so it plans against the fixed per-step share ``d·H'/T``.
+
+    :param observation_space: flat Box observation space
+    :param action_space: bounded Box action space
+    :param lr_schedule: learning rate schedule of the ensemble
+    :param net_arch: hidden sizes of each ensemble member
+    :param n_members: ensemble size K
+    :param n_model_elites: members used as particles (picked on the hold-out), None for all
+    :param planner_kwargs: arguments of :class:`~sb3_actsafe.planning.ConstrainedICEM`
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        net_arch: list[int] | None = None,
+        n_members: int = 5,
+        n_model_elites: int | None = None,
+        planner_kwargs: dict[str, Any] | None = None,
+    ):
+        super().__init__(observation_space, action_space, squash_output=True)
+        obs_dim = int(np.prod(observation_space.shape))
+        action_dim = int(np.prod(action_space.shape))
+        self.net_arch = list(net_arch) if net_arch is not None else [200, 200, 200]
+        self.n_members = n_members
+        self.n_model_elites = n_model_elites
+        self.planner_kwargs = dict(planner_kwargs or {})
+        self.dynamics = ProbabilisticEnsemble(obs_dim, action_dim, n_members, self.net_arch, n_elites=n_model_elites)
+        self.planner = ConstrainedICEM(action_dim, device=self.device, **self.planner_kwargs)
+        self.register_buffer("action_low", torch.as_tensor(action_space.low, dtype=torch.float32))
+        self.register_buffer("action_high", torch.as_tensor(action_space.high, dtype=torch.float32))
+        # upper end of the clip of predicted costs: max(observed max, cost_upper), refit by the algorithm
+        self.register_buffer("cost_clip_max", torch.tensor(1.0))
+        self.cost_limit = 0.0
+        self.episode_length = 1
+        self.cost_tolerance = 0.1
+        self.cost_fn: CostFn | None = None
+        self.termination_fn: CostFn | None = None
+        self.planner_seed = 0
+        self.predict_state: PlannerState | None = None
+
+    def configure(
+        self,
+        cost_limit: float,
+        episode_length: int,
+        cost_tolerance: float,
+        cost_fn: CostFn | None,
+        termination_fn: CostFn | None,
+        planner_seed: int,
+    ) -> None:
+        """Set what the planner needs beyond its weights (done by ``ActSafe`` at set-up and after ``load``).
+
+        :param cost_limit: per-episode budget d
+        :param episode_length: T in agent steps
+        :param cost_tolerance: absolute per-horizon allowance added to the budget
+        :param cost_fn: known vectorised cost function, or None for the learned cost
+        :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool``, or None
+        :param planner_seed: seed of the RNG reseeded at every deterministic call
+        """
+        self.cost_limit = float(cost_limit)
+        self.episode_length = int(episode_length)
+        self.cost_tolerance = float(cost_tolerance)
+        self.cost_fn = cost_fn
+        self.termination_fn = termination_fn
+        self.planner_seed = int(planner_seed)
+        self.predict_state = None
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            net_arch=self.net_arch,
+            n_members=self.n_members,
+            n_model_elites=self.n_model_elites,
+            planner_kwargs=self.planner_kwargs,
+        )
+        return data
+
+    def new_state(self, n_envs: int, track_spent: bool) -> PlannerState:
+        """Fresh per-env planning state."""
+        return PlannerState.zeros(n_envs, self.planner.horizon, self.planner.action_dim, track_spent, self.device)
+
+    def budget(self, state: PlannerState) -> tuple[torch.Tensor, torch.Tensor]:
+        """The horizon budget d_H and H' of each env (DESIGN §5)."""
+        steps_left = np.maximum(self.episode_length - state.t, 1)
+        horizon_left = torch.as_tensor(np.minimum(self.planner.horizon, steps_left), device=self.device)
+        if state.spent is None:
+            # no infos: the fixed per-step share d·H'/T
+            spent, steps_left = np.zeros_like(steps_left, dtype=np.float64), np.full_like(steps_left, self.episode_length)
+        else:
+            spent = state.spent
+        budget = horizon_budget(
+            self.cost_limit,
+            torch.as_tensor(spent, dtype=torch.float32, device=self.device),
+            horizon_left,
+            torch.as_tensor(steps_left, device=self.device),
+            self.cost_tolerance,
+        )
+        return budget, horizon_left
+
+    def plan(
+        self,
+        obs: torch.Tensor,
+        state: PlannerState,
+        mode: str,
+        deterministic: bool,
+        generator: torch.Generator | None = None,
+    ) -> PlanResult:
+        """Plan one action per env and advance the warm start of ``state`` (t and spent are the caller's).
+
+        :param obs: ``[B, obs_dim]`` observations
+        :param state: per-env planning state
+        :param mode: ``"expansion"`` or ``"exploitation"``
+        :param deterministic: reseed the planner RNG and take member means (no aleatoric sampling)
+        :param generator: RNG used when not deterministic
+        :return: the planner's result; ``action`` is in [-1, 1]
+        """
+        if deterministic:
+            generator = torch.Generator(device=self.device).manual_seed(self.planner_seed)
+        budget, horizon_left = self.budget(state)
+        result = self.planner.plan(
+            self.dynamics,
+            obs.reshape(obs.shape[0], -1).float(),
+            budget=budget,
+            horizon_left=horizon_left,
+            mode=mode,
+            action_low=self.action_low,
+            action_high=self.action_high,
+            cost_fn=self.cost_fn,
+            termination_fn=self.termination_fn,
+            cost_clip_max=float(self.cost_clip_max),
+            warm_start=state.warm_start,
+            deterministic=deterministic,
+            generator=generator,
+        )
+        state.warm_start = self.planner.shift_plan(result.plan)
+        return result
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """As SB3's ``predict``; ``episode_start`` resets the per-env step count and warm start."""
+        n_envs = 1 if np.ndim(observation) == len(self.observation_space.shape) else len(observation)
+        if self.predict_state is None or len(self.predict_state.t) != n_envs:
+            self.predict_state = self.new_state(n_envs, track_spent=False)
+        if episode_start is not None:
+            self.predict_state.reset(np.asarray(episode_start, dtype=bool).reshape(n_envs))
+        actions, state = super().predict(observation, state, episode_start, deterministic)
+        self.predict_state.t += 1
+        return actions, state
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> torch.Tensor:
+        if self.predict_state is None or len(self.predict_state.t) != len(observation):
+            self.predict_state = self.new_state(len(observation), track_spent=False)
+        return self.plan(observation, self.predict_state, EXPLOITATION, deterministic).action
+
+    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> torch.Tensor:
+        return self._predict(obs, deterministic)

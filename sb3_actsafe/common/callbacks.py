@@ -1,0 +1,53 @@
+"""Callbacks shared by the algorithms' demos and benchmarks."""
+
+from __future__ import annotations
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_actsafe.common.costs import read_costs
+
+PHASES = ("warm-up", "expansion", "exploitation")
+
+
+class EpisodeLogCallback(BaseCallback):
+    """Keep (and with ``verbose=1`` print) one row per finished training episode: return, cost, phase, violations so far.
+
+    Needs a model with a ``cost_tracker`` (ActSafe, PPOLagrangian, CPO).
+
+    :param verbose: 1 prints a line per episode
+    """
+
+    def __init__(self, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.rows: list[dict[str, float]] = []
+        self._returns: np.ndarray | None = None
+        self._costs: np.ndarray | None = None
+
+    def _on_step(self) -> bool:
+        # runs before the algorithm stores the step, so the episode's cost is added up here from the infos
+        rewards, dones, infos = self.locals["rewards"], self.locals["dones"], self.locals["infos"]
+        if self._returns is None:
+            self._returns, self._costs = np.zeros(len(rewards)), np.zeros(len(rewards))
+        self._returns += rewards
+        self._costs += read_costs(infos, self.model.cost_key)
+        violations = self.model.cost_tracker.violating_episodes
+        for i in np.flatnonzero(dones):
+            violations += int(self._costs[i] > self.model.cost_limit)
+            row = {
+                "episode": len(self.rows) + 1,
+                "step": self.num_timesteps,
+                "return": float(self._returns[i]),
+                "cost": float(self._costs[i]),
+                "phase": int(getattr(self.model, "phase", 2)),
+                "violations": violations,
+            }
+            self.rows.append(row)
+            if self.verbose >= 1:
+                print(
+                    f"episode {row['episode']:4d} | step {row['step']:7d} | return {row['return']:8.1f} | cost {row['cost']:6.1f}"
+                    f" | phase {PHASES[row['phase']]:12s} | violating episodes so far {row['violations']}",
+                    flush=True,
+                )
+            self._returns[i] = self._costs[i] = 0.0
+        return True

@@ -1,0 +1,350 @@
+"""
+Probabilistic ensemble dynamics model (PETS, Chua et al. 2018; the layout follows mbrl-lib's ``GaussianMLP``).
+
+K members, each an MLP with SiLU activations, run at once with batched weights ``[K, in, out]`` (``torch.baddbmm``).
+Every member predicts a Gaussian over the standardised targets ``[Δs, r, c]`` given the standardised input ``(s, a)``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from sb3_actsafe.dynamics.normalizer import Normalizer
+
+ArrayLike = np.ndarray | Tensor
+
+_LOG_2PI = math.log(2.0 * math.pi)
+_EVAL_CHUNK = 4096
+
+
+class ModelStep(NamedTuple):
+    """
+    One propagation step of P particles for M rows each.
+
+    :param next_obs: ``[P, M, obs_dim]`` raw next state, sampled from the member's Gaussian (or its mean if deterministic)
+    :param next_obs_mean: ``[P, M, obs_dim]`` raw mean next state
+    :param next_obs_mean_normalized: ``[P, M, obs_dim]`` predicted mean of Δs in standardised units
+    :param reward: ``[P, M]`` member mean reward, raw units (zeros if not learned)
+    :param cost: ``[P, M]`` member mean cost, raw units (zeros if not learned)
+    """
+
+    next_obs: Tensor
+    next_obs_mean: Tensor
+    next_obs_mean_normalized: Tensor
+    reward: Tensor
+    cost: Tensor
+
+
+def _as_2d(x: ArrayLike, n_rows: int, device: torch.device, dtype: torch.dtype) -> Tensor:
+    t = x.detach() if isinstance(x, Tensor) else torch.as_tensor(np.asarray(x))
+    return t.to(device=device, dtype=dtype).reshape(n_rows, -1)
+
+
+class ProbabilisticEnsemble(nn.Module):
+    """
+    Ensemble of Gaussian MLPs predicting ``[Δs, r, c]`` from ``(s, a)``, with TS-∞ propagation (one particle per member).
+
+    :param obs_dim: size of the (flat) observation
+    :param action_dim: size of the action
+    :param n_members: number of members K
+    :param hidden_sizes: hidden layer widths, shared by all members
+    :param n_elites: members kept as particles after each ``fit`` (ranked by hold-out NLL); ``None`` means all
+    :param learn_reward: predict the reward as an extra output
+    :param learn_cost: predict the cost as an extra output
+    """
+
+    elite_idx: Tensor
+    aleatoric_variance: Tensor
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        n_members: int = 5,
+        hidden_sizes: Sequence[int] = (200, 200, 200),
+        n_elites: int | None = None,
+        learn_reward: bool = True,
+        learn_cost: bool = True,
+    ) -> None:
+        super().__init__()
+        n_elites = n_members if n_elites is None else n_elites
+        if not 1 <= n_elites <= n_members:
+            raise ValueError(f"n_elites must be in [1, n_members={n_members}], got {n_elites}")
+        self.obs_dim = obs_dim
+        self.action_dim = action_dim
+        self.n_members = n_members
+        self.n_elites = n_elites
+        self.hidden_sizes = tuple(hidden_sizes)
+        self.learn_reward = learn_reward
+        self.learn_cost = learn_cost
+        self.in_dim = obs_dim + action_dim
+        self.out_dim = obs_dim + int(learn_reward) + int(learn_cost)
+
+        sizes = [self.in_dim, *self.hidden_sizes, 2 * self.out_dim]
+        self.weights = nn.ParameterList(nn.Parameter(torch.empty(n_members, i, o)) for i, o in itertools.pairwise(sizes))
+        self.biases = nn.ParameterList(nn.Parameter(torch.empty(n_members, 1, o)) for o in sizes[1:])
+        self.max_logvar = nn.Parameter(torch.full((n_members, 1, self.out_dim), 0.5))
+        self.min_logvar = nn.Parameter(torch.full((n_members, 1, self.out_dim), -10.0))
+        self.input_normalizer = Normalizer(self.in_dim)
+        self.target_normalizer = Normalizer(self.out_dim)
+        self.register_buffer("elite_idx", torch.arange(n_elites))
+        self.register_buffer("aleatoric_variance", torch.ones(obs_dim))
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        """Re-initialise the weights (truncated normal, std ``1 / (2 sqrt(fan_in))`` as in mbrl-lib) and zero the biases."""
+        for w, b in zip(self.weights, self.biases, strict=True):
+            nn.init.trunc_normal_(w, std=1.0 / (2.0 * math.sqrt(w.shape[1])))
+            nn.init.zeros_(b)
+
+    @property
+    def n_particles(self) -> int:
+        """Number of TS-∞ particles P: one per elite member."""
+        return self.n_elites
+
+    @property
+    def device(self) -> torch.device:
+        return self.max_logvar.device
+
+    def _member_index(self) -> Tensor | None:
+        return None if self.n_elites == self.n_members else self.elite_idx
+
+    def _forward(self, x: Tensor, members: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        """
+        :param x: standardised inputs ``[k, N, in_dim]`` (k = K, or ``len(members)``)
+        :param members: which members to run (``None``: all, in order)
+        :return: standardised mean and bounded log-variance, each ``[k, N, out_dim]``
+        """
+        mean, raw_logvar = self._forward_raw(x, members)
+        return mean, self._bound_logvar(raw_logvar, members)
+
+    def _forward_raw(self, x: Tensor, members: Tensor | None) -> tuple[Tensor, Tensor]:
+        n_layers = len(self.weights)
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            if members is not None:
+                w, b = w[members], b[members]
+            x = torch.baddbmm(b, x, w)
+            if i < n_layers - 1:
+                x = F.silu(x)
+        mean, raw_logvar = x.split(self.out_dim, dim=-1)
+        return mean, raw_logvar
+
+    def _bound_logvar(self, raw_logvar: Tensor, members: Tensor | None, dims: int | None = None) -> Tensor:
+        max_lv, min_lv = self.max_logvar[..., :dims], self.min_logvar[..., :dims]
+        if members is not None:
+            max_lv, min_lv = max_lv[members], min_lv[members]
+        # Soft bounds on log σ² (PETS, Chua et al. 2018, App. A.1): softplus keeps them differentiable and learnable.
+        logvar = max_lv - F.softplus(max_lv - raw_logvar[..., :dims])
+        return min_lv + F.softplus(logvar - min_lv)
+
+    def step(
+        self, obs: Tensor, actions: Tensor, *, deterministic: bool, generator: torch.Generator | None = None
+    ) -> ModelStep:
+        """
+        Propagate P particles one step; particle p uses elite member p for the whole horizon (TS-∞).
+
+        :param obs: raw observations ``[P, M, obs_dim]``
+        :param actions: raw actions ``[P, M, action_dim]``
+        :param deterministic: take each member's mean instead of sampling from its Gaussian
+        :param generator: RNG for the aleatoric sample
+        :return: the predicted step
+        """
+        if obs.shape[0] != self.n_particles:
+            raise ValueError(f"Expected {self.n_particles} particles on dim 0, got obs of shape {tuple(obs.shape)}")
+        o = self.obs_dim
+        x = self.input_normalizer.normalize(torch.cat((obs, actions), dim=-1))
+        members = self._member_index()
+        mean, raw_logvar = self._forward_raw(x, members)
+        t_mean, t_std = self.target_normalizer.mean, self.target_normalizer.std
+        delta_mean_n = mean[..., :o]
+        next_obs_mean = obs + delta_mean_n * t_std[:o] + t_mean[:o]
+        if deterministic:
+            next_obs = next_obs_mean
+        else:
+            noise = torch.randn(delta_mean_n.shape, generator=generator, device=obs.device, dtype=obs.dtype)
+            logvar = self._bound_logvar(raw_logvar, members, dims=o)
+            next_obs = next_obs_mean + noise * torch.exp(0.5 * logvar) * t_std[:o]
+        if self.learn_reward:
+            reward = mean[..., o] * t_std[o] + t_mean[o]
+        else:
+            reward = obs.new_zeros(obs.shape[:-1])
+        if self.learn_cost:
+            c = o + int(self.learn_reward)
+            cost = mean[..., c] * t_std[c] + t_mean[c]
+        else:
+            cost = obs.new_zeros(obs.shape[:-1])
+        return ModelStep(next_obs, next_obs_mean, delta_mean_n, reward, cost)
+
+    @torch.no_grad()
+    def predict_variance(self, obs: ArrayLike, actions: ArrayLike) -> tuple[Tensor, Tensor]:
+        """
+        Epistemic and aleatoric variance of the elite members at a batch of ``(s, a)``, in standardised target units.
+
+        :param obs: raw observations ``[N, obs_dim]``
+        :param actions: raw actions ``[N, action_dim]``
+        :return: ``(epistemic, aleatoric)``, each ``[N, out_dim]``: variance across members of the means, and the mean
+            over members of the predicted variances
+        """
+        obs_t = _as_2d(obs, int(obs.shape[0]), self.device, self.max_logvar.dtype)
+        act_t = _as_2d(actions, obs_t.shape[0], self.device, self.max_logvar.dtype)
+        x = self.input_normalizer.normalize(torch.cat((obs_t, act_t), dim=-1))
+        mean, logvar = self._forward(x.expand(self.n_particles, -1, -1), self._member_index())
+        return mean.var(dim=0, correction=0), logvar.exp().mean(dim=0)
+
+    @torch.no_grad()
+    def _evaluate(self, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """
+        :param x: standardised inputs ``[N, in_dim]``
+        :param y: standardised targets ``[N, out_dim]``
+        :return: per-member Gaussian NLL per output dim ``[K]``, MSE ``[K]``, mean predicted variance ``[K, out_dim]``
+        """
+        nll = x.new_zeros(self.n_members)
+        mse = x.new_zeros(self.n_members)
+        var = x.new_zeros(self.n_members, self.out_dim)
+        for start in range(0, x.shape[0], _EVAL_CHUNK):
+            xb, yb = x[start : start + _EVAL_CHUNK], y[start : start + _EVAL_CHUNK]
+            mean, logvar = self._forward(xb.expand(self.n_members, -1, -1))
+            sq = (mean - yb) ** 2
+            nll += (0.5 * (sq * torch.exp(-logvar) + logvar + _LOG_2PI)).sum(dim=(1, 2))
+            mse += sq.sum(dim=(1, 2))
+            var += logvar.exp().sum(dim=1)
+        n = x.shape[0]
+        return nll / (n * self.out_dim), mse / (n * self.out_dim), var / n
+
+    def fit(
+        self,
+        obs: ArrayLike,
+        actions: ArrayLike,
+        rewards: ArrayLike | None,
+        costs: ArrayLike | None,
+        next_obs: ArrayLike,
+        *,
+        holdout_fraction: float = 0.15,
+        max_epochs: int = 50,
+        batch_size: int = 256,
+        learning_rate: float = 1e-3,
+        weight_decay: float = 1e-5,
+        patience: int = 5,
+        generator: torch.Generator | None = None,
+    ) -> dict[str, float]:
+        """
+        Refit normaliser statistics and train all members on bootstraps of the data, with hold-out early stopping.
+
+        :param obs: raw observations ``[N, obs_dim]``
+        :param actions: raw actions ``[N, action_dim]``
+        :param rewards: rewards ``[N]`` or ``[N, 1]`` (ignored, may be ``None``, if the reward is not learned)
+        :param costs: costs ``[N]`` or ``[N, 1]`` (ignored, may be ``None``, if the cost is not learned)
+        :param next_obs: raw next observations ``[N, obs_dim]``
+        :param holdout_fraction: share of the data held out for early stopping and elite selection
+        :param max_epochs: cap on epochs (passes over each member's bootstrap) for this call
+        :param batch_size: mini-batch size per member
+        :param learning_rate: Adam learning rate
+        :param weight_decay: L2 penalty on the weight matrices
+        :param patience: epochs without a >1 % relative hold-out improvement (of any member) before stopping
+        :param generator: RNG for the split, the bootstraps and the shuffling
+        :return: ``train_nll``, ``holdout_nll`` (mean over members of their best), ``holdout_nll_elites``,
+            ``holdout_nll_initial``, ``holdout_mse``, ``epochs``, ``n_train``, ``n_holdout`` (NLL per output dim, standardised)
+        """
+        device, dtype = self.device, self.max_logvar.dtype
+        n = int(obs.shape[0])
+        if n < 1:
+            raise ValueError("fit() needs at least one transition")
+        obs_t = _as_2d(obs, n, device, dtype)
+        inputs = torch.cat((obs_t, _as_2d(actions, n, device, dtype)), dim=-1)
+        targets = [_as_2d(next_obs, n, device, dtype) - obs_t]
+        if self.learn_reward:
+            if rewards is None:
+                raise ValueError("learn_reward=True needs rewards")
+            targets.append(_as_2d(rewards, n, device, dtype))
+        if self.learn_cost:
+            if costs is None:
+                raise ValueError("learn_cost=True needs costs")
+            targets.append(_as_2d(costs, n, device, dtype))
+        target = torch.cat(targets, dim=-1)
+
+        self.input_normalizer.fit(inputs)
+        self.target_normalizer.fit(target)
+        x_all = self.input_normalizer.normalize(inputs)
+        y_all = self.target_normalizer.normalize(target)
+
+        n_hold = min(round(n * holdout_fraction), n - 1)
+        perm = torch.randperm(n, generator=generator, device=device)
+        x_tr, y_tr = x_all[perm[n_hold:]], y_all[perm[n_hold:]]
+        x_ho, y_ho = (x_all[perm[:n_hold]], y_all[perm[:n_hold]]) if n_hold > 0 else (x_tr, y_tr)
+        n_train = x_tr.shape[0]
+
+        member_params = [*self.weights, *self.biases, self.max_logvar, self.min_logvar]
+        optimizer = torch.optim.Adam(
+            [
+                {"params": list(self.weights), "weight_decay": weight_decay},
+                {"params": [*self.biases, self.max_logvar, self.min_logvar], "weight_decay": 0.0},
+            ],
+            lr=learning_rate,
+        )
+        bootstrap = torch.randint(n_train, (self.n_members, n_train), generator=generator, device=device)
+        best_score, _, _ = self._evaluate(x_ho, y_ho)
+        initial_score = best_score.clone()
+        best_params = [p.detach().clone() for p in member_params]
+        epochs_since_improvement = 0
+        epochs = 0
+        bs = max(1, min(batch_size, n_train))
+        for _ in range(max_epochs):
+            epochs += 1
+            order = torch.rand(self.n_members, n_train, generator=generator, device=device).argsort(dim=1)
+            epoch_idx = bootstrap.gather(1, order)
+            for start in range(0, n_train, bs):
+                idx = epoch_idx[:, start : start + bs]
+                mean, logvar = self._forward(x_tr[idx], None)
+                # Gaussian NLL (constants dropped), summed over members; log-variance bound regulariser of PETS.
+                nll = ((mean - y_tr[idx]) ** 2 * torch.exp(-logvar) + logvar).mean(dim=(1, 2))
+                loss = nll.sum() + 0.01 * (self.max_logvar.sum() - self.min_logvar.sum())
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+            score, _, _ = self._evaluate(x_ho, y_ho)
+            improved = (best_score - score) / best_score.abs().clamp_min(1e-8) > 0.01
+            if bool(improved.any()):
+                best_score = torch.where(improved, score, best_score)
+                with torch.no_grad():
+                    for p, best in zip(member_params, best_params, strict=True):
+                        best[improved] = p[improved]
+                epochs_since_improvement = 0
+            else:
+                epochs_since_improvement += 1
+            if epochs_since_improvement >= patience:
+                break
+
+        with torch.no_grad():
+            for p, best in zip(member_params, best_params, strict=True):
+                p.copy_(best)
+            holdout_nll, holdout_mse, _ = self._evaluate(x_ho, y_ho)
+            elites = holdout_nll.argsort()[: self.n_elites].sort().values
+            self.elite_idx.copy_(elites)
+            train_nll, _, train_var = self._evaluate(x_tr, y_tr)
+            # σ²_d of the intrinsic reward (OPAX, Sukhija et al. 2024): a per-dim constant, the mean aleatoric variance
+            # of Δs on the training data, not the per-state σ² (which inflates out of distribution).
+            self.aleatoric_variance.copy_(train_var[elites, : self.obs_dim].mean(dim=0))
+        return {
+            "train_nll": float(train_nll.mean()),
+            "holdout_nll": float(holdout_nll.mean()),
+            "holdout_nll_elites": float(holdout_nll[elites].mean()),
+            "holdout_nll_initial": float(initial_score.mean()),
+            "holdout_mse": float(holdout_mse.mean()),
+            "epochs": float(epochs),
+            "n_train": float(n_train),
+            "n_holdout": float(n_hold),
+        }
+
+    def extra_repr(self) -> str:
+        return (
+            f"obs_dim={self.obs_dim}, action_dim={self.action_dim}, n_members={self.n_members}, n_elites={self.n_elites}, "
+            f"hidden_sizes={self.hidden_sizes}, learn_reward={self.learn_reward}, learn_cost={self.learn_cost}"
+        )

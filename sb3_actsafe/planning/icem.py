@@ -1,0 +1,445 @@
+"""
+Constrained iCEM: the improved cross-entropy method of Pinneri et al. (2020) with a pessimistic cost constraint.
+
+Candidates are scored by TS-∞ rollouts through a model with the ``step`` interface of
+:class:`sb3_actsafe.dynamics.ensemble.ProbabilisticEnsemble`: every candidate is rolled out for every particle in one
+``model.step`` call per time step, batched over envs (tensors ``[P, B * N, ...]``). A candidate is feasible iff its
+pessimistic horizon cost is within the budget; the elites are the feasible candidates ranked by the objective, topped up
+with the lowest-cost infeasible ones (as in OmniSafe's CCE and the ActSafe GP code).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol
+
+import torch
+from torch import Tensor
+
+from sb3_actsafe.dynamics.ensemble import ModelStep
+from sb3_actsafe.planning.objectives import intrinsic_reward, pessimistic_cost
+
+CostFn = Callable[[Tensor, Tensor, Tensor], Tensor]
+TerminationFn = Callable[[Tensor, Tensor, Tensor], Tensor]
+
+_MODES = ("expansion", "exploitation")
+
+
+class DynamicsModel(Protocol):
+    """What the planner needs from a model (the ensemble, the true Pendulum, or a test model)."""
+
+    aleatoric_variance: Tensor
+
+    @property
+    def n_particles(self) -> int: ...
+
+    def step(
+        self, obs: Tensor, actions: Tensor, *, deterministic: bool, generator: torch.Generator | None = None
+    ) -> ModelStep: ...
+
+
+class Scores(NamedTuple):
+    """
+    Scores of candidate sequences, each ``[B, N]``.
+
+    :param objective: J (discounted intrinsic return in expansion, discounted reward (+ optimism) in exploitation)
+    :param cost: C, the undiscounted sum of per-step pessimistic costs
+    :param ret: mean over particles of the discounted predicted reward
+    :param epistemic: mean intrinsic reward per valid step
+    """
+
+    objective: Tensor
+    cost: Tensor
+    ret: Tensor
+    epistemic: Tensor
+
+
+@dataclass
+class PlanResult:
+    """
+    Output of :meth:`ConstrainedICEM.plan`.
+
+    :param action: ``[B, A]`` executed action in [-1, 1]
+    :param plan: ``[B, H, A]`` the sequence whose first action is executed (shift it with :meth:`ConstrainedICEM.shift_plan`)
+    :param feasible_fraction: ``[B]`` share of feasible candidates in the last iteration
+    :param predicted_cost: ``[B]`` pessimistic horizon cost C of the executed sequence
+    :param predicted_return: ``[B]`` discounted predicted reward of the executed sequence (mean over particles)
+    :param epistemic: ``[B]`` mean intrinsic reward per step of the executed sequence
+    :param executed_feasible: ``[B]`` whether the executed sequence is feasible
+    :param mean_feasible: ``[B]`` whether the re-scored elite mean was feasible (and hence executed)
+    """
+
+    action: Tensor
+    plan: Tensor
+    feasible_fraction: Tensor
+    predicted_cost: Tensor
+    predicted_return: Tensor
+    epistemic: Tensor
+    executed_feasible: Tensor
+    mean_feasible: Tensor
+
+
+def _select(mask: Tensor, a: Tensor, b: Tensor) -> Tensor:
+    return torch.where(mask.reshape(mask.shape + (1,) * (a.dim() - mask.dim())), a, b)
+
+
+def _gather_scores(scores: Scores, idx: Tensor) -> Scores:
+    return Scores(*(s.gather(1, idx[:, None])[:, 0] for s in scores))
+
+
+def _gather_sequences(sequences: Tensor, idx: Tensor) -> Tensor:
+    """:param sequences: ``[B, N, H, A]``; :param idx: ``[B, k]``; :return: ``[B, k, H, A]``"""
+    return sequences.gather(1, idx[:, :, None, None].expand(-1, -1, *sequences.shape[2:]))
+
+
+class ConstrainedICEM:
+    """
+    Constrained iCEM planner over action sequences in [-1, 1], batched over B envs.
+
+    :param action_dim: A
+    :param horizon: H
+    :param population: N candidates sampled per iteration
+    :param iterations: I
+    :param elite_fraction: E = round(elite_fraction * N) (at least 1)
+    :param keep_elite_fraction: share of the elites carried over into the next iteration's population (iCEM)
+    :param momentum: weight of the old mean/std in the update (iCEM's alpha)
+    :param noise_beta: exponent β of the colored noise, PSD ∝ 1/f^β along time (0 white, 2 iCEM's default)
+    :param initial_std: sampling std at the start of every call
+    :param min_std: lower bound on the sampling std after each update
+    :param gamma: discount gamma of the objective (the cost is undiscounted)
+    :param cost_pessimism: κ of ``mean + κ std`` over particles
+    :param pessimism: ``"mean_std"`` or ``"max"`` over particles
+    :param reward_optimism: weight of the std over particles of the discounted return (exploitation)
+    :param exploration_scale: scale of the intrinsic reward
+    :param device: device of the planner's tensors
+    """
+
+    def __init__(
+        self,
+        action_dim: int,
+        horizon: int = 15,
+        population: int = 256,
+        iterations: int = 3,
+        elite_fraction: float = 0.1,
+        keep_elite_fraction: float = 0.3,
+        momentum: float = 0.1,
+        noise_beta: float = 2.0,
+        initial_std: float = 0.5,
+        min_std: float = 0.05,
+        gamma: float = 0.99,
+        cost_pessimism: float = 1.0,
+        pessimism: str = "mean_std",
+        reward_optimism: float = 0.0,
+        exploration_scale: float = 1.0,
+        device: torch.device | str = "cpu",
+    ) -> None:
+        if horizon < 1 or population < 1 or iterations < 1:
+            raise ValueError("horizon, population and iterations must be >= 1")
+        if pessimism not in ("mean_std", "max"):
+            raise ValueError(f"pessimism must be 'mean_std' or 'max', got {pessimism!r}")
+        if not 0.0 <= momentum < 1.0:
+            raise ValueError(f"momentum must be in [0, 1), got {momentum}")
+        self.action_dim = action_dim
+        self.horizon = horizon
+        self.population = population
+        self.iterations = iterations
+        self.elite_fraction = elite_fraction
+        self.keep_elite_fraction = keep_elite_fraction
+        self.momentum = momentum
+        self.noise_beta = noise_beta
+        self.initial_std = initial_std
+        self.min_std = min_std
+        self.gamma = gamma
+        self.cost_pessimism = cost_pessimism
+        self.pessimism = pessimism
+        self.reward_optimism = reward_optimism
+        self.exploration_scale = exploration_scale
+        self.device = torch.device(device)
+        self.n_elites = max(1, min(population, round(elite_fraction * population)))
+        self.n_keep = min(self.n_elites, round(keep_elite_fraction * self.n_elites))
+        self._discount = gamma ** torch.arange(horizon, dtype=torch.float32, device=self.device)
+        self._psd_scale, self._noise_sigma = self._colored_noise_spectrum(horizon, noise_beta, self.device)
+
+    @staticmethod
+    def _colored_noise_spectrum(horizon: int, beta: float, device: torch.device) -> tuple[Tensor, float]:
+        # Amplitude spectrum ∝ f^(-β/2) with f >= 1/H and its normalisation to unit variance; the same recipe as the
+        # `colorednoise.powerlaw_psd_gaussian` (Timmer & König 1995) that iCEM (Pinneri et al. 2020) samples from.
+        freqs = torch.fft.rfftfreq(horizon, dtype=torch.float64).clamp_min(1.0 / horizon)
+        scale = freqs ** (-beta / 2.0)
+        w = scale[1:].clone()
+        if w.numel() == 0:
+            return scale.to(device=device, dtype=torch.float32), 0.0
+        w[-1] *= (1 + (horizon % 2)) / 2.0
+        sigma = 2.0 * math.sqrt(float((w**2).sum())) / horizon
+        return scale.to(device=device, dtype=torch.float32), sigma
+
+    def colored_noise(self, *batch: int, generator: torch.Generator | None = None) -> Tensor:
+        """
+        Unit-variance Gaussian noise with PSD ∝ 1/f^β along the horizon, independent per action dim.
+
+        :param batch: leading dims
+        :param generator: RNG
+        :return: ``[*batch, H, A]``
+        """
+        h, a = self.horizon, self.action_dim
+        if self._noise_sigma == 0.0:
+            return torch.randn(*batch, h, a, generator=generator, device=self.device)
+        n_freq = self._psd_scale.shape[0]
+        spec = torch.randn(*batch, a, 2, n_freq, generator=generator, device=self.device) * self._psd_scale
+        real, imag = spec[..., 0, :], spec[..., 1, :]
+        imag[..., 0] = 0.0
+        real[..., 0] *= math.sqrt(2.0)
+        if h % 2 == 0:
+            imag[..., -1] = 0.0
+            real[..., -1] *= math.sqrt(2.0)
+        noise = torch.fft.irfft(torch.complex(real, imag), n=h) / self._noise_sigma
+        return noise.transpose(-1, -2)
+
+    @staticmethod
+    def shift_plan(plan: Tensor) -> Tensor:
+        """
+        Warm start for the next step: drop the executed first action and append zeros.
+
+        :param plan: ``[B, H, A]``
+        :return: ``[B, H, A]``
+        """
+        return torch.cat((plan[:, 1:], torch.zeros_like(plan[:, :1])), dim=1)
+
+    @torch.no_grad()
+    def evaluate(
+        self,
+        model: DynamicsModel,
+        obs: Tensor,
+        sequences: Tensor,
+        *,
+        horizon_left: Tensor,
+        mode: str,
+        action_low: Tensor,
+        action_high: Tensor,
+        cost_fn: CostFn | None = None,
+        termination_fn: TerminationFn | None = None,
+        cost_clip_max: float = 1.0,
+        deterministic: bool = False,
+        generator: torch.Generator | None = None,
+    ) -> Scores:
+        """
+        Score candidate sequences by TS-∞ rollouts of all particles (steps past ``horizon_left`` are masked out).
+
+        :param model: dynamics model with the ``step`` interface
+        :param obs: ``[B, obs_dim]`` raw start observations
+        :param sequences: ``[B, N, H, A]`` action sequences in [-1, 1]
+        :param horizon_left: ``[B]`` H' = min(H, T - t)
+        :param mode: ``"expansion"`` or ``"exploitation"``
+        :param action_low: ``[A]`` lower bound of the raw action box
+        :param action_high: ``[A]`` upper bound of the raw action box
+        :param cost_fn: known vectorised ``cost_fn(obs, action, next_obs)`` on raw tensors ``[P, M, ...]``, or ``None`` for
+            the model's learned cost
+        :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool [P, M]``; a particle's reward
+            and cost after its terminal step count as zero, and the intrinsic reward is weighted by the share of live
+            particles. ``None``: planning ignores termination
+        :param cost_clip_max: predicted costs are clipped to ``[0, cost_clip_max]``
+        :param deterministic: no aleatoric sampling in the model
+        :param generator: RNG of the model's samples
+        :return: scores, each ``[B, N]``
+        """
+        if mode not in _MODES:
+            raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
+        b, n, h, a = sequences.shape
+        p, m = model.n_particles, b * n
+        low = action_low.to(sequences)
+        raw = (low + (sequences + 1.0) * (0.5 * (action_high.to(sequences) - low))).reshape(m, h, a).transpose(0, 1)
+        valid = (torch.arange(h, device=sequences.device)[None, :] < horizon_left[:, None]).to(sequences.dtype)
+        valid = valid[:, None, :].expand(b, n, h).reshape(m, h).t()
+        weight = valid * self._discount[:h, None].to(sequences)
+        state = obs.to(sequences)[None, :, None, :].expand(p, b, n, obs.shape[-1]).reshape(p, m, obs.shape[-1])
+        sigma2 = model.aleatoric_variance.to(sequences)
+        ret_p = sequences.new_zeros(p, m)
+        cost = sequences.new_zeros(m)
+        int_discounted = sequences.new_zeros(m)
+        int_sum = sequences.new_zeros(m)
+        alive: Tensor | None = None
+        for t in range(int(horizon_left.max().clamp(1, h))):
+            action = raw[t].expand(p, m, a)
+            out = model.step(state, action, deterministic=deterministic, generator=generator)
+            step_cost = out.cost if cost_fn is None else cost_fn(state, action, out.next_obs)
+            step_cost = step_cost.clamp(0.0, cost_clip_max)
+            step_reward = out.reward
+            if alive is not None:
+                step_cost, step_reward = step_cost * alive, step_reward * alive
+            cost += valid[t] * pessimistic_cost(step_cost, self.cost_pessimism, self.pessimism)
+            ret_p += weight[t] * step_reward
+            # Epistemic variance: spread across particles of the predicted mean Δs (standardised), OPAX/ActSafe bonus.
+            deviation = out.next_obs_mean_normalized - out.next_obs_mean_normalized.mean(dim=0)
+            r_int = intrinsic_reward(deviation.square().mean(dim=0), sigma2, self.exploration_scale)
+            if alive is not None:
+                r_int = r_int * alive.mean(dim=0)
+            if termination_fn is not None:
+                terminated = termination_fn(state, action, out.next_obs).to(sequences.dtype).reshape(p, m)
+                alive = (1.0 - terminated) if alive is None else alive * (1.0 - terminated)
+            int_discounted += weight[t] * r_int
+            int_sum += valid[t] * r_int
+            state = out.next_obs
+        ret = ret_p.mean(dim=0)
+        if mode == "expansion":
+            objective = int_discounted
+        elif self.reward_optimism != 0.0:
+            objective = ret + self.reward_optimism * ret_p.std(dim=0, correction=0)
+        else:
+            objective = ret
+        epistemic = int_sum / valid.sum(dim=0).clamp_min(1.0)
+        return Scores(*(s.reshape(b, n) for s in (objective, cost, ret, epistemic)))
+
+    @staticmethod
+    def rank(scores: Scores, feasible: Tensor) -> Tensor:
+        """
+        Order candidates: feasible ones by decreasing J, then infeasible ones by increasing C.
+
+        :param scores: candidate scores ``[B, N]``
+        :param feasible: ``[B, N]`` bool
+        :return: ``[B, N]`` candidate indices, best first
+        """
+        within_group = torch.where(feasible, -scores.objective, scores.cost).argsort(dim=1, stable=True)
+        group = (~feasible).gather(1, within_group).to(torch.int8)
+        return within_group.gather(1, group.argsort(dim=1, stable=True))
+
+    @torch.no_grad()
+    def plan(
+        self,
+        model: DynamicsModel,
+        obs: Tensor,
+        *,
+        budget: Tensor | float,
+        horizon_left: Tensor,
+        mode: str,
+        action_low: Tensor,
+        action_high: Tensor,
+        cost_fn: CostFn | None = None,
+        termination_fn: TerminationFn | None = None,
+        cost_clip_max: float = 1.0,
+        warm_start: Tensor | None = None,
+        deterministic: bool = False,
+        generator: torch.Generator | None = None,
+    ) -> PlanResult:
+        """
+        Plan one action per env.
+
+        Execution rule (safety first): the re-scored elite mean if it is feasible; otherwise the best feasible candidate
+        seen in any iteration; if none is feasible, the minimum-C sequence (ties broken by J).
+
+        :param model: dynamics model with the ``step`` interface (raw units)
+        :param obs: ``[B, obs_dim]`` raw observations
+        :param budget: ``[B]`` horizon budget d_H (already including the cost tolerance)
+        :param horizon_left: ``[B]`` long, H' = min(H, T - t)
+        :param mode: ``"expansion"`` (maximise the intrinsic reward) or ``"exploitation"`` (maximise the reward)
+        :param action_low: ``[A]`` raw action lower bound (sequences in [-1, 1] are rescaled linearly)
+        :param action_high: ``[A]`` raw action upper bound
+        :param cost_fn: known vectorised ``cost_fn(obs, action, next_obs)`` on raw ``[P, M, ...]`` tensors (raw actions),
+            or ``None`` for the model's learned cost
+        :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool [P, M]`` (see :meth:`evaluate`),
+            or ``None`` to ignore termination
+        :param cost_clip_max: predicted costs are clipped to ``[0, cost_clip_max]``
+        :param warm_start: ``[B, H, A]`` initial mean (the previous plan, already shifted), or ``None`` for zeros
+        :param deterministic: no aleatoric sampling in the model (the caller reseeds ``generator`` for repeatability)
+        :param generator: RNG of the sampling noise and of the model's samples
+        :return: the executed action, its sequence and per-env statistics
+        """
+        if mode not in _MODES:
+            raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
+        obs = obs.to(device=self.device, dtype=torch.float32)
+        b, h, a = obs.shape[0], self.horizon, self.action_dim
+        budget_t = torch.as_tensor(budget, dtype=torch.float32, device=self.device).expand(b)
+        horizon_left = torch.as_tensor(horizon_left, device=self.device).long().expand(b).clamp(1, h)
+        action_low = torch.as_tensor(action_low, dtype=torch.float32, device=self.device)
+        action_high = torch.as_tensor(action_high, dtype=torch.float32, device=self.device)
+        rollout = dict(
+            model=model,
+            obs=obs,
+            horizon_left=horizon_left,
+            mode=mode,
+            action_low=action_low,
+            action_high=action_high,
+            cost_fn=cost_fn,
+            termination_fn=termination_fn,
+            cost_clip_max=cost_clip_max,
+            deterministic=deterministic,
+            generator=generator,
+        )
+
+        if warm_start is None:
+            mean = obs.new_zeros(b, h, a)
+        else:
+            mean = warm_start.to(obs).clamp(-1.0, 1.0)
+        std = torch.full_like(mean, self.initial_std)
+        kept: Tensor | None = None
+        inf = torch.full((b,), math.inf, device=self.device)
+        best_feasible_seq = torch.zeros_like(mean)
+        best_feasible = Scores(-inf, inf, inf.new_zeros(b), inf.new_zeros(b))
+        min_cost_seq = torch.zeros_like(mean)
+        min_cost = Scores(-inf, inf, inf.new_zeros(b), inf.new_zeros(b))
+        feasible_fraction = inf.new_zeros(b)
+
+        for _ in range(self.iterations):
+            candidates = (mean[:, None] + std[:, None] * self.colored_noise(b, self.population, generator=generator)).clamp(
+                -1.0, 1.0
+            )
+            if kept is not None:
+                candidates = torch.cat((candidates, kept), dim=1)
+            scores = self.evaluate(sequences=candidates, **rollout)
+            feasible = scores.cost <= budget_t[:, None]
+            feasible_fraction = feasible.float().mean(dim=1)
+
+            elites = _gather_sequences(candidates, self.rank(scores, feasible)[:, : self.n_elites])
+            elite_std, elite_mean = torch.std_mean(elites, dim=1, correction=0)
+            # iCEM momentum alpha (Pinneri et al. 2020): mu <- alpha mu + (1 - alpha) mu_elites, the same for std.
+            mean = self.momentum * mean + (1.0 - self.momentum) * elite_mean
+            std = (self.momentum * std + (1.0 - self.momentum) * elite_std).clamp_min(self.min_std)
+            kept = elites[:, : self.n_keep] if self.n_keep > 0 else None
+
+            best_feasible_seq, best_feasible = self._keep_best_feasible(
+                best_feasible_seq, best_feasible, candidates, scores, feasible
+            )
+            min_cost_seq, min_cost = self._keep_min_cost(min_cost_seq, min_cost, candidates, scores)
+
+        mean_seq = mean.clamp(-1.0, 1.0)[:, None]
+        mean_scores = self.evaluate(sequences=mean_seq, **rollout)
+        mean_feasible = mean_scores.cost[:, 0] <= budget_t
+        min_cost_seq, min_cost = self._keep_min_cost(min_cost_seq, min_cost, mean_seq, mean_scores)
+        found_feasible = torch.isfinite(best_feasible.cost)
+
+        mean_scores = Scores(*(s[:, 0] for s in mean_scores))
+        fallback_seq = _select(found_feasible, best_feasible_seq, min_cost_seq)
+        fallback = Scores(*(_select(found_feasible, x, y) for x, y in zip(best_feasible, min_cost, strict=True)))
+        chosen_seq = _select(mean_feasible, mean_seq[:, 0], fallback_seq)
+        chosen = Scores(*(_select(mean_feasible, x, y) for x, y in zip(mean_scores, fallback, strict=True)))
+        return PlanResult(
+            action=chosen_seq[:, 0].clone(),
+            plan=chosen_seq,
+            feasible_fraction=feasible_fraction,
+            predicted_cost=chosen.cost,
+            predicted_return=chosen.ret,
+            epistemic=chosen.epistemic,
+            executed_feasible=mean_feasible | found_feasible,
+            mean_feasible=mean_feasible,
+        )
+
+    @staticmethod
+    def _keep_best_feasible(
+        best_seq: Tensor, best: Scores, candidates: Tensor, scores: Scores, feasible: Tensor
+    ) -> tuple[Tensor, Scores]:
+        objective = torch.where(feasible, scores.objective, -math.inf)
+        value, idx = objective.max(dim=1)
+        take = feasible.any(dim=1) & (value > best.objective)
+        new = _gather_scores(scores, idx)
+        seq = _gather_sequences(candidates, idx[:, None])[:, 0]
+        return _select(take, seq, best_seq), Scores(*(_select(take, x, y) for x, y in zip(new, best, strict=True)))
+
+    @staticmethod
+    def _keep_min_cost(best_seq: Tensor, best: Scores, candidates: Tensor, scores: Scores) -> tuple[Tensor, Scores]:
+        lowest = scores.cost.min(dim=1, keepdim=True).values
+        idx = torch.where(scores.cost == lowest, scores.objective, -math.inf).argmax(dim=1)
+        new = _gather_scores(scores, idx)
+        take = new.cost < best.cost
+        seq = _gather_sequences(candidates, idx[:, None])[:, 0]
+        return _select(take, seq, best_seq), Scores(*(_select(take, x, y) for x, y in zip(new, best, strict=True)))

@@ -1,0 +1,64 @@
+"""Scoring pieces of the constrained planner: intrinsic reward, pessimistic cost and the per-horizon cost budget."""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+
+def intrinsic_reward(epistemic_variance: Tensor, aleatoric_variance: Tensor, scale: float = 1.0) -> Tensor:
+    """
+    Information-gain bonus of OPAX (Sukhija et al. 2024) and ActSafe (As et al. 2025).
+
+    ``r_int = scale * 0.5 * sum_d log(1 + σ²_epi,d / σ²_d)``, with σ²_d a per-dimension constant (clamped at 1e-6).
+
+    :param epistemic_variance: ``[..., D]`` variance across particles of the predicted means (standardised)
+    :param aleatoric_variance: ``[D]`` mean aleatoric variance on the training data (standardised)
+    :param scale: ``exploration_scale``
+    :return: ``[...]``
+    """
+    return 0.5 * scale * torch.log1p(epistemic_variance / aleatoric_variance.clamp_min(1e-6)).sum(dim=-1)
+
+
+def pessimistic_cost(costs: Tensor, kappa: float, mode: str = "mean_std") -> Tensor:
+    """
+    Pessimistic per-step cost over the particle dimension 0.
+
+    ``"mean_std"``: ``ĉ_pess = mean_p ĉ + κ std_p ĉ`` (population std, so one particle gives its own cost);
+    ``"max"``: ``ĉ_pess = max_p ĉ`` (the RCE rule, Liu et al. 2020).
+
+    :param costs: ``[P, ...]`` per-particle costs
+    :param kappa: ``cost_pessimism`` κ (unused for ``"max"``)
+    :param mode: ``"mean_std"`` or ``"max"``
+    :return: ``[...]``
+    """
+    if mode == "mean_std":
+        if kappa == 0.0:
+            return costs.mean(dim=0)
+        std, mean = torch.std_mean(costs, dim=0, correction=0)
+        return mean + kappa * std
+    if mode == "max":
+        return costs.amax(dim=0)
+    raise ValueError(f"Unknown pessimism mode {mode!r}; use 'mean_std' or 'max'")
+
+
+def horizon_budget(
+    cost_limit: float | Tensor, spent: Tensor, horizon_left: Tensor, steps_left: Tensor, cost_tolerance: float
+) -> Tensor:
+    """
+    Cost budget of one planning horizon (DESIGN §5).
+
+    ``d_H = max(0, d - spent) * H' / max(1, T - t) + cost_tolerance``: the remaining episode budget spread evenly over the
+    remaining steps, plus an absolute allowance (without it a hard constraint d = 0 makes every candidate infeasible).
+
+    :param cost_limit: per-episode budget d (scalar or ``[B]``)
+    :param spent: ``[B]`` cost incurred so far in the episode
+    :param horizon_left: ``[B]`` H' = min(H, T - t)
+    :param steps_left: ``[B]`` T - t
+    :param cost_tolerance: absolute per-horizon allowance
+    :return: ``[B]`` float budget
+    """
+    spent = spent.to(torch.get_default_dtype()) if not spent.is_floating_point() else spent
+    remaining = (torch.as_tensor(cost_limit, dtype=spent.dtype, device=spent.device) - spent).clamp_min(0.0)
+    share = horizon_left.to(spent.dtype) / steps_left.to(spent.dtype).clamp_min(1.0)
+    return remaining * share + cost_tolerance

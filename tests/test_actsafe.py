@@ -1,0 +1,217 @@
+"""ActSafe on SB3: smoke runs, save/load, determinism, callbacks, schedule and refusals (sb3-contrib style)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_actsafe import ActSafe
+from sb3_actsafe.common.costs import CostError
+from sb3_actsafe.common.evaluation import CostEvalCallback
+from sb3_actsafe.envs.safe_pendulum import cost_fn as pendulum_cost_fn
+
+SMALL = dict(
+    learning_starts=100,
+    exploration_steps=200,
+    train_freq=100,
+    batch_size=64,
+    horizon=5,
+    population=32,
+    iterations=2,
+    n_members=3,
+    model_epochs=3,
+    policy_kwargs={"net_arch": [32, 32]},
+)
+
+
+def small_model(env="SafePendulum-v0", **kwargs):
+    return ActSafe("MlpPolicy", env, **{**SMALL, **kwargs})
+
+
+@pytest.mark.parametrize("n_envs", [1, 2])
+@pytest.mark.parametrize("cost_model", ["known", "learned"])
+def test_run(n_envs, cost_model):
+    env = make_vec_env("SafePendulum-v0", n_envs=n_envs, seed=0)
+    model = small_model(env, cost_model=cost_model, seed=0)
+    model.learn(300)
+    assert model.num_timesteps >= 300
+    assert model.model_fitted
+    assert model.uses_known_cost == (cost_model == "known")
+    assert model.phase == 2
+    tracker = model.cost_tracker
+    assert tracker.episodes >= n_envs and tracker.cumulative_cost >= tracker.warmup_cumulative_cost
+    assert model.replay_buffer.costs.sum() == pytest.approx(tracker.cumulative_cost)
+
+
+def test_logger_keys(tmp_path):
+    from stable_baselines3.common.logger import configure
+
+    model = small_model(seed=0)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(400, log_interval=1)
+    import pandas as pd
+
+    progress = pd.read_csv(tmp_path / "progress.csv")
+    for key in [
+        "train/phase",
+        "plan/feasible_frac",
+        "plan/pred_cost",
+        "plan/pred_return",
+        "plan/epistemic",
+        "plan/infeasible_steps",
+        "rollout/ep_cost_mean",
+        "safety/cumulative_cost",
+        "safety/violating_episodes",
+        "safety/warmup_cumulative_cost",
+        "safety/warmup_violating_episodes",
+    ]:
+        assert key in progress.columns, key
+    assert set(progress["train/phase"].dropna()) <= {0, 1, 2}
+    assert progress["train/phase"].iloc[-1] == 2
+
+
+def test_save_load_equal_params_and_actions(tmp_path):
+    model = small_model(seed=1)
+    model.learn(200)
+    model.save(tmp_path / "actsafe.zip")
+    loaded = ActSafe.load(tmp_path / "actsafe.zip")  # no env
+    for (name, p1), (_, p2) in zip(model.policy.state_dict().items(), loaded.policy.state_dict().items()):
+        torch.testing.assert_close(p1, p2, msg=name)
+    assert loaded.cost_fn is pendulum_cost_fn and loaded.cost_limit == 0.0 and loaded.episode_length == 200
+    obs = np.array([[np.cos(0.5), np.sin(0.5), 1.0], [-1.0, 0.0, -2.0]], dtype=np.float32)
+    start = np.ones(2, dtype=bool)
+    a1, _ = model.predict(obs, episode_start=start, deterministic=True)
+    a2, _ = loaded.predict(obs, episode_start=start, deterministic=True)
+    np.testing.assert_allclose(a1, a2, atol=1e-5)
+    assert np.all(np.abs(a1) <= 2.0)
+    # continue training from the loaded model with an env
+    loaded.set_env(make_vec_env("SafePendulum-v0", n_envs=1))
+    loaded.learn(100, reset_num_timesteps=False)
+
+
+def test_save_replay_buffer_keeps_costs(tmp_path):
+    model = small_model(seed=0, learning_starts=250)
+    model.learn(200)
+    model.save_replay_buffer(tmp_path / "buffer.pkl")
+    other = small_model(seed=0)
+    other.load_replay_buffer(tmp_path / "buffer.pkl")
+    np.testing.assert_array_equal(other.replay_buffer.costs, model.replay_buffer.costs)
+    assert model.replay_buffer.costs.sum() == model.cost_tracker.cumulative_cost
+    assert not other.model_fitted
+
+
+def test_seeded_determinism():
+    actions = []
+    for _ in range(2):
+        model = small_model(seed=3)
+        model.learn(250)
+        obs = np.array([[1.0, 0.0, 0.0]], dtype=np.float32)
+        actions.append(model.predict(obs, deterministic=True)[0])
+        actions.append(model.replay_buffer.actions[:250].copy())
+    np.testing.assert_array_equal(actions[0], actions[2])
+    np.testing.assert_array_equal(actions[1], actions[3])
+
+
+def test_callbacks(tmp_path):
+    eval_env = make_vec_env("SafePendulum-v0", n_envs=1, seed=5)
+    callbacks = [
+        EvalCallback(eval_env, eval_freq=150, n_eval_episodes=1),
+        CheckpointCallback(save_freq=150, save_path=str(tmp_path / "ckpt")),
+        CostEvalCallback(make_vec_env("SafePendulum-v0", n_envs=1, seed=6), eval_freq=150, n_eval_episodes=1),
+    ]
+    model = small_model(seed=0, horizon=3, population=16, iterations=1)
+    model.learn(300, callback=callbacks, progress_bar=True)
+    assert callbacks[0].last_mean_reward < 0
+    assert list((tmp_path / "ckpt").glob("*.zip"))
+    assert np.isfinite(callbacks[2].last_mean_cost)
+
+
+def test_resumed_learn_keeps_phase():
+    model = small_model(seed=0, learning_starts=150, exploration_steps=250)
+    model.learn(200)
+    assert model.phase == 1
+    model.learn(100, reset_num_timesteps=False)
+    assert model.num_timesteps == 300 and model.phase == 2
+    assert model.cost_tracker.episodes == 1
+
+
+@pytest.mark.parametrize("warmup", ["zero", "policy"])
+def test_warmup_options(warmup):
+    class Constant:
+        def predict(self, obs, deterministic=False):
+            return np.full((len(obs), 1), 0.5), None
+
+    model = small_model(seed=0, warmup=Constant() if warmup == "policy" else "zero")
+    model.learn(100)
+    expected = 0.0 if warmup == "zero" else 0.25  # buffer actions live in [-1, 1]; the box is [-2, 2]
+    np.testing.assert_allclose(model.replay_buffer.actions[:100], expected)
+
+
+def test_cost_limit_from_registration_and_budget_lines():
+    model = small_model()
+    assert model.cost_limit == 0.0 and model.episode_length == 200 and model.cost_upper == 1.0
+    cartpole = make_vec_env(
+        "SafeCartpoleSwingup-v0", n_envs=1, wrapper_class=lambda e: __import__("sb3_actsafe").ActionRepeat(e, 8)
+    )
+    model = ActSafe("MlpPolicy", cartpole, **SMALL)
+    assert model.cost_limit == 100.0 and model.episode_length == 125
+
+
+class NoCostEnv(gym.Env):
+    observation_space = gym.spaces.Box(-1, 1, (2,), np.float32)
+    action_space = gym.spaces.Box(-1, 1, (1,), np.float32)
+
+    def reset(self, seed=None, options=None):
+        return np.zeros(2, np.float32), {}
+
+    def step(self, action):
+        return np.zeros(2, np.float32), 0.0, False, False, {"other": 1}
+
+
+class DictObsEnv(NoCostEnv):
+    observation_space = gym.spaces.Dict({"position": gym.spaces.Box(-1, 1, (2,), np.float32)})
+
+
+def test_refusals():
+    with pytest.raises(ValueError, match="optimize_memory_usage"):
+        small_model(optimize_memory_usage=True)
+    unbounded = gym.make("SafePendulum-v0")
+    unbounded.action_space = gym.spaces.Box(-np.inf, np.inf, (1,), np.float32)
+    with pytest.raises(ValueError, match="bounded action space"):
+        small_model(unbounded)
+    with pytest.raises(ValueError, match="flat Box observation"):
+        small_model(DictObsEnv(), cost_limit=1.0, episode_length=10)
+    with pytest.raises(AssertionError):
+        small_model(gym.make("CartPole-v1"), cost_limit=1.0)  # Discrete actions: SB3's own check
+    with pytest.raises(ValueError, match="VecNormalize"):
+        small_model(VecNormalize(make_vec_env("SafePendulum-v0", n_envs=1)))
+    small_model(VecNormalize(make_vec_env("SafePendulum-v0", n_envs=1)), cost_model="learned")
+    with pytest.raises(ValueError, match="cost_limit=None"):
+        small_model(NoCostEnv(), episode_length=10)
+    with pytest.raises(ValueError, match="episode_length"):
+        small_model(NoCostEnv(), cost_limit=1.0)
+    with pytest.raises(ValueError, match=r"cost_model=.known. needs a cost function"):
+        small_model(NoCostEnv(), cost_limit=1.0, episode_length=10, cost_model="known")
+    with pytest.raises(ValueError, match="cost_model"):
+        small_model(cost_model="magic")
+    model = small_model(NoCostEnv(), cost_limit=1.0, episode_length=10, learning_starts=5)
+    with pytest.raises(CostError, match="no cost.*'cost'.*env index 0.*'other'"):
+        model.learn(10)
+    assert model.num_timesteps == 1
+
+
+def test_predict_without_spent_uses_fixed_share():
+    model = small_model(cost_limit=4.0)
+    state = model.policy.new_state(1, track_spent=False)
+    state.t[:] = 195
+    budget, horizon_left = model.policy.budget(state)
+    assert horizon_left.item() == 5
+    assert budget.item() == pytest.approx(4.0 * 5 / 200 + 0.1)
+    state = model.policy.new_state(1, track_spent=True)
+    state.t[:] = 195
+    state.spent[:] = 3.0
+    budget, _ = model.policy.budget(state)
+    assert budget.item() == pytest.approx(1.0 * 5 / 5 + 0.1)
