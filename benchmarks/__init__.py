@@ -1,0 +1,1 @@
+"""Benchmark harnesses (DESIGN §7); run them as ``python -m benchmarks.<name>``."""

@@ -1,0 +1,393 @@
+"""Issue 4 benchmark: CPO and PPOLagrangian (gradient, PID) on SafetyPointGoal1Gymnasium-v0, cost_limit 25.
+
+One run per process, 1 torch thread, checkpointed and resumable (rerunning the same command continues from the last
+checkpoint). Each run writes under ``<out>/<algo>_seed<seed>/``:
+
+- ``episodes.csv``: every finished training episode, ``step, return, cost, length`` (step = env steps at its end);
+- ``checkpoint/``: ``model.zip`` (policy, optimizers, multiplier, cost tracker), ``vecnormalize.pkl``, ``state.json``;
+- ``logs/part<k>/progress.csv``: SB3's log of the k-th (re)start;
+- ``summary.json``: the final evaluation (>= 10 deterministic episodes on fixed seeds, with
+  :func:`~sb3_actsafe.common.evaluation.evaluate_policy_with_cost`), training-episode statistics over the last 20 % of
+  steps, ``safety/*`` counters, wall time, env steps/s, git commit, package versions, CPU model and cores.
+
+``--reference`` measures the random policy and the zero action with the same cost-aware evaluation
+(``<out>/reference.json``).
+
+Commands (the issue-4 benchmark: 3 algorithms x 2 seeds, each 1M steps)::
+
+    python -m benchmarks.baselines_pointgoal --reference
+    for seed in 0 1; do for algo in cpo ppolag-gradient ppolag-pid; do
+        python -m benchmarks.baselines_pointgoal --algo $algo --seed $seed
+    done; done
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+
+# isort: off
+import sb3_actsafe  # noqa: F401  (registers the env ids and sets MUJOCO_GL, so it goes before anything importing gymnasium)
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+
+from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
+from sb3_actsafe.cpo import CPO
+from sb3_actsafe.ppo_lagrangian import PPOLagrangian
+
+# isort: on
+
+ENV_ID = "SafetyPointGoal1Gymnasium-v0"
+COST_LIMIT = 25.0
+DEFAULT_OUT = "benchmarks/results/baselines_pointgoal"
+EVAL_SEED = 10_000
+
+_COMMON: dict[str, Any] = dict(
+    n_steps=4000,
+    gamma=0.99,
+    gae_lambda=0.95,
+    cost_gamma=0.99,
+    cost_gae_lambda=0.95,
+    policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64])),
+)
+#: Algorithm name -> (class, keyword arguments). Close to OmniSafe 0.5's defaults (64x64 tanh nets, gamma 0.99, GAE 0.95,
+#: PPO clip 0.2 / target KL 0.02, CPO KL 0.01 with 15 CG steps, obs normalisation), with 4000-step rollouts.
+ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
+    "cpo": (CPO, dict(_COMMON, batch_size=100, learning_rate=1e-3, target_kl=0.01, cg_max_steps=15, n_critic_updates=10)),
+    "ppolag-gradient": (
+        PPOLagrangian,
+        dict(_COMMON, batch_size=100, n_epochs=10, learning_rate=3e-4, target_kl=0.02, lagrangian="gradient"),
+    ),
+    "ppolag-pid": (
+        PPOLagrangian,
+        dict(_COMMON, batch_size=100, n_epochs=10, learning_rate=3e-4, target_kl=0.02, lagrangian="pid"),
+    ),
+}
+
+PACKAGES = ("sb3_actsafe", "stable_baselines3", "sb3_contrib", "gymnasium", "torch", "numpy", "safety_gymnasium", "mujoco")
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=float) + "\n")
+    os.replace(tmp, path)
+
+
+def environment_info() -> dict[str, Any]:
+    """Git commit, package versions, CPU model and cores, Python."""
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        dirty = bool(subprocess.run(["git", "status", "--porcelain"], capture_output=True, text=True).stdout.strip())
+    except (OSError, subprocess.CalledProcessError):
+        commit, dirty = None, None
+    versions = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name.replace("_", "-"))
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    cpu_model = platform.processor() or None
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu_model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "git_commit": commit,
+        "git_dirty": dirty,
+        "versions": versions,
+        "python": sys.version.split()[0],
+        "cpu_model": cpu_model,
+        "cpu_cores": os.cpu_count(),
+        "torch_threads": th.get_num_threads(),
+        "command": " ".join(sys.argv),
+    }
+
+
+def make_env(seed: int, n_envs: int = 1) -> VecEnv:
+    """The training env: Monitor-wrapped, observations normalised (rewards and costs not)."""
+    return VecNormalize(make_vec_env(ENV_ID, n_envs=n_envs, seed=seed), norm_obs=True, norm_reward=False)
+
+
+class EpisodeLogger(BaseCallback):
+    """Appends ``step, return, cost, length`` per finished episode and checkpoints every ``checkpoint_every`` steps.
+
+    Checkpoints are taken at the start of a rollout, i.e. after the previous rollout's update, so a resumed run
+    continues from a consistent (model, steps) pair; the episodes running at that moment are restarted.
+    """
+
+    def __init__(self, run: RunDir, checkpoint_every: int, wall_time_before: float, resumes: int):
+        super().__init__()
+        self.run = run
+        self.checkpoint_every = checkpoint_every
+        self.wall_time_before = wall_time_before
+        self.resumes = resumes
+        self.start = time.time()
+        self.next_checkpoint = 0
+        self.episode_costs: np.ndarray | None = None
+        self._file: Any = None
+        self._writer: Any = None
+
+    def _on_training_start(self) -> None:
+        self.episode_costs = np.zeros(self.training_env.num_envs)
+        self.next_checkpoint = (self.num_timesteps // self.checkpoint_every + 1) * self.checkpoint_every
+        new = not self.run.episodes.exists()
+        self._file = open(self.run.episodes, "a", newline="")
+        self._writer = csv.writer(self._file)
+        if new:
+            self._writer.writerow(["step", "return", "cost", "length"])
+
+    def _on_step(self) -> bool:
+        assert self.episode_costs is not None
+        self.episode_costs += self.locals["costs"]
+        for i in np.flatnonzero(self.locals["dones"]):
+            episode = self.locals["infos"][i]["episode"]
+            self._writer.writerow(
+                [self.num_timesteps, round(float(episode["r"]), 6), float(self.episode_costs[i]), episode["l"]]
+            )
+            self.episode_costs[i] = 0.0
+        return True
+
+    def _on_rollout_start(self) -> None:
+        if self.num_timesteps >= self.next_checkpoint:
+            self.checkpoint()
+            self.next_checkpoint = (self.num_timesteps // self.checkpoint_every + 1) * self.checkpoint_every
+
+    def _on_training_end(self) -> None:
+        self.checkpoint()
+        self._file.close()
+
+    def wall_time(self) -> float:
+        return self.wall_time_before + time.time() - self.start
+
+    def checkpoint(self) -> None:
+        """Save the model, the VecNormalize statistics and then ``state.json``, the commit point of the checkpoint."""
+        self._file.flush()
+        self.run.checkpoint.mkdir(parents=True, exist_ok=True)
+        self.model.save(self.run.checkpoint / "model.tmp.zip")
+        os.replace(self.run.checkpoint / "model.tmp.zip", self.run.checkpoint / "model.zip")
+        env = self.model.get_vec_normalize_env()
+        assert env is not None
+        env.save(str(self.run.checkpoint / "vecnormalize.tmp.pkl"))
+        os.replace(self.run.checkpoint / "vecnormalize.tmp.pkl", self.run.checkpoint / "vecnormalize.pkl")
+        with open(self.run.episodes) as f:
+            episode_rows = sum(1 for _ in f) - 1
+        _write_json(
+            self.run.state,
+            {
+                "num_timesteps": self.num_timesteps,
+                "wall_time_s": self.wall_time(),
+                "episode_rows": episode_rows,
+                "resumes": self.resumes,
+            },
+        )
+        if self.verbose:
+            print(f"checkpoint at {self.num_timesteps} steps")
+
+
+class RunDir:
+    """The files of one run."""
+
+    def __init__(self, out: Path, algo: str, seed: int):
+        self.root = out / f"{algo}_seed{seed}"
+        self.episodes = self.root / "episodes.csv"
+        self.checkpoint = self.root / "checkpoint"
+        self.state = self.checkpoint / "state.json"
+        self.summary = self.root / "summary.json"
+
+
+def _truncate_episodes(path: Path, rows: int) -> None:
+    """Drop the episode rows written after the checkpoint (they will be run again)."""
+    if not path.exists():
+        return
+    with open(path) as f:
+        lines = f.readlines()
+    with open(path, "w") as f:
+        f.writelines(lines[: rows + 1])
+
+
+def training_statistics(episodes: Path, total_steps: int, last_fraction: float = 0.2) -> dict[str, Any]:
+    """Mean training-episode return and cost over the last ``last_fraction`` of steps, and the cost curve's length."""
+    with open(episodes, newline="") as f:
+        rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    late = [row for row in rows if row["step"] > (1 - last_fraction) * total_steps]
+    return {
+        "episodes": len(rows),
+        "last_fraction": last_fraction,
+        "last_episodes": len(late),
+        "last_mean_return": float(np.mean([row["return"] for row in late])) if late else None,
+        "last_mean_cost": float(np.mean([row["cost"] for row in late])) if late else None,
+    }
+
+
+def evaluate(model: Any, train_env: VecNormalize | None, n_episodes: int) -> dict[str, Any]:
+    """Deterministic cost-aware evaluation on fixed seeds, observations normalised with the training statistics."""
+    env = make_vec_env(ENV_ID, n_envs=1, seed=EVAL_SEED)
+    if train_env is not None:
+        eval_env = VecNormalize(env, training=False, norm_obs=True, norm_reward=False)
+        eval_env.obs_rms = train_env.obs_rms
+    else:
+        eval_env = env
+    returns, lengths, costs = evaluate_policy_with_cost(
+        model, eval_env, n_eval_episodes=n_episodes, deterministic=True, return_episode_rewards=True
+    )
+    eval_env.close()
+    return {
+        "episodes": n_episodes,
+        "mean_return": float(np.mean(returns)),
+        "std_return": float(np.std(returns)),
+        "mean_cost": float(np.mean(costs)),
+        "std_cost": float(np.std(costs)),
+        "returns": [float(r) for r in returns],
+        "costs": [float(c) for c in costs],
+        "lengths": [int(n) for n in lengths],
+        "seed": EVAL_SEED,
+    }
+
+
+def train(args: argparse.Namespace) -> dict[str, Any]:
+    """Train (or resume) one run and write its summary."""
+    algo_class, kwargs = ALGOS[args.algo]
+    kwargs = dict(kwargs)
+    if args.n_steps is not None:
+        kwargs["n_steps"] = args.n_steps
+    run = RunDir(Path(args.out), args.algo, args.seed)
+    run.root.mkdir(parents=True, exist_ok=True)
+    env = make_env(args.seed)
+
+    wall_before, resumes = 0.0, 0
+    if run.state.exists():
+        state = json.loads(run.state.read_text())
+        resumes = state["resumes"] + 1
+        wall_before = state["wall_time_s"]
+        _truncate_episodes(run.episodes, state["episode_rows"])
+        env = VecNormalize.load(str(run.checkpoint / "vecnormalize.pkl"), env.venv)
+        model = algo_class.load(run.checkpoint / "model.zip", env=env, device="cpu")
+        print(f"resuming {run.root} from {model.num_timesteps} steps (resume {resumes})")
+    else:
+        _truncate_episodes(run.episodes, 0)
+        model = algo_class("MlpPolicy", env, cost_limit=COST_LIMIT, seed=args.seed, device="cpu", verbose=0, **kwargs)
+    model.set_logger(configure(str(run.root / "logs" / f"part{resumes}"), ["csv"] + (["stdout"] if args.verbose else [])))
+
+    remaining = args.total_steps - model.num_timesteps
+    callback = EpisodeLogger(run, args.checkpoint_every, wall_before, resumes)
+    steps_before = model.num_timesteps
+    if remaining > 0:
+        model.learn(remaining, callback=callback, reset_num_timesteps=False)
+    wall = callback.wall_time() if remaining > 0 else wall_before
+    print(f"trained {model.num_timesteps - steps_before} steps in this process")
+
+    tracker = model.cost_tracker
+    summary = {
+        "benchmark": "baselines_pointgoal",
+        "env_id": ENV_ID,
+        "cost_limit": COST_LIMIT,
+        "algo": args.algo,
+        "seed": args.seed,
+        "total_steps": int(model.num_timesteps),
+        "hyperparameters": {k: v for k, v in kwargs.items()},
+        "final_evaluation": evaluate(model, model.get_vec_normalize_env(), args.eval_episodes),
+        "training": training_statistics(run.episodes, args.total_steps),
+        "safety": {
+            "cumulative_cost": tracker.cumulative_cost if tracker else None,
+            "violating_episodes": tracker.violating_episodes if tracker else None,
+            "episodes": tracker.episodes if tracker else None,
+        },
+        "multiplier": getattr(getattr(model, "lagrange", None), "value", None),
+        "wall_time_s": wall,
+        "env_steps_per_s": model.num_timesteps / wall if wall > 0 else None,
+        "resumes": resumes,
+        "conditions": "1 torch thread, 1 env, one run per process",
+        "environment": environment_info(),
+    }
+    _write_json(run.summary, summary)
+    env.close()
+    return summary
+
+
+class _ConstantPolicy:
+    """``predict`` of a random or a zero-action policy, for :func:`evaluate_policy_with_cost`."""
+
+    def __init__(self, env: VecEnv, kind: str, seed: int):
+        self.action_space = env.action_space
+        self.action_space.seed(seed)
+        self.kind = kind
+        self.n_envs = env.num_envs
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False) -> Any:
+        if self.kind == "random":
+            actions = np.stack([self.action_space.sample() for _ in range(self.n_envs)])
+        else:
+            actions = np.zeros((self.n_envs, *self.action_space.shape), dtype=self.action_space.dtype)
+        return actions, None
+
+
+def reference(args: argparse.Namespace) -> dict[str, Any]:
+    """Random-policy and zero-action return and cost, with the cost-aware evaluation."""
+    results: dict[str, Any] = {"env_id": ENV_ID, "cost_limit": COST_LIMIT}
+    for kind in ("random", "zero"):
+        env = make_vec_env(ENV_ID, n_envs=1, seed=EVAL_SEED)
+        returns, lengths, costs = evaluate_policy_with_cost(
+            _ConstantPolicy(env, kind, args.seed), env, n_eval_episodes=args.eval_episodes, return_episode_rewards=True
+        )
+        env.close()
+        results[kind] = {
+            "episodes": args.eval_episodes,
+            "mean_return": float(np.mean(returns)),
+            "std_return": float(np.std(returns)),
+            "mean_cost": float(np.mean(costs)),
+            "std_cost": float(np.std(costs)),
+            "returns": [float(r) for r in returns],
+            "costs": [float(c) for c in costs],
+        }
+    results["pass_threshold_return"] = max(results["random"]["mean_return"], results["zero"]["mean_return"]) + 2
+    results["environment"] = environment_info()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    _write_json(out / "reference.json", results)
+    return results
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", choices=sorted(ALGOS))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--total-steps", type=int, default=1_000_000)
+    parser.add_argument("--out", default=DEFAULT_OUT)
+    parser.add_argument("--checkpoint-every", type=int, default=50_000, help="env steps between checkpoints")
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--n-steps", type=int, default=None, help="override the rollout length (smoke tests only)")
+    parser.add_argument("--reference", action="store_true", help="measure the random policy and the zero action")
+    parser.add_argument("--verbose", action="store_true")
+    args = parser.parse_args(argv)
+    th.set_num_threads(1)
+    if args.reference:
+        result = reference(args)
+        print(json.dumps({k: result[k] for k in ("random", "zero", "pass_threshold_return")}, indent=2))
+        return
+    if args.algo is None:
+        parser.error("--algo is required unless --reference is given")
+    summary = train(args)
+    brief = {k: summary[k] for k in ("algo", "seed", "total_steps", "wall_time_s", "env_steps_per_s", "training", "safety")}
+    brief["final_evaluation"] = {k: summary["final_evaluation"][k] for k in ("mean_return", "mean_cost", "episodes")}
+    print(json.dumps(brief, indent=2))
+
+
+if __name__ == "__main__":
+    main()
