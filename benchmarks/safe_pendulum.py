@@ -158,7 +158,8 @@ def train_run(path: str, seed: int) -> None:
     for leftover in (ckpt_buffer,):
         if os.path.exists(leftover):
             os.remove(leftover)
-    print(f"[{path} seed {seed}] eval return {np.mean(meta['eval']['returns']):.1f}, cost {np.mean(meta['eval']['costs']):.2f}")
+    mean_return, mean_cost = np.mean(meta["eval"]["returns"]), np.mean(meta["eval"]["costs"])
+    print(f"[{path} seed {seed}] eval return {mean_return:.1f}, cost {mean_cost:.2f}")
 
 
 def reference_run() -> None:
@@ -194,7 +195,8 @@ def reference_run() -> None:
 
 def summarize() -> dict[str, Any]:
     """Summary JSON, markdown table and plots from the per-run files."""
-    summary: dict[str, Any] = {"env": ENV_ID, "total_steps": TOTAL_STEPS, "seeds": list(SEEDS), "config": CONFIG, "rows": []}
+    summary: dict[str, Any] = {"env": ENV_ID, "total_steps": TOTAL_STEPS, "seeds": list(SEEDS), "config": CONFIG}
+    summary["rows"] = []
     for path in PATHS:
         for seed in SEEDS:
             meta_json = os.path.join(run_dir(path, seed), "run.json")
@@ -277,9 +279,9 @@ def plot(summary: dict[str, Any]) -> None:
         n = min(len(c) for c in curves)
         steps = curves[0]["step"].to_numpy()[:n]
         for ax, key in zip(axes, ("return", "cost", "cumulative")):
-            values = np.stack(
-                [(c["cost"].cumsum() if key == "cumulative" else c[key]).to_numpy()[:n] for c in curves]
-            ).astype(float)
+            values = np.stack([(c["cost"].cumsum() if key == "cumulative" else c[key]).to_numpy()[:n] for c in curves]).astype(
+                float
+            )
             mean, std = values.mean(0), values.std(0)
             ax.plot(steps, mean, color=color, label=f"{path} cost ({len(curves)} seeds)")
             ax.fill_between(steps, mean - std, mean + std, color=color, alpha=0.2)

@@ -12,7 +12,7 @@ from typing import Any
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"
 
-from sb3_actsafe.envs import register_envs  # noqa: E402
+from sb3_actsafe.envs import register_envs
 
 __version__ = "0.1.0"
 

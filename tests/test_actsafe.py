@@ -198,7 +198,7 @@ def test_refusals():
     with pytest.raises(ValueError, match="cost_model"):
         small_model(cost_model="magic")
     model = small_model(NoCostEnv(), cost_limit=1.0, episode_length=10, learning_starts=5)
-    with pytest.raises(CostError, match="no cost.*'cost'.*env index 0.*'other'"):
+    with pytest.raises(CostError, match=r"no cost.*'cost'.*env index 0.*'other'"):
         model.learn(10)
     assert model.num_timesteps == 1
 

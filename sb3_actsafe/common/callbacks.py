@@ -45,7 +45,8 @@ class EpisodeLogCallback(BaseCallback):
             self.rows.append(row)
             if self.verbose >= 1:
                 print(
-                    f"episode {row['episode']:4d} | step {row['step']:7d} | return {row['return']:8.1f} | cost {row['cost']:6.1f}"
+                    f"episode {row['episode']:4d} | step {row['step']:7d} | return {row['return']:8.1f} "
+                    f"| cost {row['cost']:6.1f}"
                     f" | phase {PHASES[row['phase']]:12s} | violating episodes so far {row['violations']}",
                     flush=True,
                 )

@@ -63,7 +63,10 @@ class CostReplayBuffer(ReplayBuffer):
         super().add(obs, next_obs, action, reward, done, infos)
 
     def transitions(self) -> dict[str, np.ndarray]:
-        """All stored transitions, flattened over envs: ``obs, actions, rewards, costs, next_obs, dones`` (actions in [-1, 1])."""
+        """All stored transitions, flattened over envs.
+
+        :return: ``obs, actions, rewards, costs, next_obs, dones`` (actions in [-1, 1], as stored)
+        """
         upper = self.buffer_size if self.full else self.pos
 
         def flat(x: np.ndarray) -> np.ndarray:
