@@ -31,7 +31,8 @@ SEEDS = (0, 1, 2)
 PATHS = ("known", "learned")
 N_EVAL = 10
 EVAL_SEED = 10_000
-# The planner of the calibration run quoted in the issue (2x128 members, N=256, H=15, I=3), kappa = 1.
+# The planner of the calibration run quoted in the issue (2x128 members, N=256, H=15, I=3), kappa = 1; the default
+# Bernoulli cost head, which needs more epochs than the dynamics to become sharp (hence 100 per refit).
 CONFIG: dict[str, Any] = dict(
     learning_starts=1000,
     exploration_steps=2000,
@@ -42,7 +43,7 @@ CONFIG: dict[str, Any] = dict(
     iterations=3,
     n_members=5,
     cost_pessimism=1.0,
-    model_epochs=50,
+    model_epochs=100,
     policy_kwargs={"net_arch": [128, 128]},
 )
 

@@ -185,3 +185,28 @@ def test_pendulum_dynamics_matches_gymnasium() -> None:
             obs, _ = env.reset(seed=int(rng.integers(1000)))
     assert model.n_particles == 2
     assert torch.equal(model.aleatoric_variance, torch.ones(3))
+
+
+def test_bernoulli_cost_head_on_an_indicator_cost() -> None:
+    """The Bernoulli cost head stays in [0, cost_scale] and saturates away from the boundary of an indicator cost."""
+    gen = torch.Generator().manual_seed(0)
+    x = torch.rand(600, 1, generator=gen) * 2 - 1
+    costs = 2.0 * (x[:, 0] > 0.5).float()  # an indicator scaled to {0, 2}, as ActionRepeat(k=2) would sum it
+    results = {}
+    for likelihood in ("bernoulli", "gaussian"):
+        torch.manual_seed(0)
+        model = ProbabilisticEnsemble(1, 1, n_members=3, hidden_sizes=(32, 32), cost_likelihood=likelihood)
+        model.fit(x, torch.zeros(600, 1), torch.zeros(600), costs, x, max_epochs=150, batch_size=64, learning_rate=3e-3,
+                  patience=1000, generator=gen)  # fmt: skip
+        probe = torch.tensor([[-0.8], [0.0], [0.9]])
+        with torch.no_grad():
+            step = model.step(probe.expand(3, -1, -1), torch.zeros(3, 3, 1), deterministic=True)
+        results[likelihood] = step.cost.mean(0)
+    bernoulli = results["bernoulli"]
+    assert float(ProbabilisticEnsemble(1, 1, cost_likelihood="bernoulli").cost_scale) == 1.0
+    assert torch.all(bernoulli >= 0) and torch.all(bernoulli <= 2.0)
+    assert bernoulli[0] < 0.02 and bernoulli[1] < 0.05 and bernoulli[2] > 1.6
+    # the Gaussian head's safe-side error is what the clip to [0, .] turns into a positive cost
+    assert results["gaussian"][:2].abs().max() > bernoulli[:2].max()
+    with pytest.raises(ValueError, match="cost_likelihood"):
+        ProbabilisticEnsemble(1, 1, cost_likelihood="poisson")

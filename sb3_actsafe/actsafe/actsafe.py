@@ -72,6 +72,8 @@ class ActSafe(OffPolicyAlgorithm):
     :param reward_optimism: weight of the std of the predicted return in exploitation
     :param n_members: ensemble size K
     :param n_model_elites: ensemble members used as particles, None for all
+    :param cost_likelihood: likelihood of the ensemble's cost output: ``"bernoulli"`` (a logit of ``c / cost_scale``,
+        for bounded costs such as indicators) or ``"gaussian"`` (one more standardised Gaussian target)
     :param model_epochs: cap on epochs per model refit
     :param model_patience: early-stopping patience (epochs)
     :param holdout_fraction: hold-out share for early stopping and elites
@@ -125,6 +127,7 @@ class ActSafe(OffPolicyAlgorithm):
         reward_optimism: float = 0.0,
         n_members: int = 5,
         n_model_elites: int | None = None,
+        cost_likelihood: str = "bernoulli",
         model_epochs: int = 50,
         model_patience: int = 5,
         holdout_fraction: float = 0.15,
@@ -203,6 +206,7 @@ class ActSafe(OffPolicyAlgorithm):
         )
         self.n_members = n_members
         self.n_model_elites = n_model_elites
+        self.cost_likelihood = cost_likelihood
         self.model_epochs = model_epochs
         self.model_patience = model_patience
         self.holdout_fraction = holdout_fraction
@@ -297,6 +301,7 @@ class ActSafe(OffPolicyAlgorithm):
             **self.policy_kwargs,
             "n_members": self.n_members,
             "n_model_elites": self.n_model_elites,
+            "cost_likelihood": self.cost_likelihood,
             "planner_kwargs": self.planner_kwargs,
         }
         super()._setup_model()

@@ -63,6 +63,7 @@ class ActSafePolicy(BasePolicy):
     :param net_arch: hidden sizes of each ensemble member
     :param n_members: ensemble size K
     :param n_model_elites: members used as particles (picked on the hold-out), None for all
+    :param cost_likelihood: likelihood of the ensemble's cost output, ``"bernoulli"`` or ``"gaussian"``
     :param planner_kwargs: arguments of :class:`~sb3_actsafe.planning.ConstrainedICEM`
     """
 
@@ -74,6 +75,7 @@ class ActSafePolicy(BasePolicy):
         net_arch: list[int] | None = None,
         n_members: int = 5,
         n_model_elites: int | None = None,
+        cost_likelihood: str = "bernoulli",
         planner_kwargs: dict[str, Any] | None = None,
     ):
         super().__init__(observation_space, action_space, squash_output=True)
@@ -82,8 +84,11 @@ class ActSafePolicy(BasePolicy):
         self.net_arch = list(net_arch) if net_arch is not None else [200, 200, 200]
         self.n_members = n_members
         self.n_model_elites = n_model_elites
+        self.cost_likelihood = cost_likelihood
         self.planner_kwargs = dict(planner_kwargs or {})
-        self.dynamics = ProbabilisticEnsemble(obs_dim, action_dim, n_members, self.net_arch, n_elites=n_model_elites)
+        self.dynamics = ProbabilisticEnsemble(
+            obs_dim, action_dim, n_members, self.net_arch, n_elites=n_model_elites, cost_likelihood=cost_likelihood
+        )
         self.planner = ConstrainedICEM(action_dim, device=self.device, **self.planner_kwargs)
         self.register_buffer("action_low", torch.as_tensor(action_space.low, dtype=torch.float32))
         self.register_buffer("action_high", torch.as_tensor(action_space.high, dtype=torch.float32))
@@ -129,6 +134,7 @@ class ActSafePolicy(BasePolicy):
             net_arch=self.net_arch,
             n_members=self.n_members,
             n_model_elites=self.n_model_elites,
+            cost_likelihood=self.cost_likelihood,
             planner_kwargs=self.planner_kwargs,
         )
         return data

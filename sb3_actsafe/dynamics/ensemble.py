@@ -59,10 +59,15 @@ class ProbabilisticEnsemble(nn.Module):
     :param n_elites: members kept as particles after each ``fit`` (ranked by hold-out NLL); ``None`` means all
     :param learn_reward: predict the reward as an extra output
     :param learn_cost: predict the cost as an extra output
+    :param cost_likelihood: ``"gaussian"`` (the cost is one more standardised Gaussian target) or ``"bernoulli"`` (the
+        cost output is a logit of ``c / cost_scale`` trained with cross-entropy, as the binary cost heads of
+        Safe-Dreamer / LAMBDA). A Gaussian head on an indicator cost predicts zero-mean noise on safe states, which the
+        clip to ``[0, ·]`` and a sum over the horizon turn into a sizeable positive cost; a Bernoulli head saturates at 0.
     """
 
     elite_idx: Tensor
     aleatoric_variance: Tensor
+    cost_scale: Tensor
 
     def __init__(
         self,
@@ -73,8 +78,12 @@ class ProbabilisticEnsemble(nn.Module):
         n_elites: int | None = None,
         learn_reward: bool = True,
         learn_cost: bool = True,
+        cost_likelihood: str = "gaussian",
     ) -> None:
         super().__init__()
+        if cost_likelihood not in ("gaussian", "bernoulli"):
+            raise ValueError(f"cost_likelihood must be 'gaussian' or 'bernoulli', got {cost_likelihood!r}")
+        self.cost_likelihood = cost_likelihood
         n_elites = n_members if n_elites is None else n_elites
         if not 1 <= n_elites <= n_members:
             raise ValueError(f"n_elites must be in [1, n_members={n_members}], got {n_elites}")
@@ -97,7 +106,33 @@ class ProbabilisticEnsemble(nn.Module):
         self.target_normalizer = Normalizer(self.out_dim)
         self.register_buffer("elite_idx", torch.arange(n_elites))
         self.register_buffer("aleatoric_variance", torch.ones(obs_dim))
+        # upper end of the Bernoulli head's cost range: max(1, largest cost seen), refit in ``fit``
+        self.register_buffer("cost_scale", torch.tensor(1.0))
         self.reset_parameters()
+
+    @property
+    def _bernoulli_index(self) -> int | None:
+        """Output index of the cost when it has a Bernoulli likelihood."""
+        if self.learn_cost and self.cost_likelihood == "bernoulli":
+            return self.out_dim - 1
+        return None
+
+    def _nll(self, mean: Tensor, logvar: Tensor, target: Tensor) -> Tensor:
+        """Per-element negative log-likelihood ``[k, N, out_dim]`` (x2, constants dropped); Bernoulli for the cost."""
+        nll = (mean - target) ** 2 * torch.exp(-logvar) + logvar
+        c = self._bernoulli_index
+        if c is not None:
+            logits = mean[..., c]
+            bernoulli = 2.0 * F.binary_cross_entropy_with_logits(logits, target[..., c].expand_as(logits), reduction="none")
+            nll = torch.cat((nll[..., :c], bernoulli.unsqueeze(-1)), dim=-1)
+        return nll
+
+    def _cost_from_output(self, mean: Tensor) -> Tensor:
+        """Raw-unit cost from the standardised output ``[..., out_dim]``."""
+        c = self.out_dim - 1
+        if self._bernoulli_index is not None:
+            return torch.sigmoid(mean[..., c]) * self.cost_scale
+        return mean[..., c] * self.target_normalizer.std[c] + self.target_normalizer.mean[c]
 
     def reset_parameters(self) -> None:
         """Re-initialise the weights (truncated normal, std ``1 / (2 sqrt(fan_in))`` as in mbrl-lib) and zero the biases."""
@@ -177,8 +212,7 @@ class ProbabilisticEnsemble(nn.Module):
         else:
             reward = obs.new_zeros(obs.shape[:-1])
         if self.learn_cost:
-            c = o + int(self.learn_reward)
-            cost = mean[..., c] * t_std[c] + t_mean[c]
+            cost = self._cost_from_output(mean)
         else:
             cost = obs.new_zeros(obs.shape[:-1])
         return ModelStep(next_obs, next_obs_mean, delta_mean_n, reward, cost)
@@ -197,7 +231,13 @@ class ProbabilisticEnsemble(nn.Module):
         act_t = _as_2d(actions, obs_t.shape[0], self.device, self.max_logvar.dtype)
         x = self.input_normalizer.normalize(torch.cat((obs_t, act_t), dim=-1))
         mean, logvar = self._forward(x.expand(self.n_particles, -1, -1), self._member_index())
-        return mean.var(dim=0, correction=0), logvar.exp().mean(dim=0)
+        var = logvar.exp()
+        c = self._bernoulli_index
+        if c is not None:
+            # on the probability scale; the Bernoulli variance p(1 - p) is the aleatoric part
+            p = mean[..., c:].sigmoid()
+            mean, var = torch.cat((mean[..., :c], p), dim=-1), torch.cat((var[..., :c], p * (1 - p)), dim=-1)
+        return mean.var(dim=0, correction=0), var.mean(dim=0)
 
     @torch.no_grad()
     def _evaluate(self, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -212,8 +252,11 @@ class ProbabilisticEnsemble(nn.Module):
         for start in range(0, x.shape[0], _EVAL_CHUNK):
             xb, yb = x[start : start + _EVAL_CHUNK], y[start : start + _EVAL_CHUNK]
             mean, logvar = self._forward(xb.expand(self.n_members, -1, -1))
+            nll += (0.5 * (self._nll(mean, logvar, yb) + _LOG_2PI)).sum(dim=(1, 2))
+            c = self._bernoulli_index
+            if c is not None:
+                mean = torch.cat((mean[..., :c], mean[..., c:].sigmoid()), dim=-1)
             sq = (mean - yb) ** 2
-            nll += (0.5 * (sq * torch.exp(-logvar) + logvar + _LOG_2PI)).sum(dim=(1, 2))
             mse += sq.sum(dim=(1, 2))
             var += logvar.exp().sum(dim=1)
         n = x.shape[0]
@@ -274,6 +317,10 @@ class ProbabilisticEnsemble(nn.Module):
         self.target_normalizer.fit(target)
         x_all = self.input_normalizer.normalize(inputs)
         y_all = self.target_normalizer.normalize(target)
+        c = self._bernoulli_index
+        if c is not None:
+            self.cost_scale.fill_(max(1.0, float(target[:, c].max())))
+            y_all[:, c] = (target[:, c] / self.cost_scale).clamp(0.0, 1.0)
 
         n_hold = min(round(n * holdout_fraction), n - 1)
         perm = torch.randperm(n, generator=generator, device=device)
@@ -304,7 +351,7 @@ class ProbabilisticEnsemble(nn.Module):
                 idx = epoch_idx[:, start : start + bs]
                 mean, logvar = self._forward(x_tr[idx], None)
                 # Gaussian NLL (constants dropped), summed over members; log-variance bound regulariser of PETS.
-                nll = ((mean - y_tr[idx]) ** 2 * torch.exp(-logvar) + logvar).mean(dim=(1, 2))
+                nll = self._nll(mean, logvar, y_tr[idx]).mean(dim=(1, 2))
                 loss = nll.sum() + 0.01 * (self.max_logvar.sum() - self.min_logvar.sum())
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
