@@ -305,6 +305,7 @@ class ActSafe(OffPolicyAlgorithm):
             "planner_kwargs": self.planner_kwargs,
         }
         super()._setup_model()
+        self.policy.planner.to(self.device)
         if self.cost_fn is None and self.cost_fn_name is not None:
             self.cost_fn = resolve_callable(self.cost_fn_name)
         if self.termination_fn is None and self.termination_fn_name is not None:

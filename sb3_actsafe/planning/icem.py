@@ -162,6 +162,13 @@ class ConstrainedICEM:
         self._discount = gamma ** torch.arange(horizon, dtype=torch.float32, device=self.device)
         self._psd_scale, self._noise_sigma = self._colored_noise_spectrum(horizon, noise_beta, self.device)
 
+    def to(self, device: torch.device | str) -> ConstrainedICEM:
+        """Move the planner's cached tensors (and the tensors it creates) to ``device``."""
+        self.device = torch.device(device)
+        self._discount = self._discount.to(self.device)
+        self._psd_scale = self._psd_scale.to(self.device)
+        return self
+
     @staticmethod
     def _colored_noise_spectrum(horizon: int, beta: float, device: torch.device) -> tuple[Tensor, float]:
         # Amplitude spectrum ∝ f^(-β/2) with f >= 1/H and its normalisation to unit variance; the same recipe as the
