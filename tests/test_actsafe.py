@@ -158,6 +158,10 @@ def test_cost_limit_from_registration_and_budget_lines():
     )
     model = ActSafe("MlpPolicy", cartpole, **SMALL)
     assert model.cost_limit == 100.0 and model.episode_length == 125
+    # the known cost of an agent step sums 8 inner steps: charged 8x the end state's cost, and clipped at 8, not 1
+    assert model.action_repeat == 8 and model.cost_upper == 8.0 and float(model.policy.cost_clip_max) == 8.0
+    states = torch.tensor([[0.6, 1.0, 0.0, 0.0, 0.0], [0.1, 1.0, 0.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(model.policy.cost_fn(states, torch.zeros(2, 1), states).numpy(), [8.0, 0.0])
 
 
 class NoCostEnv(gym.Env):

@@ -32,6 +32,24 @@ SelfActSafe = TypeVar("SelfActSafe", bound="ActSafe")
 WARMUP, EXPANSION_PHASE, EXPLOITATION_PHASE = 0, 1, 2
 
 
+class RepeatedCost:
+    """Known cost of one ``ActionRepeat(k)`` step: ``k · cost_fn(s, a, s')``.
+
+    The k inner states between s and s' are not predicted; each is charged what the step's end state costs, which is
+    pessimistic when s' violates the constraint and misses a violation that is undone within the k inner steps.
+
+    :param cost_fn: vectorised per-env-step cost function
+    :param k: the action repeat
+    """
+
+    def __init__(self, cost_fn: CostFn, k: int):
+        self.cost_fn = cost_fn
+        self.k = k
+
+    def __call__(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+        return self.k * self.cost_fn(obs, action, next_obs)
+
+
 class ActSafe(OffPolicyAlgorithm):
     """
     ActSafe: active exploration with safety constraints (As, Sukhija, Treven, Sferrazza, Coros, Krause, ICLR 2025).
@@ -221,6 +239,7 @@ class ActSafe(OffPolicyAlgorithm):
         self.cost_limit = cost_limit
         self.cost_upper = cost_upper
         self.episode_length = episode_length
+        self.action_repeat = 1
         self.model_fitted = False
         self.max_observed_cost = 0.0
         self.cost_tracker: EpisodeCostTracker | None = None
@@ -274,8 +293,12 @@ class ActSafe(OffPolicyAlgorithm):
         """Budget, episode length T, cost bound and known cost function from the arguments or the env registration."""
         self.cost_limit = resolve_cost_limit(self.cost_limit, env)
         info = safe_env_info_of(env)
+        self.action_repeat = (
+            int(env.get_attr("action_repeat", indices=[0])[0]) if env.env_is_wrapped(ActionRepeat, [0])[0] else 1
+        )
         if self.cost_upper is None:
-            self.cost_upper = info.cost_upper if info is not None else 1.0
+            # an ActionRepeat step sums k inner costs
+            self.cost_upper = (info.cost_upper if info is not None else 1.0) * self.action_repeat
         if self.cost_model != "learned" and self.cost_fn is None and self.cost_fn_name is None and info is not None:
             self.cost_fn_name = info.cost_fn_name
         if self.cost_model == "known" and self.cost_fn is None and self.cost_fn_name is None:
@@ -291,8 +314,7 @@ class ActSafe(OffPolicyAlgorithm):
                     "ActSafe needs the episode length T to spread the budget over an episode, and this env's "
                     "registration gives no max_episode_steps. Pass episode_length=<agent steps per episode>."
                 )
-            repeat = env.get_attr("action_repeat", indices=[0])[0] if env.env_is_wrapped(ActionRepeat, indices=[0])[0] else 1
-            self.episode_length = int(np.ceil(max_steps / repeat))
+            self.episode_length = int(np.ceil(max_steps / self.action_repeat))
         if self.episode_length < 1:
             raise ValueError(f"episode_length must be >= 1, got {self.episode_length}.")
 
@@ -321,12 +343,14 @@ class ActSafe(OffPolicyAlgorithm):
         self._train_state: PlannerState | None = None
 
     def _configure_policy(self) -> None:
-        known = self.cost_model != "learned" and self.cost_fn is not None
+        cost_fn = self.cost_fn if self.cost_model != "learned" else None
+        if cost_fn is not None and self.action_repeat > 1:
+            cost_fn = RepeatedCost(cost_fn, self.action_repeat)
         self.policy.configure(
             cost_limit=float(self.cost_limit or 0.0),
             episode_length=int(self.episode_length or 1),
             cost_tolerance=self.cost_tolerance,
-            cost_fn=self.cost_fn if known else None,
+            cost_fn=cost_fn,
             termination_fn=self.termination_fn,
             planner_seed=self.seed if self.seed is not None else 0,
         )

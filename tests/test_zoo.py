@@ -1,0 +1,188 @@
+"""RL-Zoo integration: ``python -m sb3_actsafe.train`` / ``enjoy`` on the real rl_zoo3, configs and ``-optimize``.
+
+The CLI runs in-process (``main(argv)``) on tiny configs and 20-step episodes (``--env-kwargs max_episode_steps:20``).
+"""
+
+from __future__ import annotations
+
+import inspect
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import optuna
+import pandas as pd
+import pytest
+import yaml
+
+pytest.importorskip("rl_zoo3")
+
+from sb3_actsafe import zoo
+from sb3_actsafe.enjoy import main as enjoy_main
+from sb3_actsafe.train import main as train_main
+
+ENV = "SafePendulum-v0"
+SHORT = ["--env-kwargs", "max_episode_steps:20", "--num-threads", "1", "--seed", "0"]
+ENV_IDS = (
+    "SafePendulum-v0",
+    "SafeCartpoleSwingup-v0",
+    "SafeCartpoleSwingupSparse-v0",
+    "SafetyPointGoal1Gymnasium-v0",
+    "SafetyCarGoal1Gymnasium-v0",
+    "SafetyPointButton1Gymnasium-v0",
+)
+TINY: dict[str, dict[str, Any]] = {
+    "actsafe": dict(
+        n_timesteps=60,
+        learning_starts=40,
+        exploration_steps=50,
+        train_freq=20,
+        batch_size=32,
+        horizon=3,
+        population=16,
+        iterations=1,
+        n_members=2,
+        model_epochs=2,
+    ),
+    "ppo_lagrangian": dict(n_timesteps=128, n_steps=64, batch_size=32, n_epochs=1),
+    "cpo": dict(n_timesteps=128, n_steps=64, batch_size=32, n_critic_updates=1, cg_max_steps=2),
+}
+#: -params override checked on the loaded model: (command-line value, attribute, expected)
+OVERRIDE = {
+    "actsafe": ("model_epochs:3", "model_epochs", 3),
+    "ppo_lagrangian": ("n_epochs:2", "n_epochs", 2),
+    "cpo": ("cg_max_steps:3", "cg_max_steps", 3),
+}
+
+
+def tiny_conf(tmp_path: Path, algo: str) -> Path:
+    path = tmp_path / f"{algo}.yml"
+    entry = {"policy": "MlpPolicy", "cost_limit": 3.0, "policy_kwargs": "dict(net_arch=[16])", **TINY[algo]}
+    path.write_text(yaml.safe_dump({ENV: entry}))
+    return path
+
+
+@pytest.mark.parametrize("algo", list(zoo.ZOO_ALGOS))
+def test_train_and_enjoy(algo: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    flag, attribute, expected = OVERRIDE[algo]
+    logs = tmp_path / "logs"
+    argv = ["--algo", algo, "--env", ENV, "-conf", str(tiny_conf(tmp_path, algo)), "-f", str(logs), *SHORT]
+    train_main([*argv, "--eval-freq", "50", "--eval-episodes", "1", "-params", flag])
+    run = logs / algo / f"{ENV}_1"
+    assert (run / f"{ENV}.zip").is_file()
+    assert (run / ENV / "config.yml").is_file()
+    # the cost-aware EvalCallback wrote per-episode costs
+    assert "costs" in np.load(run / "evaluations.npz").files
+    assert "mean_cost" in capsys.readouterr().out
+
+    model = zoo.algorithm_classes()[algo].load(run / f"{ENV}.zip", device="cpu")
+    assert model.cost_limit == 3.0  # from the YAML file
+    assert getattr(model, attribute) == expected  # from -params
+
+    enjoy_main(["--algo", algo, "--env", ENV, "-f", str(logs), "--no-render", "-n", "20"])
+    out = capsys.readouterr().out
+    assert "Episode Cost:" in out and "1 Episodes" in out
+
+
+def test_optimize_two_trials_cost_aware(tmp_path: Path) -> None:
+    logs = tmp_path / "logs"
+    argv = ["--algo", "actsafe", "--env", ENV, "-conf", str(tiny_conf(tmp_path, "actsafe")), "-f", str(logs), *SHORT]
+    optimize = ["-optimize", "--n-trials", "2", "--n-evaluations", "1", "--eval-episodes", "1"]
+    train_main([*argv, *optimize, "--sampler", "random", "--pruner", "none", "--no-optim-plots", "--cost-penalty", "2"])
+    (report,) = (logs / "actsafe").glob("report_*.csv")
+    trials = pd.read_csv(report)
+    assert len(trials) == 2 and (trials["state"] == "COMPLETE").all()
+    excess = np.maximum(0.0, trials["user_attrs_mean_cost"] - trials["user_attrs_cost_limit"])
+    np.testing.assert_allclose(trials["value"], trials["user_attrs_mean_return"] - 2.0 * excess, rtol=1e-5)
+
+
+def test_cost_penalised_score() -> None:
+    assert zoo.cost_penalised_score(-100.0, 30.0, 25.0, 10.0) == -150.0
+    assert zoo.cost_penalised_score(-100.0, 20.0, 25.0, 10.0) == -100.0
+
+
+@pytest.mark.parametrize("algo", ["ppo_lagrangian", "cpo"])
+def test_samplers_build_models(algo: str) -> None:
+    """Every sampled set of the on-policy samplers is accepted by the constructor (ActSafe's runs in the CLI test)."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    env = make_vec_env(ENV, n_envs=1)
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    for _ in range(3):
+        trial = study.ask()
+        kwargs = zoo.SAMPLERS[algo](trial, 1, 1, {})
+        model = zoo.algorithm_classes()[algo]("MlpPolicy", env, device="cpu", **kwargs)
+        assert model.n_steps == kwargs["n_steps"]
+        assert zoo.CONVERTERS[algo](trial.params) == kwargs
+        study.tell(trial, 0.0)
+
+
+def test_bad_algorithm_and_missing_conf(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit, match=r"unknown algorithm --algo 'ppo_lagrangain'.*Did you mean 'ppo_lagrangian'"):
+        train_main(["--algo", "ppo_lagrangain", "--env", ENV])
+    with pytest.raises(SystemExit, match="unknown algorithm"):
+        enjoy_main(["--algo", "actsaf", "--env", ENV])
+    missing = tmp_path / "missing.yml"
+    with pytest.raises(SystemExit, match=r"--conf-file '.*missing\.yml' not found"):
+        train_main(["--algo", "cpo", "--env", ENV, "--conf-file", str(missing)])
+    monkeypatch.setattr(zoo, "CONFIG_DIR", tmp_path / "no_zoo_configs")
+    with pytest.raises(SystemExit, match=r"no hyperparameter file for --algo actsafe: .*actsafe\.yml does not exist"):
+        train_main(["--algo", "actsafe", "--env", ENV])
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# the shipped zoo_configs/
+
+RL_ZOO_KEYS = {"n_timesteps", "policy", "env_wrapper", "normalize", "n_envs"}
+
+
+def shipped(algo: str) -> dict[str, dict[str, Any]]:
+    return yaml.safe_load(zoo.default_config_path(algo).read_text())
+
+
+@pytest.mark.parametrize("algo", list(zoo.ZOO_ALGOS))
+def test_shipped_configs(algo: str) -> None:
+    configs = shipped(algo)
+    assert set(ENV_IDS) <= set(configs)
+    parameters = inspect.signature(zoo.algorithm_classes()[algo].__init__).parameters
+    for env_id in ENV_IDS:
+        entry = configs[env_id]
+        assert set(entry) - RL_ZOO_KEYS <= set(parameters), env_id
+        assert isinstance(eval(entry.get("policy_kwargs", "{}")), dict)
+    # every value line is either from a named run or marked untuned
+    entry_name = None
+    for line in zoo.default_config_path(algo).read_text().splitlines():
+        if re.match(r"^[A-Za-z]", line):
+            entry_name = line.split(":")[0]
+        elif re.match(r"^\s+[\w<-][^:]*:\s*[^\s#]", line) and not (algo == "actsafe" and entry_name == ENV):
+            assert "# untuned" in line, line
+
+
+def test_actsafe_config_budgets() -> None:
+    """DESIGN §5: ActionRepeat 5 on Safety-Gym; ActionRepeat 8 and >= 3 s of horizon on the cartpoles."""
+    configs = shipped("actsafe")
+    for env_id in ENV_IDS:
+        entry = configs[env_id]
+        repeat = entry["env_wrapper"][0]["sb3_actsafe.wrappers.ActionRepeat"]["k"] if "env_wrapper" in entry else 1
+        if env_id.startswith("SafeCartpole"):
+            assert repeat == 8 and entry["horizon"] * repeat * 0.01 >= 3.0
+        elif env_id.startswith("Safety"):
+            assert repeat == 5
+        else:
+            assert repeat == 1 and entry["horizon"] == 15
+    assert "# run: benchmarks/safe_pendulum.py" in zoo.default_config_path("actsafe").read_text()
+
+
+def test_other_algorithms_keep_plain_evaluation(tmp_path: Path) -> None:
+    """rl_zoo3's own algorithms still run on envs without a cost (the eval callback is only cost-aware for ours)."""
+    conf = tmp_path / "ppo.yml"
+    conf.write_text(
+        yaml.safe_dump({"Pendulum-v1": dict(n_timesteps=64, policy="MlpPolicy", n_steps=32, batch_size=32, n_epochs=1)})
+    )
+    logs = tmp_path / "logs"
+    argv = ["--algo", "ppo", "--env", "Pendulum-v1", "-conf", str(conf), "-f", str(logs), *SHORT]
+    train_main([*argv, "--eval-freq", "32", "--eval-episodes", "1"])
+    assert "costs" not in np.load(logs / "ppo" / "Pendulum-v1_1" / "evaluations.npz").files

@@ -1,0 +1,72 @@
+# ActSafe hyperparameters in RL-Zoo format (python -m sb3_actsafe.train --algo actsafe --env <id>).
+# Each value is one that was actually run (the comment names the run) or is marked "# untuned".
+# Planner sizes follow DESIGN §5's CPU budgets: a planner call costs about population * n_members * horizon * iterations
+# forward rows. n_timesteps counts agent steps (after ActionRepeat).
+
+# run: benchmarks/safe_pendulum.py (CONFIG, 6,000 steps, known and learned cost paths)
+SafePendulum-v0:
+  n_timesteps: 6000
+  policy: 'MlpPolicy'
+  learning_starts: 1000
+  exploration_steps: 2000
+  train_freq: 200
+  batch_size: 256
+  horizon: 15
+  population: 256
+  iterations: 3
+  n_members: 5
+  model_epochs: 100
+  cost_pessimism: 1.0
+  policy_kwargs: "dict(net_arch=[128, 128])"
+
+# dm_control cartpole, 1000 steps of 0.01 s, budget 100. ActionRepeat 8 (as PlaNet) -> 125 agent steps an episode;
+# horizon 40 * 8 * 0.01 s = 3.2 s ahead (DESIGN §5: >= 3 s, or the sparse reward is never seen).
+SafeCartpoleSwingup-v0: &cartpole
+  env_wrapper:
+    - sb3_actsafe.wrappers.ActionRepeat:
+        k: 8  # untuned
+  n_timesteps: 12500  # untuned (100 episodes)
+  policy: 'MlpPolicy'  # untuned
+  learning_starts: 625  # untuned (5 episodes)
+  exploration_steps: 2500  # untuned
+  train_freq: 125  # untuned (once an episode)
+  batch_size: 256  # untuned
+  horizon: 40  # untuned (3.2 s)
+  population: 256  # untuned
+  iterations: 3  # untuned
+  n_members: 5  # untuned
+  model_epochs: 50  # untuned
+  cost_pessimism: 1.0  # untuned
+  # The ensemble learns the summed cost of the 8 inner steps; cost_model 'known' would charge 8x the end state's cost.
+  cost_model: 'learned'  # untuned
+  policy_kwargs: "dict(net_arch=[128, 128])"  # untuned
+
+SafeCartpoleSwingupSparse-v0:
+  <<: *cartpole  # untuned (same as SafeCartpoleSwingup-v0)
+
+# Safety-Gymnasium, 1000 steps, budget 25. ActionRepeat 5 -> 200 agent steps an episode; a planner of <= 0.1 s a call
+# (DESIGN §5: smaller nets, H ~ 7-10, I ~ 3, as OmniSafe). No known cost function: the ensemble learns the cost.
+SafetyPointGoal1Gymnasium-v0: &safety_gym
+  env_wrapper:
+    - sb3_actsafe.wrappers.ActionRepeat:
+        k: 5  # untuned
+  n_timesteps: 100000  # untuned (500 episodes)
+  policy: 'MlpPolicy'  # untuned
+  learning_starts: 2000  # untuned (10 episodes)
+  exploration_steps: 20000  # untuned
+  train_freq: 1000  # untuned
+  batch_size: 256  # untuned
+  horizon: 8  # untuned
+  population: 128  # untuned
+  iterations: 3  # untuned
+  n_members: 5  # untuned
+  model_epochs: 25  # untuned
+  cost_pessimism: 1.0  # untuned
+  cost_model: 'learned'  # untuned
+  policy_kwargs: "dict(net_arch=[128, 128])"  # untuned
+
+SafetyCarGoal1Gymnasium-v0:
+  <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
+
+SafetyPointButton1Gymnasium-v0:
+  <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
