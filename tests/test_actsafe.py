@@ -219,3 +219,33 @@ def test_predict_without_spent_uses_fixed_share():
     state.spent[:] = 3.0
     budget, _ = model.policy.budget(state)
     assert budget.item() == pytest.approx(1.0 * 5 / 5 + 0.1)
+
+
+class EarlyEndEnv(NoCostEnv):
+    """Terminates after 5 steps, with a cost in its infos."""
+
+    def reset(self, seed=None, options=None):
+        self.t = 0
+        return np.zeros(2, np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        return np.zeros(2, np.float32), 0.0, self.t >= 5, False, {"cost": 0.0}
+
+
+def is_done(obs, action, next_obs):
+    return torch.zeros(next_obs.shape[:-1], dtype=torch.bool)
+
+
+def test_termination_warning_once_and_termination_fn():
+    model = small_model(EarlyEndEnv(), cost_limit=1.0, episode_length=5, learning_starts=5)
+    with pytest.warns(UserWarning, match="termination_fn") as record:
+        model.learn(20)
+    assert sum("termination_fn" in str(w.message) for w in record) == 1
+    model = small_model(EarlyEndEnv(), cost_limit=1.0, episode_length=5, learning_starts=5, termination_fn=is_done)
+    assert model.termination_fn_name.endswith(":is_done")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message=".*termination_fn.*")
+        model.learn(20)

@@ -55,8 +55,9 @@ def test_cost_fn_agrees_with_env(env_id):
     assert 0 < np.sum(costs) < len(costs), "both cost values should occur in this run"
 
 
-def test_subproc_vec_env_steps_with_cost():
-    env = make_vec_env("SafePendulum-v0", n_envs=2, vec_env_cls=SubprocVecEnv, vec_env_kwargs={"start_method": "spawn"})
+@pytest.mark.parametrize("env_id", sorted(BUILT_IN))
+def test_subproc_vec_env_steps_with_cost(env_id):
+    env = make_vec_env(env_id, n_envs=2, vec_env_cls=SubprocVecEnv, vec_env_kwargs={"start_method": "spawn"})
     env.reset()
     for _ in range(3):
         _, _, _, infos = env.step(np.array([env.action_space.sample() for _ in range(2)]))
