@@ -240,6 +240,7 @@ class ActSafe(OffPolicyAlgorithm):
         self.cost_upper = cost_upper
         self.episode_length = episode_length
         self.action_repeat = 1
+        self.step_phase = WARMUP
         self.model_fitted = False
         self.max_observed_cost = 0.0
         self.cost_tracker: EpisodeCostTracker | None = None
@@ -409,6 +410,7 @@ class ActSafe(OffPolicyAlgorithm):
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
         self._step_is_warmup = self.num_timesteps < learning_starts
+        self.step_phase = self.phase
         if self._step_is_warmup:
             if self.warmup == "uniform":
                 return super()._sample_action(learning_starts, action_noise, n_envs)

@@ -39,7 +39,8 @@ class EpisodeLogCallback(BaseCallback):
                 "step": self.num_timesteps,
                 "return": float(self._returns[i]),
                 "cost": float(self._costs[i]),
-                "phase": int(getattr(self.model, "phase", 2)),
+                # the phase of the episode's last action (ActSafe); None for algorithms without phases
+                "phase": getattr(self.model, "step_phase", None),
                 "violations": violations,
             }
             self.rows.append(row)
@@ -47,7 +48,8 @@ class EpisodeLogCallback(BaseCallback):
                 print(
                     f"episode {row['episode']:4d} | step {row['step']:7d} | return {row['return']:8.1f} "
                     f"| cost {row['cost']:6.1f}"
-                    f" | phase {PHASES[row['phase']]:12s} | violating episodes so far {row['violations']}",
+                    f" | phase {PHASES[row['phase']] if row['phase'] is not None else '-':12s}"
+                    f" | violating episodes so far {row['violations']}",
                     flush=True,
                 )
             self._returns[i] = self._costs[i] = 0.0
