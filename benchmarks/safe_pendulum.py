@@ -218,6 +218,7 @@ def summarize() -> dict[str, Any]:
                     env_steps_per_s=meta["env_steps_per_s"],
                     planner_calls_per_s=meta["planner_calls_per_s"],
                     train_wall_s=meta["train_wall_s"],
+                    git_commit=meta["system"]["git_commit"],
                 )
                 limit = 0 if path == "known" else 1
                 row["pass"] = bool(row["eval_return"] >= -200 and after_warmup <= limit)
@@ -229,7 +230,9 @@ def summarize() -> dict[str, Any]:
             "eval_return": float(np.mean(data["eval"]["returns"])),
             "eval_cost": float(np.mean(data["eval"]["costs"])),
             "planner_calls_per_s": data["planner_calls_per_s"],
+            "git_commit": data["system"]["git_commit"],
         }
+    # where the summary was made; each row names the commit that produced it
     summary["system"] = system_info()
     json.dump(summary, open(os.path.join(OUT, "summary.json"), "w"), indent=1)
     write_table(summary)
