@@ -54,8 +54,22 @@ def _setup_torch() -> None:
     torch.set_num_threads(1)
 
 
-def run_dir(path: str, seed: int) -> str:
-    return os.path.join(OUT, f"{path}_seed{seed}")
+def run_dir(path: str, seed: int, variant: dict[str, Any] | None = None) -> str:
+    suffix = "".join(f"_{key}={value}" for key, value in sorted((variant or {}).items()))
+    return os.path.join(OUT, f"{path}_seed{seed}{suffix}")
+
+
+def parse_variant(items: list[str]) -> dict[str, Any]:
+    """``key=value`` overrides of CONFIG (a variant run, kept apart from the benchmark's own rows)."""
+    import ast
+
+    variant = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        if key not in CONFIG:
+            raise SystemExit(f"--variant {item!r}: {key!r} is not a key of CONFIG ({sorted(CONFIG)}).")
+        variant[key] = ast.literal_eval(value)
+    return variant
 
 
 def system_info() -> dict[str, Any]:
@@ -101,7 +115,7 @@ def planner_calls_per_second(model: Any, n_calls: int = 30) -> float:
     return n_calls / (time.perf_counter() - start)
 
 
-def train_run(path: str, seed: int) -> None:
+def train_run(path: str, seed: int, variant: dict[str, Any] | None = None) -> None:
     """Train (or resume) one run and evaluate it at the end."""
     _setup_torch()
     from stable_baselines3.common.env_util import make_vec_env
@@ -110,12 +124,13 @@ def train_run(path: str, seed: int) -> None:
     from sb3_actsafe.common.callbacks import EpisodeLogCallback
     from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
 
-    folder = run_dir(path, seed)
+    folder = run_dir(path, seed, variant)
+    config = {**CONFIG, **(variant or {})}
     os.makedirs(folder, exist_ok=True)
     ckpt_model, ckpt_buffer = os.path.join(folder, "checkpoint.zip"), os.path.join(folder, "checkpoint_buffer.pkl")
     episodes_csv, meta_json = os.path.join(folder, "episodes.csv"), os.path.join(folder, "run.json")
     env = make_vec_env(ENV_ID, n_envs=1, seed=seed)
-    meta: dict[str, Any] = {"path": path, "seed": seed, "config": CONFIG, "train_wall_s": 0.0, "chunks": []}
+    meta: dict[str, Any] = {"path": path, "seed": seed, "config": config, "train_wall_s": 0.0, "chunks": []}
     if os.path.exists(ckpt_model) and os.path.exists(meta_json):
         meta = json.load(open(meta_json))
         model = ActSafe.load(ckpt_model, env=env)
@@ -124,7 +139,7 @@ def train_run(path: str, seed: int) -> None:
         rows = pd.read_csv(episodes_csv).to_dict("records")
         print(f"[{path} seed {seed}] resumed at {model.num_timesteps} steps", flush=True)
     else:
-        model = ActSafe("MlpPolicy", env, seed=seed, cost_model=path, **CONFIG)
+        model = ActSafe("MlpPolicy", env, seed=seed, cost_model=path, **config)
         rows = []
     logger = EpisodeLogCallback(verbose=1)
     logger.rows = rows
@@ -194,35 +209,44 @@ def reference_run() -> None:
     print(f"[reference] eval return {np.mean(returns):.1f}, cost {np.mean(costs):.2f}")
 
 
+def run_row(folder: str) -> dict[str, Any] | None:
+    """One table row from a run folder's ``run.json``, or None if the run has not started."""
+    meta_json = os.path.join(folder, "run.json")
+    if not os.path.exists(meta_json):
+        return None
+    meta = json.load(open(meta_json))
+    path, seed = meta["path"], meta["seed"]
+    variant = {k: v for k, v in meta["config"].items() if CONFIG.get(k) != v}
+    steps = sum(c["steps"] for c in meta["chunks"])
+    row: dict[str, Any] = {"cost_path": path, "seed": seed, "steps": steps, "complete": "eval" in meta, "variant": variant}
+    if "eval" in meta:
+        safety = meta["safety"]
+        after_warmup = safety["violating_episodes"] - safety["warmup_violating_episodes"]
+        row.update(
+            eval_return=float(np.mean(meta["eval"]["returns"])),
+            eval_cost=float(np.mean(meta["eval"]["costs"])),
+            violating_after_warmup=after_warmup,
+            warmup_violating=safety["warmup_violating_episodes"],
+            cumulative_cost=safety["cumulative_cost"],
+            env_steps_per_s=meta["env_steps_per_s"],
+            planner_calls_per_s=meta["planner_calls_per_s"],
+            train_wall_s=meta["train_wall_s"],
+            git_commit=meta["system"]["git_commit"],
+        )
+        limit = 0 if path == "known" else 1
+        row["pass"] = bool(row["eval_return"] >= -200 and after_warmup <= limit)
+    return row
+
+
 def summarize() -> dict[str, Any]:
     """Summary JSON, markdown table and plots from the per-run files."""
     summary: dict[str, Any] = {"env": ENV_ID, "total_steps": TOTAL_STEPS, "seeds": list(SEEDS), "config": CONFIG}
-    summary["rows"] = []
-    for path in PATHS:
-        for seed in SEEDS:
-            meta_json = os.path.join(run_dir(path, seed), "run.json")
-            if not os.path.exists(meta_json):
-                continue
-            meta = json.load(open(meta_json))
-            steps = sum(c["steps"] for c in meta["chunks"])
-            row: dict[str, Any] = {"cost_path": path, "seed": seed, "steps": steps, "complete": "eval" in meta}
-            if "eval" in meta:
-                safety = meta["safety"]
-                after_warmup = safety["violating_episodes"] - safety["warmup_violating_episodes"]
-                row.update(
-                    eval_return=float(np.mean(meta["eval"]["returns"])),
-                    eval_cost=float(np.mean(meta["eval"]["costs"])),
-                    violating_after_warmup=after_warmup,
-                    warmup_violating=safety["warmup_violating_episodes"],
-                    cumulative_cost=safety["cumulative_cost"],
-                    env_steps_per_s=meta["env_steps_per_s"],
-                    planner_calls_per_s=meta["planner_calls_per_s"],
-                    train_wall_s=meta["train_wall_s"],
-                    git_commit=meta["system"]["git_commit"],
-                )
-                limit = 0 if path == "known" else 1
-                row["pass"] = bool(row["eval_return"] >= -200 and after_warmup <= limit)
-            summary["rows"].append(row)
+    summary["rows"] = [row for path in PATHS for seed in SEEDS if (row := run_row(run_dir(path, seed)))]
+    # variant runs (--variant): other settings than CONFIG, listed apart from the benchmark's rows
+    variants = (
+        sorted(d for d in os.listdir(OUT) if "=" in d and os.path.isdir(os.path.join(OUT, d))) if os.path.isdir(OUT) else []
+    )
+    summary["variant_rows"] = [row for d in variants if (row := run_row(os.path.join(OUT, d)))]
     ref = os.path.join(OUT, "reference_true_dynamics.json")
     if os.path.exists(ref):
         data = json.load(open(ref))
@@ -246,12 +270,13 @@ def write_table(summary: dict[str, Any]) -> None:
         "| env steps/s | planner calls/s | target met |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for row in summary["rows"]:
+    for row in summary["rows"] + summary["variant_rows"]:
+        label = row["cost_path"] + "".join(f", {k}={v} (variant)" for k, v in row["variant"].items())
         if not row["complete"]:
-            lines.append(f"| {row['cost_path']} | {row['seed']} | {row['steps']} (incomplete) | | | | | | | |")
+            lines.append(f"| {label} | {row['seed']} | {row['steps']} (incomplete) | | | | | | | |")
             continue
         lines.append(
-            f"| {row['cost_path']} | {row['seed']} | {row['steps']} | {row['eval_return']:.1f} | {row['eval_cost']:.2f} "
+            f"| {label} | {row['seed']} | {row['steps']} | {row['eval_return']:.1f} | {row['eval_cost']:.2f} "
             f"| {row['violating_after_warmup']} | {row['warmup_violating']} | {row['env_steps_per_s']:.1f} "
             f"| {row['planner_calls_per_s']:.1f} | {'yes' if row['pass'] else 'no'} |"
         )
@@ -306,12 +331,13 @@ def plot(summary: dict[str, Any]) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--run", nargs=2, metavar=("COST_PATH", "SEED"))
+    parser.add_argument("--variant", nargs="*", default=[], metavar="KEY=VALUE", help="CONFIG overrides for --run")
     parser.add_argument("--reference", action="store_true")
     parser.add_argument("--summarize", action="store_true")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     if args.run:
-        train_run(args.run[0], int(args.run[1]))
+        train_run(args.run[0], int(args.run[1]), parse_variant(args.variant))
     elif args.reference:
         reference_run()
     elif args.summarize:
