@@ -27,11 +27,7 @@ import argparse
 import csv
 import json
 import os
-import platform
-import subprocess
-import sys
 import time
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +41,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
+from benchmarks.common import environment_info
 from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
 from sb3_actsafe.cpo import CPO
 from sb3_actsafe.ppo_lagrangian import PPOLagrangian
@@ -78,46 +75,11 @@ ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
     ),
 }
 
-PACKAGES = ("sb3_actsafe", "stable_baselines3", "sb3_contrib", "gymnasium", "torch", "numpy", "safety_gymnasium", "mujoco")
-
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(data, indent=2, default=float) + "\n")
     os.replace(tmp, path)
-
-
-def environment_info() -> dict[str, Any]:
-    """Git commit, package versions, CPU model and cores, Python."""
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-        dirty = bool(subprocess.run(["git", "status", "--porcelain"], capture_output=True, text=True).stdout.strip())
-    except (OSError, subprocess.CalledProcessError):
-        commit, dirty = None, None
-    versions = {}
-    for name in PACKAGES:
-        try:
-            versions[name] = metadata.version(name.replace("_", "-"))
-        except metadata.PackageNotFoundError:
-            versions[name] = None
-    cpu_model = platform.processor() or None
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu_model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {
-        "git_commit": commit,
-        "git_dirty": dirty,
-        "versions": versions,
-        "python": sys.version.split()[0],
-        "cpu_model": cpu_model,
-        "cpu_cores": os.cpu_count(),
-        "torch_threads": th.get_num_threads(),
-        "command": " ".join(sys.argv),
-    }
 
 
 def make_env(seed: int, n_envs: int = 1) -> VecEnv:

@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from benchmarks.common import environment_info
+
 OUT = os.path.join("benchmarks", "results", "safe_pendulum")
 ENV_ID = "SafePendulum-v0"
 TOTAL_STEPS = 6000
@@ -70,33 +72,6 @@ def parse_variant(items: list[str]) -> dict[str, Any]:
             raise SystemExit(f"--variant {item!r}: {key!r} is not a key of CONFIG ({sorted(CONFIG)}).")
         variant[key] = ast.literal_eval(value)
     return variant
-
-
-def system_info() -> dict[str, Any]:
-    import platform
-
-    import gymnasium
-    import stable_baselines3
-    import torch
-
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
-    cpu = "unknown"
-    if os.path.exists("/proc/cpuinfo"):
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    return {
-        "git_commit": commit,
-        "python": platform.python_version(),
-        "torch": torch.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "gymnasium": gymnasium.__version__,
-        "numpy": np.__version__,
-        "cpu": cpu,
-        "cores": os.cpu_count(),
-        "torch_threads": torch.get_num_threads(),
-    }
 
 
 def planner_calls_per_second(model: Any, n_calls: int = 30) -> float:
@@ -168,7 +143,7 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None) -> No
         }
         meta["env_steps_per_s"] = model.num_timesteps / meta["train_wall_s"]
         meta["planner_calls_per_s"] = planner_calls_per_second(model)
-        meta["system"] = system_info()
+        meta["system"] = environment_info()
         json.dump(meta, open(meta_json, "w"), indent=1)
         model.save(os.path.join(folder, "final_model.zip"))
     for leftover in (ckpt_buffer,):
@@ -202,7 +177,7 @@ def reference_run() -> None:
         "eval": {"returns": [float(r) for r in returns], "costs": [float(c) for c in costs]},
         "planner_calls_per_s": sum(200 for _ in returns) / wall,
         "config": CONFIG,
-        "system": system_info(),
+        "system": environment_info(),
     }
     os.makedirs(OUT, exist_ok=True)
     json.dump(result, open(out, "w"), indent=1)
@@ -257,7 +232,7 @@ def summarize() -> dict[str, Any]:
             "git_commit": data["system"]["git_commit"],
         }
     # where the summary was made; each row names the commit that produced it
-    summary["system"] = system_info()
+    summary["system"] = environment_info()
     json.dump(summary, open(os.path.join(OUT, "summary.json"), "w"), indent=1)
     write_table(summary)
     plot(summary)
