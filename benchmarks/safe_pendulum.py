@@ -62,14 +62,18 @@ def run_dir(path: str, seed: int, variant: dict[str, Any] | None = None) -> str:
 
 
 def parse_variant(items: list[str]) -> dict[str, Any]:
-    """``key=value`` overrides of CONFIG (a variant run, kept apart from the benchmark's own rows)."""
+    """``key=value`` ActSafe arguments that override CONFIG (a variant run, kept apart from the benchmark's own rows)."""
     import ast
+    import inspect
 
+    from sb3_actsafe.actsafe import ActSafe
+
+    arguments = set(inspect.signature(ActSafe.__init__).parameters) - {"self", "policy", "env"}
     variant = {}
     for item in items:
         key, _, value = item.partition("=")
-        if key not in CONFIG:
-            raise SystemExit(f"--variant {item!r}: {key!r} is not a key of CONFIG ({sorted(CONFIG)}).")
+        if key not in arguments:
+            raise SystemExit(f"--variant {item!r}: {key!r} is not an ActSafe argument.")
         variant[key] = ast.literal_eval(value)
     return variant
 
@@ -191,7 +195,7 @@ def run_row(folder: str) -> dict[str, Any] | None:
         return None
     meta = json.load(open(meta_json))
     path, seed = meta["path"], meta["seed"]
-    variant = {k: v for k, v in meta["config"].items() if CONFIG.get(k) != v}
+    variant = {k: v for k, v in meta["config"].items() if k not in CONFIG or CONFIG[k] != v}
     steps = sum(c["steps"] for c in meta["chunks"])
     row: dict[str, Any] = {"cost_path": path, "seed": seed, "steps": steps, "complete": "eval" in meta, "variant": variant}
     if "eval" in meta:
