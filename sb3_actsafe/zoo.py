@@ -204,7 +204,12 @@ def sample_actsafe_params(trial: optuna.Trial, n_actions: int, n_envs: int, addi
     return convert_actsafe_params(sampled)
 
 
-def _convert_on_policy(sampled: dict[str, Any]) -> dict[str, Any]:
+def convert_on_policy_params(sampled: dict[str, Any]) -> dict[str, Any]:
+    """Turn the raw Optuna parameters of the PPO-Lagrangian and CPO samplers into constructor arguments.
+
+    :param sampled: the trial's parameters
+    :return: constructor keyword arguments
+    """
     params = dict(sampled)
     for name in ("gamma", "gae_lambda", "cost_gamma"):
         if f"one_minus_{name}" in params:
@@ -235,15 +240,6 @@ def _sample_on_policy_common(trial: optuna.Trial) -> dict[str, Any]:
     return sampled
 
 
-def convert_ppo_lagrangian_params(sampled: dict[str, Any]) -> dict[str, Any]:
-    """Turn the raw Optuna parameters of :func:`sample_ppo_lagrangian_params` into ``PPOLagrangian`` arguments.
-
-    :param sampled: the trial's parameters
-    :return: constructor keyword arguments
-    """
-    return _convert_on_policy(sampled)
-
-
 def sample_ppo_lagrangian_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
     """Optuna search space for PPO-Lagrangian: PPO's (batch 64-256, rollouts 256-4096), cost discount and multiplier rule.
 
@@ -262,16 +258,7 @@ def sample_ppo_lagrangian_params(trial: optuna.Trial, n_actions: int, n_envs: in
             "lagrangian": trial.suggest_categorical("lagrangian", ["gradient", "pid"]),
         }
     )
-    return convert_ppo_lagrangian_params(sampled)
-
-
-def convert_cpo_params(sampled: dict[str, Any]) -> dict[str, Any]:
-    """Turn the raw Optuna parameters of :func:`sample_cpo_params` into ``CPO`` keyword arguments.
-
-    :param sampled: the trial's parameters
-    :return: constructor keyword arguments
-    """
-    return _convert_on_policy(sampled)
+    return convert_on_policy_params(sampled)
 
 
 def sample_cpo_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
@@ -290,11 +277,11 @@ def sample_cpo_params(trial: optuna.Trial, n_actions: int, n_envs: int, addition
             "cg_max_steps": trial.suggest_int("cg_max_steps", 5, 30),
         }
     )
-    return convert_cpo_params(sampled)
+    return convert_on_policy_params(sampled)
 
 
 SAMPLERS = {"actsafe": sample_actsafe_params, "ppo_lagrangian": sample_ppo_lagrangian_params, "cpo": sample_cpo_params}
-CONVERTERS = {"actsafe": convert_actsafe_params, "ppo_lagrangian": convert_ppo_lagrangian_params, "cpo": convert_cpo_params}
+CONVERTERS = {"actsafe": convert_actsafe_params, "ppo_lagrangian": convert_on_policy_params, "cpo": convert_on_policy_params}
 
 
 def register(cost_penalty: float | None = None) -> None:
