@@ -409,9 +409,9 @@ class ActSafe(OffPolicyAlgorithm):
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
-        self._step_is_warmup = self.num_timesteps < learning_starts
+        # the phase of the action taken now (num_timesteps moves on before the step is stored)
         self.step_phase = self.phase
-        if self._step_is_warmup:
+        if self.step_phase == WARMUP:
             if self.warmup == "uniform":
                 return super()._sample_action(learning_starts, action_noise, n_envs)
             if self.warmup == "zero":
@@ -451,7 +451,7 @@ class ActSafe(OffPolicyAlgorithm):
         assert self.cost_tracker is not None and self._train_state is not None
         costs = read_costs(infos, self.cost_key)
         self.max_observed_cost = max(self.max_observed_cost, float(costs.max()))
-        self.cost_tracker.update(costs, dones, warmup=self._step_is_warmup)
+        self.cost_tracker.update(costs, dones, warmup=self.step_phase == WARMUP)
         assert self._train_state.spent is not None
         self._train_state.spent += costs
         self._train_state.t += 1
