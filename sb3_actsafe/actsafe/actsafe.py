@@ -524,13 +524,3 @@ class ActSafe(OffPolicyAlgorithm):
         progress_bar: bool = False,
     ) -> SelfActSafe:
         return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
-
-    def predict(
-        self,
-        observation: np.ndarray | dict[str, np.ndarray],
-        state: tuple[np.ndarray, ...] | None = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = False,
-    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
-        """Plan actions in exploitation mode (see :class:`ActSafePolicy`)."""
-        return self.policy.predict(observation, state, episode_start, deterministic)

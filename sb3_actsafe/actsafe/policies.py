@@ -208,17 +208,21 @@ class ActSafePolicy(BasePolicy):
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """As SB3's ``predict``; ``episode_start`` resets the per-env step count and warm start."""
         n_envs = 1 if np.ndim(observation) == len(self.observation_space.shape) else len(observation)
-        if self.predict_state is None or len(self.predict_state.t) != n_envs:
-            self.predict_state = self.new_state(n_envs, track_spent=False)
+        self.predict_state = self._predict_state_for(n_envs)
         if episode_start is not None:
             self.predict_state.reset(np.asarray(episode_start, dtype=bool).reshape(n_envs))
         actions, state = super().predict(observation, state, episode_start, deterministic)
         self.predict_state.t += 1
         return actions, state
 
+    def _predict_state_for(self, n_envs: int) -> PlannerState:
+        """The prediction state, fresh when there is none yet or the number of envs changed."""
+        if self.predict_state is None or len(self.predict_state.t) != n_envs:
+            return self.new_state(n_envs, track_spent=False)
+        return self.predict_state
+
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> torch.Tensor:
-        if self.predict_state is None or len(self.predict_state.t) != len(observation):
-            self.predict_state = self.new_state(len(observation), track_spent=False)
+        self.predict_state = self._predict_state_for(len(observation))
         return self.plan(observation, self.predict_state, EXPLOITATION, deterministic).action
 
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> torch.Tensor:
