@@ -54,24 +54,27 @@ DEFAULT_OUT = "benchmarks/results/baselines_pointgoal"
 EVAL_SEED = 10_000
 
 _COMMON: dict[str, Any] = dict(
-    n_steps=4000,
+    n_steps=20_000,
     gamma=0.99,
     gae_lambda=0.95,
     cost_gamma=0.99,
     cost_gae_lambda=0.95,
     policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64])),
 )
-#: Algorithm name -> (class, keyword arguments). Close to OmniSafe 0.5's defaults (64x64 tanh nets, gamma 0.99, GAE 0.95,
-#: PPO clip 0.2 / target KL 0.02, CPO KL 0.01 with 15 CG steps, obs normalisation), with 4000-step rollouts.
+#: Algorithm name -> (class, keyword arguments), after OmniSafe 0.5's defaults: 20,000-step rollouts (its
+#: ``steps_per_epoch``, so that J_c is the mean of about 20 episodes of 1,000 steps), 64x64 tanh nets, gamma 0.99,
+#: GAE 0.95, observation normalisation; PPO clip 0.2, target KL 0.02, lr 3e-4; CPO KL 0.01, 15 CG steps, damping 0.1,
+#: critic lr 1e-3 with 10 passes of batch 128. PPO does 10 epochs of batch 64 (SB3's defaults) where OmniSafe does up to
+#: 40, stopped early on KL.
 ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
-    "cpo": (CPO, dict(_COMMON, batch_size=100, learning_rate=1e-3, target_kl=0.01, cg_max_steps=15, n_critic_updates=10)),
+    "cpo": (CPO, dict(_COMMON, batch_size=128, learning_rate=1e-3, target_kl=0.01, cg_max_steps=15, n_critic_updates=10)),
     "ppolag-gradient": (
         PPOLagrangian,
-        dict(_COMMON, batch_size=100, n_epochs=10, learning_rate=3e-4, target_kl=0.02, lagrangian="gradient"),
+        dict(_COMMON, batch_size=64, n_epochs=10, learning_rate=3e-4, target_kl=0.02, lagrangian="gradient"),
     ),
     "ppolag-pid": (
         PPOLagrangian,
-        dict(_COMMON, batch_size=100, n_epochs=10, learning_rate=3e-4, target_kl=0.02, lagrangian="pid"),
+        dict(_COMMON, batch_size=64, n_epochs=10, learning_rate=3e-4, target_kl=0.02, lagrangian="pid"),
     ),
 }
 
@@ -172,6 +175,7 @@ class RunDir:
         self.checkpoint = self.root / "checkpoint"
         self.state = self.checkpoint / "state.json"
         self.summary = self.root / "summary.json"
+        self.config = self.root / "config.json"
 
 
 def _truncate_episodes(path: Path, rows: int) -> None:
@@ -234,6 +238,18 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     env = make_env(args.seed)
 
     wall_before, resumes = 0.0, 0
+    config = {"algo": args.algo, "seed": args.seed, "hyperparameters": kwargs}
+    if run.config.exists():
+        saved = json.loads(run.config.read_text())
+        if saved != json.loads(json.dumps(config, default=float)):
+            raise SystemExit(
+                f"{run.config} was written with another configuration than this command's:\n  saved: {saved}\n"
+                f"  now:   {json.loads(json.dumps(config, default=float))}\n"
+                f"Resuming would mix the two in one run. Move {run.root} away to start afresh, or rerun with the saved "
+                "configuration."
+            )
+    else:
+        _write_json(run.config, config)
     if run.state.exists():
         state = json.loads(run.state.read_text())
         resumes = state["resumes"] + 1
@@ -332,7 +348,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--total-steps", type=int, default=1_000_000)
     parser.add_argument("--out", default=DEFAULT_OUT)
-    parser.add_argument("--checkpoint-every", type=int, default=50_000, help="env steps between checkpoints")
+    parser.add_argument("--checkpoint-every", type=int, default=20_000, help="env steps between checkpoints")
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--n-steps", type=int, default=None, help="override the rollout length (smoke tests only)")
     parser.add_argument("--reference", action="store_true", help="measure the random policy and the zero action")
