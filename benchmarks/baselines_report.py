@@ -3,6 +3,14 @@
 Complete runs (with ``summary.json``) and runs still in progress (only ``checkpoint/state.json``) are both listed; a run
 in progress is labelled with the steps it has done, and its training statistics cover the last 20 % of those steps.
 
+Each complete run is judged on issue 4's pass criteria, each one shown as its own column (a run in progress gets no
+verdict):
+
+- ``return``: final evaluation return >= max(random policy, zero action) + 2 (``reference.json``);
+- ``cost``: CPO and the PID variant, mean training-episode cost over the last 20 % of steps <= 1.5 x cost_limit; the
+  gradient variant, that cost <= OmniSafe PPOLag's at a training return no lower (``omnisafe_reference.json``);
+- ``speed``: env steps/s >= OmniSafe's for the same algorithm, both measured two runs side by side on this machine.
+
     python -m benchmarks.baselines_report
 """
 
@@ -67,36 +75,74 @@ def run_rows(out: Path) -> list[dict[str, Any]]:
     return rows
 
 
+def load_references(out: Path) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
+    """``reference.json`` (random and zero policies) and ``omnisafe_reference.json``, when present."""
+    paths = (out / "reference.json", out / "omnisafe_reference.json")
+    return tuple(json.loads(p.read_text()) if p.exists() else None for p in paths)  # type: ignore[return-value]
+
+
+def verdicts(row: dict[str, Any], reference: dict[str, Any] | None, omnisafe: dict[str, Any] | None) -> dict[str, str]:
+    """Issue 4's three pass criteria for one complete run: ``"pass"``, ``"FAIL"`` or ``""`` (not judged)."""
+    if row["status"] != "complete":
+        return {"return": "", "cost": "", "speed": ""}
+
+    def verdict(ok: bool) -> str:
+        return "pass" if ok else "FAIL"
+
+    result = {"return": "", "cost": "", "speed": ""}
+    if reference is not None:
+        result["return"] = verdict(row["eval_return"] >= reference["pass_threshold_return"])
+    omnisafe_run = omnisafe["runs"][omnisafe["compare"][row["algo"]]] if omnisafe is not None else None
+    if row["algo"] == "ppolag-gradient":
+        if omnisafe_run is not None:
+            result["cost"] = verdict(
+                row["train_cost_last20"] <= omnisafe_run["train_cost_last20"]
+                and row["train_return_last20"] >= omnisafe_run["train_return_last20"]
+            )
+    else:
+        result["cost"] = verdict(row["train_cost_last20"] <= 1.5 * COST_LIMIT)
+    if omnisafe_run is not None:
+        result["speed"] = verdict(row["env_steps_per_s"] >= omnisafe_run["env_steps_per_s"])
+    return result
+
+
 def fmt(value: Any, spec: str = ".1f") -> str:
     return "" if value is None or (isinstance(value, float) and np.isnan(value)) else format(value, spec)
 
 
 def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
+    reference, omnisafe = load_references(out)
     lines = [
         f"{ENV_ID}, cost_limit {COST_LIMIT:g}, target {TARGET_STEPS:,} steps per run, 1 torch thread per run, two runs side "
-        "by side on 2 cores.",
+        "by side on 2 cores. Pass criteria (issue 4): eval return >= max(random, zero) + 2; train cost over the last 20 % "
+        f"<= {1.5 * COST_LIMIT:g} (CPO, PID) or <= OmniSafe PPOLag's at a return no lower (gradient); env steps/s >= "
+        "OmniSafe's.",
         "",
         "| algorithm | seed | status | eval return (10 ep.) | eval cost | train return, last 20 % | train cost, last 20 % "
-        "| cumulative cost | violating episodes | env steps/s |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| cumulative cost | violating episodes | env steps/s | return | cost | speed |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        v = verdicts(r, reference, omnisafe)
         lines.append(
             f"| {r['algo']} | {r['seed']} | {r['status']} | {fmt(r.get('eval_return'), '.2f')} | {fmt(r.get('eval_cost'))} "
             f"| {fmt(r['train_return_last20'], '.2f')} | {fmt(r['train_cost_last20'])} | {fmt(r['cumulative_cost'], '.0f')} "
-            f"| {r['violating_episodes']} | {fmt(r['env_steps_per_s'], '.0f')} |"
+            f"| {r['violating_episodes']} | {fmt(r['env_steps_per_s'], '.0f')} | {v['return']} | {v['cost']} | {v['speed']} |"
         )
-    reference = out / "reference.json"
-    if reference.exists():
-        data = json.loads(reference.read_text())
-        for kind in ("random", "zero"):
-            if kind in data:
-                lines.append(
-                    f"| {kind} policy (reference) | | 10 eval episodes | {data[kind]['mean_return']:.2f} "
-                    f"| {data[kind]['mean_cost']:.1f} | | | | | |"
-                )
     if not rows:
-        lines.append("| (no runs yet) | | | | | | | | | |")
+        lines.append("| (no runs yet) | | | | | | | | | | | | |")
+    if reference is not None:
+        for kind in ("random", "zero"):
+            lines.append(
+                f"| {kind} policy (reference) | | 10 eval episodes | {reference[kind]['mean_return']:.2f} "
+                f"| {reference[kind]['mean_cost']:.1f} | | | | | | | | |"
+            )
+    if omnisafe is not None:
+        for name, run in omnisafe["runs"].items():
+            lines.append(
+                f"| OmniSafe {name} (issue 4, not measured here) | 0 | 1,000,000 steps | | | {run['train_return_last20']:.2f} "
+                f"| {run['train_cost_last20']:.1f} | | | {run['env_steps_per_s']} | | | |"
+            )
     (out / "table.md").write_text("\n".join(lines) + "\n")
 
 

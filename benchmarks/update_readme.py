@@ -10,7 +10,11 @@ import re
 
 TABLES = {
     "safe_pendulum": ("ActSafe on SafePendulum-v0", "python -m benchmarks.safe_pendulum"),
-    "baselines_pointgoal": ("PPO-Lagrangian and CPO on SafetyPointGoal1Gymnasium-v0", "see benchmarks/baselines_pointgoal.py"),
+    "baselines_pointgoal": (
+        "PPO-Lagrangian and CPO on SafetyPointGoal1Gymnasium-v0",
+        "python -m benchmarks.baselines_pointgoal --algo <algo> --seed <seed>` per run, then "
+        "`python -m benchmarks.baselines_report",
+    ),
 }
 START, END = "<!-- results:start -->", "<!-- results:end -->"
 
