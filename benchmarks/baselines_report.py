@@ -143,10 +143,20 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
                 f"| OmniSafe {name} (issue 4, not measured here) | 0 | 1,000,000 steps | | | {run['train_return_last20']:.2f} "
                 f"| {run['train_cost_last20']:.1f} | | | {run['env_steps_per_s']} | | | |"
             )
+        for name, run in omnisafe.get("benchmark_1e7", {}).get("runs", {}).items():
+            lines.append(
+                f"| OmniSafe {name} (its benchmark, DESIGN §6) | 5 seeds | 10,000,000 steps | | | {run['return']:.2f} "
+                f"| {run['cost']:.1f} | | | | | | |"
+            )
     (out / "table.md").write_text("\n".join(lines) + "\n")
 
 
-def plot(out: Path) -> None:
+def plot(out: Path, smoothing: int = 20) -> None:
+    """Training-episode return, cost (rolling mean over ``smoothing`` episodes) and cumulative cost against env steps.
+
+    The curves are mean ± std over the seeds that reached each step, so a run still in progress does not cut a complete
+    one short; the legend says how many seeds each algorithm has.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -154,18 +164,25 @@ def plot(out: Path) -> None:
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     for algo in sorted(ALGOS):
-        curves = [pd.read_csv(p) for seed in SEEDS if (p := out / f"{algo}_seed{seed}" / "episodes.csv").exists()]
-        if not curves:
+        runs = [pd.read_csv(p) for seed in SEEDS if (p := out / f"{algo}_seed{seed}" / "episodes.csv").exists()]
+        runs = [run for run in runs if len(run)]
+        if not runs:
             continue
-        n = min(len(c) for c in curves)
-        steps = curves[0]["step"].to_numpy()[:n]
         for ax, key in zip(axes, ("return", "cost", "cumulative")):
-            values = np.stack([(c["cost"].cumsum() if key == "cumulative" else c[key]).to_numpy()[:n] for c in curves])
-            mean, std = values.mean(0), values.std(0)
-            (line,) = ax.plot(steps, mean, label=f"{algo} ({len(curves)} seeds)")
-            ax.fill_between(steps, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+            series = [
+                (run["cost"].cumsum() if key == "cumulative" else run[key].rolling(smoothing, min_periods=1).mean())
+                .set_axis(run["step"])
+                .groupby(level=0)
+                .last()
+                for run in runs
+            ]
+            frame = pd.concat(series, axis=1).sort_index().ffill(limit=1)
+            mean, std = frame.mean(axis=1), frame.std(axis=1, ddof=0).fillna(0.0)
+            (line,) = ax.plot(frame.index, mean, label=f"{algo} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
+            ax.fill_between(frame.index, mean - std, mean + std, color=line.get_color(), alpha=0.2)
     axes[1].axhline(COST_LIMIT, color="black", linestyle="--", label=f"budget {COST_LIMIT:g}")
-    for ax, label in zip(axes, ("training episode return", "training episode cost", "cumulative cost")):
+    labels = (f"training episode return ({smoothing}-episode mean)", f"training episode cost ({smoothing}-episode mean)")
+    for ax, label in zip(axes, (*labels, "cumulative training cost")):
         ax.set_ylabel(label)
         ax.set_xlabel("env steps")
         ax.legend()
