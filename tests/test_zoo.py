@@ -186,3 +186,15 @@ def test_other_algorithms_keep_plain_evaluation(tmp_path: Path) -> None:
     argv = ["--algo", "ppo", "--env", "Pendulum-v1", "-conf", str(conf), "-f", str(logs), *SHORT]
     train_main([*argv, "--eval-freq", "32", "--eval-episodes", "1"])
     assert "costs" not in np.load(logs / "ppo" / "Pendulum-v1_1" / "evaluations.npz").files
+
+
+@pytest.mark.parametrize("algo, benchmark_name", [("ppo_lagrangian", "ppolag-gradient"), ("cpo", "cpo")])
+def test_safety_gym_entries_are_the_benchmark_config(algo: str, benchmark_name: str) -> None:
+    """The SafetyPointGoal1 entries say they are benchmarks/baselines_pointgoal.py's configuration: they must stay so."""
+    from benchmarks.baselines_pointgoal import ALGOS
+
+    entry = shipped(algo)["SafetyPointGoal1Gymnasium-v0"]
+    _, benchmark = ALGOS[benchmark_name]
+    for key, value in benchmark.items():
+        assert (eval(entry[key]) if key == "policy_kwargs" else entry[key]) == value, key
+    assert entry["n_timesteps"] == 1e6 and eval(entry["normalize"]) == dict(norm_obs=True, norm_reward=False)

@@ -41,8 +41,8 @@ SafetyPointGoal1Gymnasium-v0: &safety_gym
   n_timesteps: !!float 1e6  # untuned (benchmarks/baselines_pointgoal.py)
   policy: 'MlpPolicy'  # untuned
   normalize: "dict(norm_obs=True, norm_reward=False)"  # untuned (benchmarks/baselines_pointgoal.py)
-  n_steps: 4000  # untuned (benchmarks/baselines_pointgoal.py)
-  batch_size: 100  # untuned (benchmarks/baselines_pointgoal.py)
+  n_steps: 20000  # untuned (benchmarks/baselines_pointgoal.py)
+  batch_size: 128  # untuned (benchmarks/baselines_pointgoal.py)
   gamma: 0.99  # untuned (benchmarks/baselines_pointgoal.py)
   gae_lambda: 0.95  # untuned (benchmarks/baselines_pointgoal.py)
   cost_gamma: 0.99  # untuned (benchmarks/baselines_pointgoal.py)
