@@ -164,10 +164,12 @@ def plot(out: Path, smoothing: int = 20) -> None:
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     for algo in sorted(ALGOS):
-        runs = [pd.read_csv(p) for seed in SEEDS if (p := out / f"{algo}_seed{seed}" / "episodes.csv").exists()]
-        runs = [run for run in runs if len(run)]
+        folders = [folder for seed in SEEDS if (folder := out / f"{algo}_seed{seed}" / "episodes.csv").exists()]
+        runs = [run for run in (pd.read_csv(folder) for folder in folders) if len(run)]
         if not runs:
             continue
+        complete = sum((folder.parent / "summary.json").exists() for folder in folders)
+        label = f"{algo} ({len(runs)} seed{'s' if len(runs) > 1 else ''}, {complete} at 1M steps)"
         for ax, key in zip(axes, ("return", "cost", "cumulative")):
             series = [
                 (run["cost"].cumsum() if key == "cumulative" else run[key].rolling(smoothing, min_periods=1).mean())
@@ -178,7 +180,7 @@ def plot(out: Path, smoothing: int = 20) -> None:
             ]
             frame = pd.concat(series, axis=1).sort_index().ffill(limit=1)
             mean, std = frame.mean(axis=1), frame.std(axis=1, ddof=0).fillna(0.0)
-            (line,) = ax.plot(frame.index, mean, label=f"{algo} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
+            (line,) = ax.plot(frame.index, mean, label=label)
             ax.fill_between(frame.index, mean - std, mean + std, color=line.get_color(), alpha=0.2)
     axes[1].axhline(COST_LIMIT, color="black", linestyle="--", label=f"budget {COST_LIMIT:g}")
     labels = (f"training episode return ({smoothing}-episode mean)", f"training episode cost ({smoothing}-episode mean)")
