@@ -238,13 +238,14 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     env = make_env(args.seed)
 
     wall_before, resumes = 0.0, 0
-    config = {"algo": args.algo, "seed": args.seed, "hyperparameters": kwargs}
+    # as it reads back from JSON, so that it compares equal to the saved one
+    config = json.loads(json.dumps({"algo": args.algo, "seed": args.seed, "hyperparameters": kwargs}, default=float))
     if run.config.exists():
         saved = json.loads(run.config.read_text())
-        if saved != json.loads(json.dumps(config, default=float)):
+        if saved != config:
             raise SystemExit(
                 f"{run.config} was written with another configuration than this command's:\n  saved: {saved}\n"
-                f"  now:   {json.loads(json.dumps(config, default=float))}\n"
+                f"  now:   {config}\n"
                 f"Resuming would mix the two in one run. Move {run.root} away to start afresh, or rerun with the saved "
                 "configuration."
             )

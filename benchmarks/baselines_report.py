@@ -83,13 +83,13 @@ def load_references(out: Path) -> tuple[dict[str, Any] | None, dict[str, Any] | 
 
 def verdicts(row: dict[str, Any], reference: dict[str, Any] | None, omnisafe: dict[str, Any] | None) -> dict[str, str]:
     """Issue 4's three pass criteria for one complete run: ``"pass"``, ``"FAIL"`` or ``""`` (not judged)."""
+    result = {"return": "", "cost": "", "speed": ""}
     if row["status"] != "complete":
-        return {"return": "", "cost": "", "speed": ""}
+        return result
 
     def verdict(ok: bool) -> str:
         return "pass" if ok else "FAIL"
 
-    result = {"return": "", "cost": "", "speed": ""}
     if reference is not None:
         result["return"] = verdict(row["eval_return"] >= reference["pass_threshold_return"])
     omnisafe_run = omnisafe["runs"][omnisafe["compare"][row["algo"]]] if omnisafe is not None else None
@@ -164,11 +164,11 @@ def plot(out: Path, smoothing: int = 20) -> None:
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     for algo in sorted(ALGOS):
-        folders = [folder for seed in SEEDS if (folder := out / f"{algo}_seed{seed}" / "episodes.csv").exists()]
-        runs = [run for run in (pd.read_csv(folder) for folder in folders) if len(run)]
+        episode_files = [path for seed in SEEDS if (path := out / f"{algo}_seed{seed}" / "episodes.csv").exists()]
+        runs = [run for run in (pd.read_csv(path) for path in episode_files) if len(run)]
         if not runs:
             continue
-        complete = sum((folder.parent / "summary.json").exists() for folder in folders)
+        complete = sum((path.parent / "summary.json").exists() for path in episode_files)
         label = f"{algo} ({len(runs)} seed{'s' if len(runs) > 1 else ''}, {complete} at 1M steps)"
         for ax, key in zip(axes, ("return", "cost", "cumulative")):
             series = [
