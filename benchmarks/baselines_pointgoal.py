@@ -182,9 +182,9 @@ def _truncate_episodes(path: Path, rows: int) -> None:
     """Drop the episode rows written after the checkpoint (they will be run again)."""
     if not path.exists():
         return
-    with open(path) as f:
+    with open(path, newline="") as f:  # keep the csv module's "\r\n" line ends, which appended rows also use
         lines = f.readlines()
-    with open(path, "w") as f:
+    with open(path, "w", newline="") as f:
         f.writelines(lines[: rows + 1])
 
 

@@ -11,6 +11,9 @@ verdict):
   gradient variant, that cost <= OmniSafe PPOLag's at a training return no lower (``omnisafe_reference.json``);
 - ``speed``: env steps/s >= OmniSafe's for the same algorithm, both measured two runs side by side on this machine.
 
+Complete runs of an earlier version of an algorithm (``SUPERSEDED``) follow the current ones, labelled with what
+differed and judged the same way; the plot shows the current runs only.
+
     python -m benchmarks.baselines_report
 """
 
@@ -28,9 +31,13 @@ from benchmarks.baselines_pointgoal import ALGOS, COST_LIMIT, DEFAULT_OUT, ENV_I
 
 TARGET_STEPS = 1_000_000
 SEEDS = (0, 1)
+# Complete runs of an earlier version of the algorithms, kept beside the current ones: sub-folder -> what differed.
+SUPERSEDED = {"superseded_discounted_c": "superseded: CPO's c = (J_c - d)(1 - gamma_c)"}
 
 
-def run_rows(out: Path) -> list[dict[str, Any]]:
+def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
+    """One row per ``<algo>_seed<seed>`` folder under ``out``; ``variant`` names how these runs differ from the current
+    algorithms (empty for the current runs)."""
     rows = []
     for algo in sorted(ALGOS):
         for seed in SEEDS:
@@ -42,6 +49,7 @@ def run_rows(out: Path) -> list[dict[str, Any]]:
                 rows.append(
                     dict(
                         algo=algo,
+                        variant=variant,
                         seed=seed,
                         steps=data["total_steps"],
                         status="complete",
@@ -62,6 +70,7 @@ def run_rows(out: Path) -> list[dict[str, Any]]:
                 rows.append(
                     dict(
                         algo=algo,
+                        variant=variant,
                         seed=seed,
                         steps=steps,
                         status=f"in progress ({steps:,} of {TARGET_STEPS:,} steps)",
@@ -73,6 +82,11 @@ def run_rows(out: Path) -> list[dict[str, Any]]:
                     )
                 )
     return rows
+
+
+def all_rows(out: Path) -> list[dict[str, Any]]:
+    """The current runs, then the superseded ones."""
+    return run_rows(out) + [row for folder, variant in SUPERSEDED.items() for row in run_rows(out / folder, variant)]
 
 
 def load_references(out: Path) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
@@ -124,8 +138,9 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
     ]
     for r in rows:
         v = verdicts(r, reference, omnisafe)
+        name = f"{r['algo']} ({r['variant']})" if r["variant"] else r["algo"]
         lines.append(
-            f"| {r['algo']} | {r['seed']} | {r['status']} | {fmt(r.get('eval_return'), '.2f')} | {fmt(r.get('eval_cost'))} "
+            f"| {name} | {r['seed']} | {r['status']} | {fmt(r.get('eval_return'), '.2f')} | {fmt(r.get('eval_cost'))} "
             f"| {fmt(r['train_return_last20'], '.2f')} | {fmt(r['train_cost_last20'])} | {fmt(r['cumulative_cost'], '.0f')} "
             f"| {r['violating_episodes']} | {fmt(r['env_steps_per_s'], '.0f')} | {v['return']} | {v['cost']} | {v['speed']} |"
         )
@@ -197,7 +212,7 @@ def plot(out: Path, smoothing: int = 20) -> None:
 def main() -> None:
     out = Path(DEFAULT_OUT)
     os.makedirs(out, exist_ok=True)
-    rows = run_rows(out)
+    rows = all_rows(out)
     json.dump(rows, open(out / "report.json", "w"), indent=1)
     write_table(out, rows)
     plot(out)

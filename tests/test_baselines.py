@@ -303,7 +303,8 @@ def test_line_search_accepts_recovery_step_that_lowers_reward() -> None:
     assert cpo_line_search(lower_reward_and_cost, c=0.5, case=CPOCase.INFEASIBLE_RECOVERABLE, target_kl=0.01) == 0.0
 
 
-def test_cpo_constraint_value_in_surrogate_units() -> None:
-    model = CPO("MlpPolicy", "SafePendulum-v0", n_steps=64, batch_size=64, cost_limit=25.0, cost_gamma=0.99, device="cpu")
+def test_cpo_constraint_value_in_episode_units() -> None:
+    model = CPO("MlpPolicy", "SafePendulum-v0", n_steps=64, batch_size=64, cost_limit=25.0, cost_gamma=0.9, device="cpu")
+    assert model.constraint_value() == pytest.approx(-25.0)  # no episode finished yet: J_c = 0
     model.cost_estimate = 45.0
-    assert model.constraint_value() == pytest.approx((45.0 - 25.0) * (1 - 0.99))
+    assert model.constraint_value() == pytest.approx(45.0 - 25.0)

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks import baselines_pointgoal
-from benchmarks.baselines_report import verdicts
+from benchmarks.baselines_report import SUPERSEDED, all_rows, verdicts, write_table
 
 
 def _run(out: Path, *extra: str) -> None:
@@ -33,6 +33,8 @@ def test_harness_resumes_and_refuses_a_changed_configuration(tmp_path: Path) -> 
         rows = list(csv.DictReader(f))
     # SafetyPointGoal1 episodes last 1000 steps: one finished before the checkpoint at 1024, none in 1024..1536
     assert [float(row["step"]) for row in rows] == [1000.0]
+    csv_bytes = (run / "episodes.csv").read_bytes()
+    assert csv_bytes.count(b"\n") == csv_bytes.count(b"\r\n") == 2, "the resumed CSV keeps one line ending throughout"
 
     with pytest.raises(SystemExit, match="another configuration"):
         _run(tmp_path, "--total-steps", "2048", "--n-steps", "128")
@@ -67,3 +69,36 @@ def test_verdicts_follow_the_issue_criteria() -> None:
     assert verdicts(low_return, REFERENCE, OMNISAFE)["cost"] == "FAIL"
     assert verdicts(_row("ppolag-gradient", train_cost_last20=53.4), REFERENCE, OMNISAFE)["cost"] == "FAIL"
     assert verdicts(_row("cpo", status="in progress"), REFERENCE, OMNISAFE) == {"return": "", "cost": "", "speed": ""}
+
+
+def _write_summary(folder: Path, train_cost: float) -> None:
+    folder.mkdir(parents=True)
+    summary = {
+        "total_steps": 1_000_000,
+        "final_evaluation": {"mean_return": 5.0, "mean_cost": 20.0},
+        "training": {"last_mean_return": 6.0, "last_mean_cost": train_cost},
+        "safety": {"cumulative_cost": 1000.0, "violating_episodes": 10},
+        "env_steps_per_s": 300.0,
+    }
+    (folder / "summary.json").write_text(json.dumps(summary))
+
+
+def test_report_lists_superseded_runs_after_the_current_ones(tmp_path: Path) -> None:
+    (folder, variant), *_ = SUPERSEDED.items()
+    _write_summary(tmp_path / "cpo_seed0", train_cost=30.0)
+    _write_summary(tmp_path / folder / "cpo_seed0", train_cost=40.0)
+    (tmp_path / "reference.json").write_text(
+        json.dumps(
+            {**REFERENCE, "random": {"mean_return": 0.0, "mean_cost": 50.0}, "zero": {"mean_return": 0.0, "mean_cost": 0.0}}
+        )
+    )
+    rows = all_rows(tmp_path)
+    assert [(row["algo"], row["variant"], row["train_cost_last20"]) for row in rows] == [
+        ("cpo", "", 30.0),
+        ("cpo", variant, 40.0),
+    ]
+    write_table(tmp_path, rows)
+    table = (tmp_path / "table.md").read_text().splitlines()
+    current, superseded = (line for line in table if line.startswith("| cpo"))
+    assert current.startswith("| cpo | 0 | complete") and current.endswith("| pass | pass |  |")
+    assert superseded.startswith(f"| cpo ({variant}) | 0 | complete") and superseded.endswith("| pass | FAIL |  |")

@@ -204,11 +204,13 @@ class CPO(CostOnPolicyMixin, TRPO):
     """Constrained Policy Optimization, with sb3-contrib TRPO's structure and arguments.
 
     **Constraint value.** J_c is the mean (undiscounted) cost of the episodes that finished in the rollout (the last
-    estimate when none did, logged as ``train/cost_estimate_stale`` = 1; 0 before any episode has finished). The
-    surrogate E[rho A_c] is per step and discounted, so the constraint value is converted to those units:
-    **c = (J_c - d) * (1 - gamma_c)**, with d = ``cost_limit`` (DESIGN §6; OmniSafe uses J_c - d unconverted). The
-    factor (1 - gamma_c) turns a discounted sum into a per-step mean, the units of E[rho * A_c]: for a cost that is
-    steady over 1 / (1 - gamma_c) steps, c is exactly the per-step overrun.
+    estimate when none did, logged as ``train/cost_estimate_stale`` = 1; 0 before any episode has finished), and
+    **c = J_c - d** in episode units, with d = ``cost_limit``: OmniSafe's choice, the first of DESIGN §6's two. It is
+    not converted to the per-step units of the surrogate E[rho A_c] (a factor 1/T for T-step episodes), so any
+    overrun puts CPO in recovery, and below the limit the constraint is inactive. The converted value
+    c = (J_c - d)(1 - gamma_c) was tried first: on SafetyPointGoal1 it kept CPO in the dual (cost-trading) case
+    between d and about 1.2 d, and the training cost over the last 20 % of 1M steps was 36.8 and 39.2 for d = 25
+    (``benchmarks/results/baselines_pointgoal/superseded_discounted_c/``).
 
     **Step.** :func:`cpo_step_direction` with x = H^-1 g and p = H^-1 b from sb3-contrib's conjugate gradient solver,
     then :func:`cpo_line_search`. ``train/cpo_case`` logs the :class:`CPOCase` value and ``train/cpo_case_name`` its
@@ -297,10 +299,10 @@ class CPO(CostOnPolicyMixin, TRPO):
         super()._setup_model()
 
     def constraint_value(self) -> float:
-        """c = (J_c - d)*(1 - gamma_c): the episode-cost overrun in the per-step units of the cost surrogate."""
+        """c = J_c - d: the overrun of the mean episode cost over the budget, in episode units (see the class docstring)."""
         assert self.cost_limit is not None
         cost = 0.0 if self.cost_estimate is None else self.cost_estimate
-        return (cost - self.cost_limit) * (1.0 - self.cost_gamma)
+        return cost - self.cost_limit
 
     def train(self) -> None:
         """One CPO policy step on the whole rollout, then the value and cost critics."""
