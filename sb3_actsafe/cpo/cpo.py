@@ -206,11 +206,12 @@ class CPO(CostOnPolicyMixin, TRPO):
     **Constraint value.** J_c is the mean (undiscounted) cost of the episodes that finished in the rollout (the last
     estimate when none did, logged as ``train/cost_estimate_stale`` = 1; 0 before any episode has finished), and
     **c = J_c - d** in episode units, with d = ``cost_limit``: OmniSafe's choice, the first of DESIGN §6's two. It is
-    not converted to the per-step units of the surrogate E[rho A_c] (a factor 1/T for T-step episodes), so any
-    overrun puts CPO in recovery, and below the limit the constraint is inactive. The converted value
-    c = (J_c - d)(1 - gamma_c) was tried first: on SafetyPointGoal1 it kept CPO in the dual (cost-trading) case
-    between d and about 1.2 d, and the training cost over the last 20 % of 1M steps was 36.8 and 39.2 for d = 25
-    (``benchmarks/results/baselines_pointgoal/superseded_discounted_c/``).
+    not converted to the per-step units of the surrogate E[rho A_c] (a factor 1/T for T-step episodes), so an
+    overrun above sqrt(2 delta s), under 0.1 on SafetyPointGoal1, puts CPO in recovery, and as far below the limit
+    the constraint is inactive. The converted value c = (J_c - d)(1 - gamma_c) was run first, with the same
+    hyperparameters: on SafetyPointGoal1 it kept CPO in the dual (cost-trading) cases for J_c up to about 1.2 d, and
+    neither choice held the training cost under 1.5 d on both seeds (``benchmarks/results/baselines_pointgoal/``,
+    where the first choice's runs are marked superseded).
 
     **Step.** :func:`cpo_step_direction` with x = H^-1 g and p = H^-1 b from sb3-contrib's conjugate gradient solver,
     then :func:`cpo_line_search`. ``train/cpo_case`` logs the :class:`CPOCase` value and ``train/cpo_case_name`` its
