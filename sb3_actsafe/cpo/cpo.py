@@ -208,7 +208,8 @@ class CPO(CostOnPolicyMixin, TRPO):
     **c = J_c - d** in episode units, with d = ``cost_limit``: OmniSafe's choice, the first of DESIGN §6's two. It is
     not converted to the per-step units of the surrogate E[rho A_c] (a factor 1/T for T-step episodes), so an
     overrun above sqrt(2 delta s), under 0.1 on SafetyPointGoal1, puts CPO in recovery, and as far below the limit
-    the constraint is inactive. The converted value c = (J_c - d)(1 - gamma_c) was run first, with the same
+    the constraint is inactive (the line search's cost margin max(-c, 0) is then far wider than a step's change of
+    the surrogate). The converted value c = (J_c - d)(1 - gamma_c) was run first, with the same
     hyperparameters: on SafetyPointGoal1 it kept CPO in the dual (cost-trading) cases for J_c up to about 1.2 d, and
     neither choice held the training cost under 1.5 d on both seeds (``benchmarks/results/baselines_pointgoal/``,
     where the first choice's runs are marked superseded).
