@@ -30,9 +30,20 @@ import pandas as pd
 from benchmarks.baselines_pointgoal import ALGOS, COST_LIMIT, DEFAULT_OUT, ENV_ID, training_statistics
 
 TARGET_STEPS = 1_000_000
-SEEDS = (0, 1)
+#: The seeds issue 4 asks for; runs of further seeds are reported beside them, marked as extra.
+ISSUE_SEEDS = (0, 1)
 # Complete runs of an earlier version of the algorithms, kept beside the current ones: sub-folder -> what differed.
 SUPERSEDED = {"superseded_discounted_c": "superseded: CPO's c = (J_c - d)(1 - gamma_c)"}
+
+
+def run_folders(out: Path, algo: str) -> list[tuple[int, Path]]:
+    """``(seed, folder)`` for every ``<algo>_seed<seed>`` folder under ``out``, by seed."""
+    found = []
+    for folder in out.glob(f"{algo}_seed*"):
+        suffix = folder.name.removeprefix(f"{algo}_seed")
+        if folder.is_dir() and suffix.isdigit():
+            found.append((int(suffix), folder))
+    return sorted(found)
 
 
 def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
@@ -40,8 +51,7 @@ def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
     algorithms (empty for the current runs)."""
     rows = []
     for algo in sorted(ALGOS):
-        for seed in SEEDS:
-            folder = out / f"{algo}_seed{seed}"
+        for seed, folder in run_folders(out, algo):
             summary, state = folder / "summary.json", folder / "checkpoint" / "state.json"
             if summary.exists():
                 data = json.loads(summary.read_text())
@@ -130,7 +140,8 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
         f"{ENV_ID}, cost_limit {COST_LIMIT:g}, target {TARGET_STEPS:,} steps per run, 1 torch thread per run, two runs side "
         "by side on 2 cores. Pass criteria (issue 4): eval return >= max(random, zero) + 2; train cost over the last 20 % "
         f"<= {1.5 * COST_LIMIT:g} (CPO, PID) or <= OmniSafe PPOLag's at a return no lower (gradient); env steps/s >= "
-        "OmniSafe's.",
+        f"OmniSafe's. The issue asks for seeds {', '.join(map(str, ISSUE_SEEDS))}; rows marked extra are further seeds, "
+        "run to see the spread between seeds.",
         "",
         "| algorithm | seed | status | eval return (10 ep.) | eval cost | train return, last 20 % | train cost, last 20 % "
         "| cumulative cost | violating episodes | env steps/s | return | cost | speed |",
@@ -139,8 +150,9 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
     for r in rows:
         v = verdicts(r, reference, omnisafe)
         name = f"{r['algo']} ({r['variant']})" if r["variant"] else r["algo"]
+        seed = f"{r['seed']}" if r["seed"] in ISSUE_SEEDS else f"{r['seed']} (extra)"
         lines.append(
-            f"| {name} | {r['seed']} | {r['status']} | {fmt(r.get('eval_return'), '.2f')} | {fmt(r.get('eval_cost'))} "
+            f"| {name} | {seed} | {r['status']} | {fmt(r.get('eval_return'), '.2f')} | {fmt(r.get('eval_cost'))} "
             f"| {fmt(r['train_return_last20'], '.2f')} | {fmt(r['train_cost_last20'])} | {fmt(r['cumulative_cost'], '.0f')} "
             f"| {r['violating_episodes']} | {fmt(r['env_steps_per_s'], '.0f')} | {v['return']} | {v['cost']} | {v['speed']} |"
         )
@@ -179,7 +191,7 @@ def plot(out: Path, smoothing: int = 20) -> None:
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     for algo in sorted(ALGOS):
-        episode_files = [path for seed in SEEDS if (path := out / f"{algo}_seed{seed}" / "episodes.csv").exists()]
+        episode_files = [path for _, folder in run_folders(out, algo) if (path := folder / "episodes.csv").exists()]
         runs = [run for run in (pd.read_csv(path) for path in episode_files) if len(run)]
         if not runs:
             continue

@@ -102,3 +102,14 @@ def test_report_lists_superseded_runs_after_the_current_ones(tmp_path: Path) -> 
     current, superseded = (line for line in table if line.startswith("| cpo"))
     assert current.startswith("| cpo | 0 | complete") and current.endswith("| pass | pass |  |")
     assert superseded.startswith(f"| cpo ({variant}) | 0 | complete") and superseded.endswith("| pass | FAIL |  |")
+
+
+def test_report_finds_every_seed_in_order_and_marks_the_extra_ones(tmp_path: Path) -> None:
+    for seed, cost in ((10, 20.0), (2, 30.0), (0, 40.0)):
+        _write_summary(tmp_path / f"cpo_seed{seed}", train_cost=cost)
+    (tmp_path / "cpo_seed1_old").mkdir()
+    rows = all_rows(tmp_path)
+    assert [(row["seed"], row["train_cost_last20"]) for row in rows] == [(0, 40.0), (2, 30.0), (10, 20.0)]
+    write_table(tmp_path, rows)
+    table = [line for line in (tmp_path / "table.md").read_text().splitlines() if line.startswith("| cpo")]
+    assert [line.split(" | ")[1] for line in table] == ["0", "2 (extra)", "10 (extra)"]
