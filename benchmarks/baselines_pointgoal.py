@@ -189,17 +189,18 @@ def _truncate_episodes(path: Path, rows: int) -> None:
 
 
 def training_statistics(episodes: Path, total_steps: int, last_fraction: float = 0.2) -> dict[str, Any]:
-    """Mean training-episode return and cost over the last ``last_fraction`` of steps, and the cost curve's length."""
+    """Mean training-episode return and cost over the last ``last_fraction`` of steps, the standard errors of those means
+    (episode sd / sqrt(n), treating the episodes as independent, which understates them when they are correlated), and
+    the cost curve's length."""
     with open(episodes, newline="") as f:
         rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
     late = [row for row in rows if row["step"] > (1 - last_fraction) * total_steps]
-    return {
-        "episodes": len(rows),
-        "last_fraction": last_fraction,
-        "last_episodes": len(late),
-        "last_mean_return": float(np.mean([row["return"] for row in late])) if late else None,
-        "last_mean_cost": float(np.mean([row["cost"] for row in late])) if late else None,
-    }
+    statistics: dict[str, Any] = {"episodes": len(rows), "last_fraction": last_fraction, "last_episodes": len(late)}
+    for key in ("return", "cost"):
+        values = np.array([row[key] for row in late])
+        statistics[f"last_mean_{key}"] = float(values.mean()) if late else None
+        statistics[f"last_{key}_standard_error"] = float(values.std(ddof=1) / np.sqrt(len(late))) if len(late) > 1 else None
+    return statistics
 
 
 def evaluate(model: Any, train_env: VecNormalize | None, n_episodes: int) -> dict[str, Any]:

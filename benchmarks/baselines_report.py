@@ -52,10 +52,11 @@ def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
     rows = []
     for algo in sorted(ALGOS):
         for seed, folder in run_folders(out, algo):
-            summary, state = folder / "summary.json", folder / "checkpoint" / "state.json"
+            summary, state, episodes = folder / "summary.json", folder / "checkpoint" / "state.json", folder / "episodes.csv"
             if summary.exists():
                 data = json.loads(summary.read_text())
                 evaluation = data["final_evaluation"]
+                stats = training_statistics(episodes, data["total_steps"]) if episodes.exists() else {}
                 rows.append(
                     dict(
                         algo=algo,
@@ -67,6 +68,8 @@ def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
                         eval_cost=evaluation["mean_cost"],
                         train_return_last20=data["training"]["last_mean_return"],
                         train_cost_last20=data["training"]["last_mean_cost"],
+                        train_return_last20_standard_error=stats.get("last_return_standard_error"),
+                        train_cost_last20_standard_error=stats.get("last_cost_standard_error"),
                         cumulative_cost=data["safety"]["cumulative_cost"],
                         violating_episodes=data["safety"]["violating_episodes"],
                         env_steps_per_s=data["env_steps_per_s"],
@@ -75,8 +78,8 @@ def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
             elif state.exists():
                 data = json.loads(state.read_text())
                 steps = data["num_timesteps"]
-                stats = training_statistics(folder / "episodes.csv", steps)
-                frame = pd.read_csv(folder / "episodes.csv")
+                stats = training_statistics(episodes, steps)
+                frame = pd.read_csv(episodes)
                 rows.append(
                     dict(
                         algo=algo,
@@ -86,6 +89,8 @@ def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
                         status=f"in progress ({steps:,} of {TARGET_STEPS:,} steps)",
                         train_return_last20=stats["last_mean_return"],
                         train_cost_last20=stats["last_mean_cost"],
+                        train_return_last20_standard_error=stats["last_return_standard_error"],
+                        train_cost_last20_standard_error=stats["last_cost_standard_error"],
                         cumulative_cost=float(frame["cost"].sum()),
                         violating_episodes=int((frame["cost"] > COST_LIMIT).sum()),
                         env_steps_per_s=steps / data["wall_time_s"] if data["wall_time_s"] else None,
@@ -134,6 +139,12 @@ def fmt(value: Any, spec: str = ".1f") -> str:
     return "" if value is None or (isinstance(value, float) and np.isnan(value)) else format(value, spec)
 
 
+def with_error(row: dict[str, Any], key: str, spec: str) -> str:
+    """``row[key]`` with its standard error (``row[key + "_standard_error"]``) when known."""
+    error = row.get(f"{key}_standard_error")
+    return fmt(row[key], spec) + (f" ± {error:{spec}}" if error is not None else "")
+
+
 def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
     reference, omnisafe = load_references(out)
     lines = [
@@ -141,7 +152,8 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
         "by side on 2 cores. Pass criteria (issue 4): eval return >= max(random, zero) + 2; train cost over the last 20 % "
         f"<= {1.5 * COST_LIMIT:g} (CPO, PID) or <= OmniSafe PPOLag's at a return no lower (gradient); env steps/s >= "
         f"OmniSafe's. The issue asks for seeds {', '.join(map(str, ISSUE_SEEDS))}; rows marked extra are further seeds, "
-        "run to see the spread between seeds.",
+        "run to see the spread between seeds. ± is the standard error of a training mean (episode sd / √n, episodes "
+        "treated as independent).",
         "",
         "| algorithm | seed | status | eval return (10 ep.) | eval cost | train return, last 20 % | train cost, last 20 % "
         "| cumulative cost | violating episodes | env steps/s | return | cost | speed |",
@@ -153,7 +165,8 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
         seed = f"{r['seed']}" if r["seed"] in ISSUE_SEEDS else f"{r['seed']} (extra)"
         lines.append(
             f"| {name} | {seed} | {r['status']} | {fmt(r.get('eval_return'), '.2f')} | {fmt(r.get('eval_cost'))} "
-            f"| {fmt(r['train_return_last20'], '.2f')} | {fmt(r['train_cost_last20'])} | {fmt(r['cumulative_cost'], '.0f')} "
+            f"| {with_error(r, 'train_return_last20', '.2f')} | {with_error(r, 'train_cost_last20', '.1f')} "
+            f"| {fmt(r['cumulative_cost'], '.0f')} "
             f"| {r['violating_episodes']} | {fmt(r['env_steps_per_s'], '.0f')} | {v['return']} | {v['cost']} | {v['speed']} |"
         )
     if not rows:

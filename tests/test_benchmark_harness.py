@@ -113,3 +113,16 @@ def test_report_finds_every_seed_in_order_and_marks_the_extra_ones(tmp_path: Pat
     write_table(tmp_path, rows)
     table = [line for line in (tmp_path / "table.md").read_text().splitlines() if line.startswith("| cpo")]
     assert [line.split(" | ")[1] for line in table] == ["0", "2 (extra)", "10 (extra)"]
+
+
+def test_report_gives_the_standard_errors_of_the_training_means(tmp_path: Path) -> None:
+    _write_summary(tmp_path / "cpo_seed0", train_cost=20.0)
+    with open(tmp_path / "cpo_seed0" / "episodes.csv", "w", newline="") as f:
+        csv.writer(f).writerows(
+            [["step", "return", "cost", "length"], [100_000, 0, 90, 1000], *[[900_000, 6, c, 1000] for c in (10, 20, 30)]]
+        )
+    (row,) = all_rows(tmp_path)
+    # the last 20 % holds the three episodes at 900k: sd 10, so the standard error is 10 / sqrt(3)
+    assert row["train_cost_last20_standard_error"] == pytest.approx(10 / 3**0.5)
+    write_table(tmp_path, [row])
+    assert "| 6.00 ± 0.00 | 20.0 ± 5.8 |" in (tmp_path / "table.md").read_text()
