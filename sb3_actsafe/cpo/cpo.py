@@ -211,7 +211,7 @@ class CPO(CostOnPolicyMixin, TRPO):
     the constraint is inactive (the line search's cost margin max(-c, 0) is then far wider than a step's change of
     the surrogate). The converted value c = (J_c - d)(1 - gamma_c) was run first, with the same
     hyperparameters: on SafetyPointGoal1 it kept CPO in the dual (cost-trading) cases for J_c up to about 1.2 d, and
-    neither choice held the training cost under 1.5 d on both seeds (``benchmarks/results/baselines_pointgoal/``,
+    neither choice held the training cost under 1.5 d on every seed (``benchmarks/results/baselines_pointgoal/``,
     where the first choice's runs are marked superseded).
 
     **Step.** :func:`cpo_step_direction` with x = H^-1 g and p = H^-1 b from sb3-contrib's conjugate gradient solver,
