@@ -19,6 +19,12 @@ Commands (the issue-4 benchmark: 3 algorithms x 2 seeds, each 1M steps)::
     for seed in 0 1; do for algo in cpo ppolag-gradient ppolag-pid; do
         python -m benchmarks.baselines_pointgoal --algo $algo --seed $seed
     done; done
+
+and the extra seeds, for the two configurations that missed a criterion on seed 0 or 1::
+
+    for seed in 2 3; do for algo in cpo ppolag-gradient; do
+        python -m benchmarks.baselines_pointgoal --algo $algo --seed $seed
+    done; done
 """
 
 from __future__ import annotations
