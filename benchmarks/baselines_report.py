@@ -33,7 +33,10 @@ TARGET_STEPS = 1_000_000
 #: The seeds issue 4 asks for; runs of further seeds are reported beside them, marked as extra.
 ISSUE_SEEDS = (0, 1)
 # Complete runs of an earlier version of the algorithms, kept beside the current ones: sub-folder -> what differed.
-SUPERSEDED = {"superseded_discounted_c": "superseded: CPO's c = (J_c - d)(1 - gamma_c)"}
+SUPERSEDED = {
+    "superseded_discounted_c": "superseded: CPO's c = (J_c - d)(1 - gamma_c)",
+    "superseded_minibatch_kl": "superseded: PPO's 10 epochs with SB3's minibatch KL stop",
+}
 
 
 def run_folders(out: Path, algo: str) -> list[tuple[int, Path]]:

@@ -6,12 +6,14 @@ Abbeel 2020 (PID Lagrangian); OmniSafe's ``PPOLag`` (https://github.com/PKU-Alig
 
 from __future__ import annotations
 
+import copy
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import PPO
+from stable_baselines3.common.distributions import kl_divergence, sum_independent_dims
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import explained_variance
@@ -24,6 +26,8 @@ from sb3_actsafe.common.policies import CostActorCriticPolicy
 from sb3_actsafe.ppo_lagrangian.policies import MlpPolicy
 
 SelfPPOLagrangian = TypeVar("SelfPPOLagrangian", bound="PPOLagrangian")
+
+KL_EARLY_STOPS = ("minibatch", "epoch")
 
 
 class PPOLagrangian(CostOnPolicyMixin, PPO):
@@ -45,6 +49,11 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
     :param lagrangian_kwargs: keyword arguments of :class:`~sb3_actsafe.common.lagrange.GradientLagrange`
         (``lr``, ``init``, ``upper_bound``) or :class:`~sb3_actsafe.common.lagrange.PIDLagrange`
         (``kp``, ``ki``, ``kd``, ``delay``, ``ema_alpha``, ``cap``, ``init``)
+    :param kl_early_stop: how ``target_kl`` stops the epochs. ``"minibatch"`` (SB3's PPO): stop as soon as one
+        minibatch's approximate KL exceeds 1.5 * ``target_kl``. ``"epoch"`` (OmniSafe's PPOLag): after each whole epoch,
+        compute the exact KL(pi_old || pi) summed over action dimensions and averaged over the whole rollout, and stop
+        when it exceeds ``target_kl``. Logged as ``train/epochs`` (epochs run, a stopped one counted) and, with
+        ``"epoch"``, ``train/kl``.
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy}
@@ -79,6 +88,7 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
         cost_gae_lambda: float = 0.95,
         lagrangian: str = "gradient",
         lagrangian_kwargs: dict[str, Any] | None = None,
+        kl_early_stop: str = "minibatch",
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -115,6 +125,12 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
             device=device,
             _init_setup_model=False,
         )
+        if kl_early_stop not in KL_EARLY_STOPS:
+            raise ValueError(
+                f"kl_early_stop={kl_early_stop!r} is not one of {KL_EARLY_STOPS}: "
+                "use 'minibatch' (SB3's PPO) or 'epoch' (OmniSafe's PPOLag)"
+            )
+        self.kl_early_stop = kl_early_stop
         self._init_cost(cost_limit, cost_key, cost_gamma, cost_gae_lambda)
         self.lagrangian = lagrangian
         self.lagrangian_kwargs = dict(lagrangian_kwargs or {})
@@ -145,6 +161,12 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
 
         entropy_losses, pg_losses, value_losses, cost_value_losses, clip_fractions = [], [], [], [], []
         approx_kl_divs: list[float] = []
+        stop_per_epoch = self.target_kl is not None and self.kl_early_stop == "epoch"
+        if stop_per_epoch:
+            whole_rollout = next(self.rollout_buffer.get(batch_size=None))
+            with th.no_grad():
+                # get_distribution returns the policy's one distribution object, refilled on each call
+                old_distribution = copy.copy(self.policy.get_distribution(whole_rollout.observations))
         continue_training = True
         for epoch in range(self.n_epochs):
             approx_kl_divs = []
@@ -196,7 +218,7 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
                     approx_kl_div = th.mean((th.exp(log_ratio) - 1) - log_ratio).cpu().numpy()
                     approx_kl_divs.append(float(approx_kl_div))
 
-                if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
+                if self.target_kl is not None and not stop_per_epoch and approx_kl_div > 1.5 * self.target_kl:
                     continue_training = False
                     if self.verbose >= 1:
                         print(f"Early stopping at step {epoch} due to reaching max kl: {approx_kl_div:.2f}")
@@ -208,6 +230,15 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
                 self.policy.optimizer.step()
 
             self._n_updates += 1
+            if stop_per_epoch:
+                with th.no_grad():
+                    kl = kl_divergence(old_distribution, self.policy.get_distribution(whole_rollout.observations))
+                    kl = (sum_independent_dims(kl) if kl.dim() > 1 else kl).mean()
+                self.logger.record("train/kl", kl.item())
+                if kl.item() > self.target_kl:
+                    continue_training = False
+                    if self.verbose >= 1:
+                        print(f"Early stopping after epoch {epoch} due to reaching KL {kl.item():.3f}")
             if not continue_training:
                 break
 
@@ -221,6 +252,7 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
         self.logger.record("train/value_loss", np.mean(value_losses))
         self.logger.record("train/cost_value_loss", np.mean(cost_value_losses))
         self.logger.record("train/approx_kl", np.mean(approx_kl_divs))
+        self.logger.record("train/epochs", epoch + 1)
         self.logger.record("train/clip_fraction", np.mean(clip_fractions))
         self.logger.record("train/loss", loss.item())
         self.logger.record("train/explained_variance", explained_var)
