@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any
 
@@ -27,8 +28,9 @@ ALGOS: list[tuple[type, dict[str, Any]]] = [
     (PPOLagrangian, dict(n_epochs=2, lagrangian="gradient")),
     (PPOLagrangian, dict(n_epochs=2, lagrangian="pid")),
     (CPO, dict(n_critic_updates=2)),
+    (PPOLagrangian, dict(n_epochs=3, target_kl=0.01, kl_early_stop="epoch")),
 ]
-ALGO_IDS = ["ppolag-gradient", "ppolag-pid", "cpo"]
+ALGO_IDS = ["ppolag-gradient", "ppolag-pid", "cpo", "ppolag-epoch-kl"]
 
 
 class _Capture(KVWriter):
@@ -83,6 +85,7 @@ def test_save_load_round_trip(algo: type, extra: dict[str, Any], tmp_path: Any) 
     assert loaded.cost_limit == 5.0 and loaded.cost_estimate == model.cost_estimate
     assert loaded.cost_tracker.cumulative_cost == model.cost_tracker.cumulative_cost
     if algo is PPOLagrangian:
+        assert loaded.kl_early_stop == model.kl_early_stop
         assert type(loaded.lagrange) is type(model.lagrange)
         assert loaded.lagrange.value == model.lagrange.value
         a_state, b_state = model.lagrange.state_dict(), loaded.lagrange.state_dict()
@@ -125,6 +128,35 @@ def test_cost_eval_callback(algo: type, extra: dict[str, Any]) -> None:
     callback = CostEvalCallback(gym.make("SafePendulum-v0"), eval_freq=128, n_eval_episodes=1, warn=False)
     model.learn(128, callback=callback)
     assert len(callback.evaluations_costs) == 1 and math.isfinite(callback.last_mean_cost)
+
+
+def test_epoch_kl_stop_measures_the_whole_rollout_after_each_epoch() -> None:
+    records = {}
+    for target_kl in (1e-6, 10.0):
+        model = _make(PPOLagrangian, dict(n_epochs=5, target_kl=target_kl, kl_early_stop="epoch"))
+        policy_before = copy.deepcopy(model.policy)
+        model.learn(128)  # one rollout, then one update, whose records are not yet dumped
+        records[target_kl] = dict(model.logger.name_to_value)
+    # a KL above the tiny target after the first epoch stops there; a huge target lets all 5 epochs run
+    assert records[1e-6]["train/epochs"] == 1 and records[10.0]["train/epochs"] == 5
+    # train/kl of the stopped update is KL(pi_old || pi) summed over the action and averaged over the rollout
+    observations = th.as_tensor(model.rollout_buffer.observations).reshape(128, -1)
+    with th.no_grad():
+        old = policy_before.get_distribution(observations).distribution
+        new = model.policy.get_distribution(observations).distribution
+    expected = th.distributions.kl_divergence(old, new).sum(-1).mean().item()
+    assert records[10.0]["train/kl"] == pytest.approx(expected, rel=1e-5) and expected > 0
+
+
+def test_minibatch_kl_stop_logs_its_epochs_but_no_whole_rollout_kl() -> None:
+    model = _make(PPOLagrangian, dict(n_epochs=4))
+    model.learn(128)
+    assert model.logger.name_to_value["train/epochs"] == 4 and "train/kl" not in model.logger.name_to_value
+
+
+def test_bad_kl_early_stop_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"kl_early_stop='per_batch' is not one of .* use 'minibatch'"):
+        _make(PPOLagrangian, dict(kl_early_stop="per_batch"))
 
 
 # ----------------------------------------------------------------------------------------------------------------------
