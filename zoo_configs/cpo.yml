@@ -35,8 +35,8 @@ SafeCartpoleSwingup-v0: &cartpole
 SafeCartpoleSwingupSparse-v0:
   <<: *cartpole  # untuned (same as SafeCartpoleSwingup-v0)
 
-# The settings of benchmarks/baselines_pointgoal.py (ALGOS["cpo"]): OmniSafe-like, 4000-step rollouts, observation
-# normalisation. Not yet run to completion.
+# The settings of benchmarks/baselines_pointgoal.py (ALGOS["cpo"]): OmniSafe-like, 20,000-step rollouts, observation
+# normalisation. Results: benchmarks/results/baselines_pointgoal/.
 SafetyPointGoal1Gymnasium-v0: &safety_gym
   n_timesteps: !!float 1e6  # untuned (benchmarks/baselines_pointgoal.py)
   policy: 'MlpPolicy'  # untuned
