@@ -20,7 +20,8 @@ Commands (the issue-4 benchmark: 3 algorithms x 2 seeds, each 1M steps)::
         python -m benchmarks.baselines_pointgoal --algo $algo --seed $seed
     done; done
 
-and the extra seeds, for the two configurations that missed a criterion on seed 0 or 1::
+and the extra seeds, for the two configurations that missed a criterion on seed 0 or 1 (ppolag-gradient's extra seeds
+exist only with the superseded minibatch KL stop, in ``superseded_minibatch_kl/``)::
 
     for seed in 2 3; do for algo in cpo ppolag-gradient; do
         python -m benchmarks.baselines_pointgoal --algo $algo --seed $seed
