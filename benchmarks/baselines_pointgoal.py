@@ -20,8 +20,7 @@ Commands (the issue-4 benchmark: 3 algorithms x 2 seeds, each 1M steps)::
         python -m benchmarks.baselines_pointgoal --algo $algo --seed $seed
     done; done
 
-and the extra seeds, for the two configurations that missed a criterion on seed 0 or 1 (ppolag-gradient's extra seeds
-exist only with the superseded minibatch KL stop, in ``superseded_minibatch_kl/``)::
+and the extra seeds, for the two configurations that missed a criterion on seed 0 or 1::
 
     for seed in 2 3; do for algo in cpo ppolag-gradient; do
         python -m benchmarks.baselines_pointgoal --algo $algo --seed $seed
@@ -71,25 +70,18 @@ _COMMON: dict[str, Any] = dict(
 #: Algorithm name -> (class, keyword arguments), after OmniSafe 0.5's defaults: 20,000-step rollouts (its
 #: ``steps_per_epoch``, so that J_c is the mean of about 20 episodes of 1,000 steps), 64x64 tanh nets, gamma 0.99,
 #: GAE 0.95, observation normalisation; PPO clip 0.2, target KL 0.02, lr 3e-4; CPO KL 0.01, 15 CG steps, damping 0.1,
-#: critic lr 1e-3 with 10 passes of batch 128; PPO up to 40 epochs of batch 64, each followed by OmniSafe's whole-rollout
-#: KL check (``kl_early_stop="epoch"``). PPO's gradient-norm clip stays SB3's 0.5 on the joint policy and critic loss.
+#: critic lr 1e-3 with 10 passes of batch 128. PPO does 10 epochs of batch 64 with SB3's minibatch KL stop (SB3's
+#: defaults). OmniSafe's up to 40 epochs with a whole-rollout KL check after each (``kl_early_stop="epoch"``) was tried for
+#: ppolag-gradient (results ``tried_epoch_kl/``, run at commit 2a98b47) and not adopted: a lower return on both seeds.
 ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
     "cpo": (CPO, dict(_COMMON, batch_size=128, learning_rate=1e-3, target_kl=0.01, cg_max_steps=15, n_critic_updates=10)),
     "ppolag-gradient": (
         PPOLagrangian,
-        dict(
-            _COMMON,
-            batch_size=64,
-            n_epochs=40,
-            learning_rate=3e-4,
-            target_kl=0.02,
-            kl_early_stop="epoch",
-            lagrangian="gradient",
-        ),
+        dict(_COMMON, batch_size=64, n_epochs=10, learning_rate=3e-4, target_kl=0.02, lagrangian="gradient"),
     ),
     "ppolag-pid": (
         PPOLagrangian,
-        dict(_COMMON, batch_size=64, n_epochs=40, learning_rate=3e-4, target_kl=0.02, kl_early_stop="epoch", lagrangian="pid"),
+        dict(_COMMON, batch_size=64, n_epochs=10, learning_rate=3e-4, target_kl=0.02, lagrangian="pid"),
     ),
 }
 

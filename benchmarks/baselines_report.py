@@ -11,8 +11,8 @@ verdict):
   gradient variant, that cost <= OmniSafe PPOLag's at a training return no lower (``omnisafe_reference.json``);
 - ``speed``: env steps/s >= OmniSafe's for the same algorithm, both measured two runs side by side on this machine.
 
-Complete runs of an earlier version of an algorithm (``SUPERSEDED``) follow the current ones, labelled with what
-differed and judged the same way; the plot shows the current runs only.
+Complete runs of another version of an algorithm (``OTHER_VERSIONS``: earlier, or tried and not adopted) follow the
+current ones, labelled with what differed and judged the same way; the plot shows the current runs only.
 
     python -m benchmarks.baselines_report
 """
@@ -32,10 +32,11 @@ from benchmarks.baselines_pointgoal import ALGOS, COST_LIMIT, DEFAULT_OUT, ENV_I
 TARGET_STEPS = 1_000_000
 #: The seeds issue 4 asks for; runs of further seeds are reported beside them, marked as extra.
 ISSUE_SEEDS = (0, 1)
-# Complete runs of an earlier version of the algorithms, kept beside the current ones: sub-folder -> what differed.
-SUPERSEDED = {
+# Complete runs of versions other than ``ALGOS`` (an earlier one, or a variant tried and not adopted), kept beside the
+# current ones: sub-folder -> what differed.
+OTHER_VERSIONS = {
     "superseded_discounted_c": "superseded: CPO's c = (J_c - d)(1 - gamma_c)",
-    "superseded_minibatch_kl": "superseded: PPO's 10 epochs with SB3's minibatch KL stop",
+    "tried_epoch_kl": "tried, not adopted: up to 40 epochs with OmniSafe's whole-rollout KL stop",
 }
 
 
@@ -82,7 +83,8 @@ def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
                 data = json.loads(state.read_text())
                 steps = data["num_timesteps"]
                 stats = training_statistics(episodes, steps)
-                frame = pd.read_csv(episodes)
+                # a run that has just started may not have flushed even the csv header yet
+                frame = pd.read_csv(episodes) if episodes.exists() and episodes.stat().st_size else pd.DataFrame({"cost": []})
                 rows.append(
                     dict(
                         algo=algo,
@@ -103,8 +105,8 @@ def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
 
 
 def all_rows(out: Path) -> list[dict[str, Any]]:
-    """The current runs, then the superseded ones."""
-    return run_rows(out) + [row for folder, variant in SUPERSEDED.items() for row in run_rows(out / folder, variant)]
+    """The current runs, then those of the other versions."""
+    return run_rows(out) + [row for folder, variant in OTHER_VERSIONS.items() for row in run_rows(out / folder, variant)]
 
 
 def load_references(out: Path) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks import baselines_pointgoal
-from benchmarks.baselines_report import SUPERSEDED, all_rows, verdicts, write_table
+from benchmarks.baselines_report import OTHER_VERSIONS, all_rows, verdicts, write_table
 
 
 def _run(out: Path, *extra: str) -> None:
@@ -84,7 +84,7 @@ def _write_summary(folder: Path, train_cost: float) -> None:
 
 
 def test_report_lists_superseded_runs_after_the_current_ones(tmp_path: Path) -> None:
-    (folder, variant), *_ = SUPERSEDED.items()
+    (folder, variant), *_ = OTHER_VERSIONS.items()
     _write_summary(tmp_path / "cpo_seed0", train_cost=30.0)
     _write_summary(tmp_path / folder / "cpo_seed0", train_cost=40.0)
     (tmp_path / "reference.json").write_text(
@@ -113,6 +113,17 @@ def test_report_finds_every_seed_in_order_and_marks_the_extra_ones(tmp_path: Pat
     write_table(tmp_path, rows)
     table = [line for line in (tmp_path / "table.md").read_text().splitlines() if line.startswith("| cpo")]
     assert [line.split(" | ")[1] for line in table] == ["0", "2 (extra)", "10 (extra)"]
+
+
+def test_report_shows_a_run_that_has_not_written_an_episode_yet(tmp_path: Path) -> None:
+    checkpoint = tmp_path / "cpo_seed0" / "checkpoint"
+    checkpoint.mkdir(parents=True)
+    (checkpoint / "state.json").write_text(json.dumps({"num_timesteps": 0, "wall_time_s": 0.0}))
+    (tmp_path / "cpo_seed0" / "episodes.csv").write_text("")
+    (row,) = all_rows(tmp_path)
+    assert row["status"] == "in progress (0 of 1,000,000 steps)" and row["cumulative_cost"] == 0.0
+    assert row["train_cost_last20"] is None and row["violating_episodes"] == 0
+    write_table(tmp_path, [row])
 
 
 def test_report_gives_the_standard_errors_of_the_training_means(tmp_path: Path) -> None:

@@ -38,7 +38,7 @@ SafeCartpoleSwingupSparse-v0:
   <<: *cartpole  # untuned (same as SafeCartpoleSwingup-v0)
 
 # The settings of benchmarks/baselines_pointgoal.py (ALGOS["ppolag-gradient"]; "ppolag-pid" is lagrangian: 'pid'):
-# OmniSafe-like: 20,000-step rollouts, up to 40 epochs with the whole-rollout KL check, observation normalisation.
+# OmniSafe-like: 20,000-step rollouts, observation normalisation.
 # Results: benchmarks/results/baselines_pointgoal/.
 SafetyPointGoal1Gymnasium-v0: &safety_gym
   n_timesteps: !!float 1e6  # untuned (benchmarks/baselines_pointgoal.py)
@@ -46,14 +46,13 @@ SafetyPointGoal1Gymnasium-v0: &safety_gym
   normalize: "dict(norm_obs=True, norm_reward=False)"  # untuned (benchmarks/baselines_pointgoal.py)
   n_steps: 20000  # untuned (benchmarks/baselines_pointgoal.py)
   batch_size: 64  # untuned (benchmarks/baselines_pointgoal.py)
-  n_epochs: 40  # untuned (benchmarks/baselines_pointgoal.py)
+  n_epochs: 10  # untuned (benchmarks/baselines_pointgoal.py)
   gamma: 0.99  # untuned (benchmarks/baselines_pointgoal.py)
   gae_lambda: 0.95  # untuned (benchmarks/baselines_pointgoal.py)
   cost_gamma: 0.99  # untuned (benchmarks/baselines_pointgoal.py)
   cost_gae_lambda: 0.95  # untuned (benchmarks/baselines_pointgoal.py)
   learning_rate: !!float 3e-4  # untuned (benchmarks/baselines_pointgoal.py)
   target_kl: 0.02  # untuned (benchmarks/baselines_pointgoal.py)
-  kl_early_stop: 'epoch'  # untuned (benchmarks/baselines_pointgoal.py)
   lagrangian: 'gradient'  # untuned (benchmarks/baselines_pointgoal.py)
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"  # untuned (benchmarks/baselines_pointgoal.py)
 
