@@ -20,9 +20,9 @@ Commands (the issue-4 benchmark: 3 algorithms x 2 seeds, each 1M steps)::
         python -m benchmarks.baselines_pointgoal --algo $algo --seed $seed
     done; done
 
-and the extra seeds, for the two configurations that missed a criterion on seed 0 or 1::
+and the extra seeds, first for the two configurations that missed a criterion on seed 0 or 1, then for ppolag-pid::
 
-    for seed in 2 3; do for algo in cpo ppolag-gradient; do
+    for seed in 2 3; do for algo in cpo ppolag-gradient ppolag-pid; do
         python -m benchmarks.baselines_pointgoal --algo $algo --seed $seed
     done; done
 """
