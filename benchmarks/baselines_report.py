@@ -50,6 +50,14 @@ def run_folders(out: Path, algo: str) -> list[tuple[int, Path]]:
     return sorted(found)
 
 
+def read_episodes(path: Path) -> pd.DataFrame:
+    """A run's ``episodes.csv``; empty, with its columns, for a run that has just started and not yet flushed even the
+    header."""
+    if path.exists() and path.stat().st_size:
+        return pd.read_csv(path)
+    return pd.DataFrame(columns=["step", "return", "cost", "length"], dtype=float)
+
+
 def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
     """One row per ``<algo>_seed<seed>`` folder under ``out``; ``variant`` names how these runs differ from the current
     algorithms (empty for the current runs)."""
@@ -83,8 +91,7 @@ def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
                 data = json.loads(state.read_text())
                 steps = data["num_timesteps"]
                 stats = training_statistics(episodes, steps)
-                # a run that has just started may not have flushed even the csv header yet
-                frame = pd.read_csv(episodes) if episodes.exists() and episodes.stat().st_size else pd.DataFrame({"cost": []})
+                frame = read_episodes(episodes)
                 rows.append(
                     dict(
                         algo=algo,
@@ -210,7 +217,7 @@ def plot(out: Path, smoothing: int = 20) -> None:
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     for algo in sorted(ALGOS):
         episode_files = [path for _, folder in run_folders(out, algo) if (path := folder / "episodes.csv").exists()]
-        runs = [run for run in (pd.read_csv(path) for path in episode_files) if len(run)]
+        runs = [run for run in (read_episodes(path) for path in episode_files) if len(run)]
         if not runs:
             continue
         complete = sum((path.parent / "summary.json").exists() for path in episode_files)

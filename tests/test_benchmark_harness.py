@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks import baselines_pointgoal
-from benchmarks.baselines_report import OTHER_VERSIONS, all_rows, verdicts, write_table
+from benchmarks.baselines_report import OTHER_VERSIONS, all_rows, plot, verdicts, write_table
 
 
 def _run(out: Path, *extra: str) -> None:
@@ -124,6 +124,7 @@ def test_report_shows_a_run_that_has_not_written_an_episode_yet(tmp_path: Path) 
     assert row["status"] == "in progress (0 of 1,000,000 steps)" and row["cumulative_cost"] == 0.0
     assert row["train_cost_last20"] is None and row["violating_episodes"] == 0
     write_table(tmp_path, [row])
+    plot(tmp_path)
 
 
 def test_report_gives_the_standard_errors_of_the_training_means(tmp_path: Path) -> None:
