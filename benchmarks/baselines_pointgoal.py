@@ -25,6 +25,10 @@ and the extra seeds, first for the two configurations that missed a criterion on
     for seed in 2 3; do for algo in cpo ppolag-gradient ppolag-pid; do
         python -m benchmarks.baselines_pointgoal --algo $algo --seed $seed
     done; done
+
+and the variants (``VARIANTS``), e.g.::
+
+    python -m benchmarks.baselines_pointgoal --algo ppolag-gradient --variant variant_multiplier_lr --seed 0
 """
 
 from __future__ import annotations
@@ -71,8 +75,7 @@ _COMMON: dict[str, Any] = dict(
 #: ``steps_per_epoch``, so that J_c is the mean of about 20 episodes of 1,000 steps), 64x64 tanh nets, gamma 0.99,
 #: GAE 0.95, observation normalisation; PPO clip 0.2, target KL 0.02, lr 3e-4; CPO KL 0.01, 15 CG steps, damping 0.1,
 #: critic lr 1e-3 with 10 passes of batch 128. PPO does 10 epochs of batch 64 with SB3's minibatch KL stop (SB3's
-#: defaults). OmniSafe's up to 40 epochs with a whole-rollout KL check after each (``kl_early_stop="epoch"``) was tried for
-#: ppolag-gradient (results ``tried_epoch_kl/``, run at commit 2a98b47) and not adopted: a lower return on both seeds.
+#: defaults).
 ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
     "cpo": (CPO, dict(_COMMON, batch_size=128, learning_rate=1e-3, target_kl=0.01, cg_max_steps=15, n_critic_updates=10)),
     "ppolag-gradient": (
@@ -82,6 +85,27 @@ ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
     "ppolag-pid": (
         PPOLagrangian,
         dict(_COMMON, batch_size=64, n_epochs=10, learning_rate=3e-4, target_kl=0.02, lagrangian="pid"),
+    ),
+}
+
+
+#: Variants of an ``ALGOS`` entry, run with ``--variant <name>`` into ``<out>/<name>/``: name -> (algorithm, the
+#: hyperparameters that replace its own, what differs). The report lists their runs after the current ones.
+VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
+    # OmniSafe PPOLag's update schedule (40 epochs, whole-rollout KL after each); run at commit 2a98b47, whose ALGOS entry
+    # these overrides reproduce. A lower return on both seeds.
+    "tried_epoch_kl": (
+        "ppolag-gradient",
+        dict(n_epochs=40, kl_early_stop="epoch"),
+        "tried, not adopted: up to 40 epochs with OmniSafe's whole-rollout KL stop",
+    ),
+    # OmniSafe standardises A_c; DESIGN §6 only centres it, and at the end of the current runs sd(A_c) is about 2.5
+    # against 1 for the normalised A_r (cost_advantage_scale.json), so the same lambda weighs cost about 2.5 times as much
+    # as in OmniSafe. Dividing the multiplier's learning rate by that factor gives lambda * sd(A_c) OmniSafe's trajectory.
+    "variant_multiplier_lr": (
+        "ppolag-gradient",
+        dict(lagrangian_kwargs=dict(lr=0.014)),
+        "variant: multiplier lr 0.014 = 0.035 / sd(A_c)",
     ),
 }
 
@@ -239,9 +263,16 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     """Train (or resume) one run and write its summary."""
     algo_class, kwargs = ALGOS[args.algo]
     kwargs = dict(kwargs)
+    out = Path(args.out)
+    if args.variant is not None:
+        variant_algo, overrides, _ = VARIANTS[args.variant]
+        if variant_algo != args.algo:
+            raise SystemExit(f"--variant {args.variant} is a variant of --algo {variant_algo}, not of {args.algo}.")
+        kwargs.update(overrides)
+        out = out / args.variant
     if args.n_steps is not None:
         kwargs["n_steps"] = args.n_steps
-    run = RunDir(Path(args.out), args.algo, args.seed)
+    run = RunDir(out, args.algo, args.seed)
     run.root.mkdir(parents=True, exist_ok=True)
     env = make_env(args.seed)
 
@@ -360,6 +391,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--checkpoint-every", type=int, default=20_000, help="env steps between checkpoints")
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--n-steps", type=int, default=None, help="override the rollout length (smoke tests only)")
+    parser.add_argument("--variant", choices=sorted(VARIANTS), help="run a variant of --algo (VARIANTS) into <out>/<variant>/")
     parser.add_argument("--reference", action="store_true", help="measure the random policy and the zero action")
     parser.add_argument("--verbose", action="store_true")
     args = parser.parse_args(argv)
