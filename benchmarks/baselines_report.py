@@ -11,7 +11,7 @@ verdict):
   gradient variant, that cost <= OmniSafe PPOLag's at a training return no lower (``omnisafe_reference.json``);
 - ``speed``: env steps/s >= OmniSafe's for the same algorithm, both measured two runs side by side on this machine.
 
-Complete runs of another version of an algorithm (``OTHER_VERSIONS``: earlier, or tried and not adopted) follow the
+Runs of another version of an algorithm (``OTHER_VERSIONS``: an earlier one, or a variant) follow the
 current ones, labelled with what differed and judged the same way; the plot shows the current runs only.
 
     python -m benchmarks.baselines_report
@@ -27,16 +27,16 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.baselines_pointgoal import ALGOS, COST_LIMIT, DEFAULT_OUT, ENV_ID, training_statistics
+from benchmarks.baselines_pointgoal import ALGOS, COST_LIMIT, DEFAULT_OUT, ENV_ID, VARIANTS, training_statistics
 
 TARGET_STEPS = 1_000_000
 #: The seeds issue 4 asks for; runs of further seeds are reported beside them, marked as extra.
 ISSUE_SEEDS = (0, 1)
-# Complete runs of versions other than ``ALGOS`` (an earlier one, or a variant tried and not adopted), kept beside the
-# current ones: sub-folder -> what differed.
+# Runs of versions other than ``ALGOS``, kept beside the current ones: sub-folder -> what differed. An earlier version of
+# the code, which the harness can no longer run, and the harness's ``VARIANTS``.
 OTHER_VERSIONS = {
     "superseded_discounted_c": "superseded: CPO's c = (J_c - d)(1 - gamma_c)",
-    "tried_epoch_kl": "tried, not adopted: up to 40 epochs with OmniSafe's whole-rollout KL stop",
+    **{folder: label for folder, (_, _, label) in VARIANTS.items()},
 }
 
 

@@ -40,6 +40,31 @@ def test_harness_resumes_and_refuses_a_changed_configuration(tmp_path: Path) -> 
         _run(tmp_path, "--total-steps", "2048", "--n-steps", "128")
 
 
+def test_a_variant_runs_its_overrides_into_its_own_folder(tmp_path: Path) -> None:
+    name, (algo, overrides, label) = next(iter(baselines_pointgoal.VARIANTS.items()))
+    args = ["--algo", algo, "--variant", name, "--seed", "0", "--out", str(tmp_path), "--eval-episodes", "1"]
+    baselines_pointgoal.main([*args, "--total-steps", "256", "--n-steps", "128"])
+    config = json.loads((tmp_path / name / f"{algo}_seed0" / "config.json").read_text())["hyperparameters"]
+    assert config == {**baselines_pointgoal.ALGOS[algo][1], **overrides, "n_steps": 128}
+    assert not (tmp_path / f"{algo}_seed0").exists()
+    assert OTHER_VERSIONS[name] == label
+    other_algo = next(a for a in baselines_pointgoal.ALGOS if a != algo)
+    with pytest.raises(SystemExit, match=f"is a variant of --algo {algo}, not of {other_algo}"):
+        baselines_pointgoal.main(["--algo", other_algo, "--variant", name, "--out", str(tmp_path)])
+
+
+@pytest.mark.parametrize("name", sorted(baselines_pointgoal.VARIANTS))
+def test_every_variant_builds_its_algorithm(name: str) -> None:
+    algo, overrides, _ = baselines_pointgoal.VARIANTS[name]
+    algo_class, kwargs = baselines_pointgoal.ALGOS[algo]
+    model = algo_class("MlpPolicy", baselines_pointgoal.make_env(0), cost_limit=25.0, **{**kwargs, **overrides})
+    for key, value in overrides.items():
+        if key == "lagrangian_kwargs":
+            assert all(getattr(model.lagrange, k) == v for k, v in value.items())
+        else:
+            assert getattr(model, key) == value
+
+
 REFERENCE = {"pass_threshold_return": 2.0}
 OMNISAFE = {
     "runs": {
