@@ -46,7 +46,7 @@ import torch as th
 
 # isort: off
 import sb3_actsafe  # noqa: F401  (registers the env ids and sets MUJOCO_GL, so it goes before anything importing gymnasium)
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
@@ -119,6 +119,21 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
 def make_env(seed: int, n_envs: int = 1) -> VecEnv:
     """The training env: Monitor-wrapped, observations normalised (rewards and costs not)."""
     return VecNormalize(make_vec_env(ENV_ID, n_envs=n_envs, seed=seed), norm_obs=True, norm_reward=False)
+
+
+def load_with_fresh_rollout(folder: Path, algo_class: type, seed: int, n_steps: int | None = None) -> Any:
+    """The model of a run's last checkpoint (``<folder>/checkpoint``), with its rollout buffer filled by one fresh rollout
+    of ``n_steps`` (the run's own when ``None``) on the training env of ``seed``, for the diagnostics."""
+    checkpoint = folder / "checkpoint"
+    env = VecNormalize.load(str(checkpoint / "vecnormalize.pkl"), make_env(seed).venv)
+    overrides = {} if n_steps is None else {"n_steps": n_steps}
+    model = algo_class.load(checkpoint / "model.zip", env=env, device="cpu", **overrides)
+    model.set_logger(configure(None, []))
+    model._setup_learn(model.n_steps, reset_num_timesteps=False)
+    callback = CallbackList([])
+    callback.init_callback(model)
+    model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=model.n_steps)
+    return model
 
 
 class EpisodeLogger(BaseCallback):

@@ -26,12 +26,9 @@ import torch as th
 
 # isort: off
 import sb3_actsafe  # noqa: F401  (registers the env ids and sets MUJOCO_GL, so it goes before anything importing gymnasium)
-from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.distributions import kl_divergence
-from stable_baselines3.common.logger import configure
-from stable_baselines3.common.vec_env import VecNormalize
 
-from benchmarks.baselines_pointgoal import DEFAULT_OUT, make_env
+from benchmarks.baselines_pointgoal import DEFAULT_OUT, load_with_fresh_rollout
 from sb3_actsafe.ppo_lagrangian import PPOLagrangian
 
 # isort: on
@@ -50,14 +47,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     th.set_num_threads(1)
 
-    checkpoint = args.out / f"ppolag-gradient_seed{args.seed}" / "checkpoint"
-    env = VecNormalize.load(str(checkpoint / "vecnormalize.pkl"), make_env(args.seed).venv)
-    model = PPOLagrangian.load(checkpoint / "model.zip", env=env, device="cpu")
-    model.set_logger(configure(None, []))
-    model._setup_learn(model.n_steps, reset_num_timesteps=False)
-    callback = CallbackList([])
-    callback.init_callback(model)
-    model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=model.n_steps)
+    model = load_with_fresh_rollout(args.out / f"ppolag-gradient_seed{args.seed}", PPOLagrangian, args.seed)
 
     buffer = model.rollout_buffer
     observations = th.as_tensor(buffer.observations.reshape(-1, buffer.observations.shape[-1]))
