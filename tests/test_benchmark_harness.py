@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks import baselines_pointgoal
+from benchmarks import baselines_pointgoal, cost_advantage_scale
 from benchmarks.baselines_report import OTHER_VERSIONS, all_rows, plot, verdicts, write_table
 
 
@@ -63,6 +63,22 @@ def test_every_variant_builds_its_algorithm(name: str) -> None:
             assert all(getattr(model.lagrange, k) == v for k, v in value.items())
         else:
             assert getattr(model, key) == value
+
+
+def test_cost_advantage_scale_reads_every_complete_run(tmp_path: Path) -> None:
+    with pytest.raises(SystemExit, match="No complete run"):
+        cost_advantage_scale.main(["--out", str(tmp_path)])
+    for algo in ("cpo", "ppolag-gradient"):
+        baselines_pointgoal.main(
+            ["--algo", algo, "--out", str(tmp_path), "--eval-episodes", "1", "--total-steps", "256", "--n-steps", "128"]
+        )
+    cost_advantage_scale.main(["--out", str(tmp_path), "--steps", "128"])
+    runs = json.loads((tmp_path / "cost_advantage_scale.json").read_text())["runs"]
+    assert sorted(runs) == ["cpo_seed0", "ppolag-gradient_seed0"]
+    assert runs["cpo_seed0"]["multiplier"] is None and runs["cpo_seed0"]["cost_weight"] is None
+    ppolag = runs["ppolag-gradient_seed0"]
+    assert ppolag["sd_reward_advantage"] > 0 and ppolag["sd_cost_advantage"] >= 0
+    assert ppolag["cost_weight"] == pytest.approx(ppolag["multiplier"] * ppolag["sd_cost_advantage"])
 
 
 REFERENCE = {"pass_threshold_return": 2.0}
