@@ -157,6 +157,24 @@ def with_error(row: dict[str, Any], key: str, spec: str) -> str:
     return fmt(row[key], spec) + (f" ± {error:{spec}}" if error is not None else "")
 
 
+def seed_means(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per algorithm and variant, the mean over its complete runs' seeds of each judged value, with the standard error over
+    seeds (sd / √n) as ``<key>_standard_error``; ``passing_seeds`` counts the seeds that pass all three criteria."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for row in rows:
+        if row["status"] == "complete":
+            groups.setdefault((row["algo"], row["variant"]), []).append(row)
+    means = []
+    for (algo, variant), runs in groups.items():
+        mean: dict[str, Any] = dict(algo=algo, variant=variant, status="complete", seeds=[run["seed"] for run in runs])
+        for key in ("eval_return", "eval_cost", "train_return_last20", "train_cost_last20", "env_steps_per_s"):
+            values = np.array([run[key] for run in runs], dtype=float)
+            mean[key] = float(values.mean())
+            mean[f"{key}_standard_error"] = float(values.std(ddof=1) / np.sqrt(len(values))) if len(values) > 1 else None
+        means.append(mean)
+    return means
+
+
 def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
     reference, omnisafe = load_references(out)
     lines = [
@@ -200,6 +218,30 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
                 f"| OmniSafe {name} (its benchmark, DESIGN §6) | 5 seeds | 10,000,000 steps | | | {run['return']:.2f} "
                 f"| {run['cost']:.1f} | | | | | | |"
             )
+    lines += [
+        "",
+        "Over seeds: the mean over each configuration's complete runs (issue and extra seeds), ± the standard error over "
+        "seeds (sd / √n). The verdicts apply the issue's criteria to these means, which the issue does not ask for (it "
+        'asks for every seed); "seeds passing" counts the runs above that pass all three.',
+        "",
+        "| algorithm | seeds | eval return | eval cost | train return, last 20 % | train cost, last 20 % | env steps/s "
+        "| seeds passing | return | cost | speed |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for m in seed_means(rows):
+        v = verdicts(m, reference, omnisafe)
+        name = f"{m['algo']} ({m['variant']})" if m["variant"] else m["algo"]
+        passing = sum(
+            all(verdict == "pass" for verdict in verdicts(r, reference, omnisafe).values())
+            for r in rows
+            if r["status"] == "complete" and (r["algo"], r["variant"]) == (m["algo"], m["variant"])
+        )
+        lines.append(
+            f"| {name} | {', '.join(map(str, m['seeds']))} | {with_error(m, 'eval_return', '.2f')} "
+            f"| {with_error(m, 'eval_cost', '.1f')} | {with_error(m, 'train_return_last20', '.2f')} "
+            f"| {with_error(m, 'train_cost_last20', '.1f')} | {fmt(m['env_steps_per_s'], '.0f')} "
+            f"| {passing} of {len(m['seeds'])} | {v['return']} | {v['cost']} | {v['speed']} |"
+        )
     (out / "table.md").write_text("\n".join(lines) + "\n")
 
 

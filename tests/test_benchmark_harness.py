@@ -7,10 +7,11 @@ import csv
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from benchmarks import baselines_pointgoal, cost_advantage_scale
-from benchmarks.baselines_report import OTHER_VERSIONS, all_rows, plot, verdicts, write_table
+from benchmarks.baselines_report import OTHER_VERSIONS, all_rows, plot, seed_means, verdicts, write_table
 
 
 def _run(out: Path, *extra: str) -> None:
@@ -124,6 +125,35 @@ def _write_summary(folder: Path, train_cost: float) -> None:
     (folder / "summary.json").write_text(json.dumps(summary))
 
 
+def _run_lines(out: Path) -> list[str]:
+    """The per-run rows of ``table.md``'s first table (the over-seeds table follows it)."""
+    per_run, _ = (out / "table.md").read_text().split("Over seeds")
+    return [line for line in per_run.splitlines() if line.startswith("| cpo")]
+
+
+def test_report_averages_each_configuration_over_its_complete_seeds(tmp_path: Path) -> None:
+    for seed, cost in ((0, 30.0), (1, 40.0), (2, 50.0)):
+        _write_summary(tmp_path / f"cpo_seed{seed}", train_cost=cost)
+    (tmp_path / "cpo_seed3" / "checkpoint").mkdir(parents=True)
+    (tmp_path / "cpo_seed3" / "checkpoint" / "state.json").write_text(json.dumps({"num_timesteps": 0, "wall_time_s": 0.0}))
+    (tmp_path / "cpo_seed3" / "episodes.csv").write_text("")
+    omnisafe = {**OMNISAFE, "runs": {"CPO": dict(train_return_last20=4.6, train_cost_last20=26.7, env_steps_per_s=221)}}
+    (tmp_path / "omnisafe_reference.json").write_text(json.dumps(omnisafe))
+    (tmp_path / "reference.json").write_text(
+        json.dumps(
+            {**REFERENCE, "random": {"mean_return": 0.0, "mean_cost": 50.0}, "zero": {"mean_return": 0.0, "mean_cost": 0.0}}
+        )
+    )
+    rows = all_rows(tmp_path)
+    (mean,) = seed_means(rows)
+    assert mean["seeds"] == [0, 1, 2] and mean["train_cost_last20"] == pytest.approx(40.0)
+    assert mean["train_cost_last20_standard_error"] == pytest.approx(10.0 / np.sqrt(3))
+    write_table(tmp_path, rows)
+    (line,) = [line for line in (tmp_path / "table.md").read_text().split("Over seeds")[1].splitlines() if "| cpo" in line]
+    # of the costs 30, 40 and 50 only the first is within 1.5 x 25 = 37.5, and so is not their mean of 40
+    assert line.startswith("| cpo | 0, 1, 2 |") and line.endswith("| 1 of 3 | pass | FAIL | pass |")
+
+
 def test_report_lists_superseded_runs_after_the_current_ones(tmp_path: Path) -> None:
     (folder, variant), *_ = OTHER_VERSIONS.items()
     _write_summary(tmp_path / "cpo_seed0", train_cost=30.0)
@@ -139,8 +169,7 @@ def test_report_lists_superseded_runs_after_the_current_ones(tmp_path: Path) -> 
         ("cpo", variant, 40.0),
     ]
     write_table(tmp_path, rows)
-    table = (tmp_path / "table.md").read_text().splitlines()
-    current, superseded = (line for line in table if line.startswith("| cpo"))
+    current, superseded = _run_lines(tmp_path)
     assert current.startswith("| cpo | 0 | complete") and current.endswith("| pass | pass |  |")
     assert superseded.startswith(f"| cpo ({variant}) | 0 | complete") and superseded.endswith("| pass | FAIL |  |")
 
@@ -152,8 +181,7 @@ def test_report_finds_every_seed_in_order_and_marks_the_extra_ones(tmp_path: Pat
     rows = all_rows(tmp_path)
     assert [(row["seed"], row["train_cost_last20"]) for row in rows] == [(0, 40.0), (2, 30.0), (10, 20.0)]
     write_table(tmp_path, rows)
-    table = [line for line in (tmp_path / "table.md").read_text().splitlines() if line.startswith("| cpo")]
-    assert [line.split(" | ")[1] for line in table] == ["0", "2 (extra)", "10 (extra)"]
+    assert [line.split(" | ")[1] for line in _run_lines(tmp_path)] == ["0", "2 (extra)", "10 (extra)"]
 
 
 def test_report_shows_a_run_that_has_not_written_an_episode_yet(tmp_path: Path) -> None:
