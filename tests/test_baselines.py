@@ -62,9 +62,13 @@ def test_smoke_learn_logs_cost_metrics(algo: type, extra: dict[str, Any]) -> Non
     model.set_logger(Logger(folder=None, output_formats=[capture]))
     model.learn(3 * 128)
     keys = set().union(*capture.records)
-    for key in ("rollout/ep_cost_mean", "safety/cumulative_cost", "safety/violating_episodes", "train/cost_estimate_stale"):
+    logged = ("rollout/ep_cost_mean", "safety/cumulative_cost", "safety/violating_episodes", "train/cost_estimate_stale")
+    for key in (*logged, "train/cost_advantage_std"):
         assert key in keys
     assert ("train/lagrange_multiplier" if algo is PPOLagrangian else "train/cpo_case") in keys
+    # the last update's records wait in the logger for the next dump, beside the rollout that update used
+    cost_advantage_std = model.logger.name_to_value["train/cost_advantage_std"]
+    assert cost_advantage_std == pytest.approx(float(model.rollout_buffer.cost_advantages.std())) and cost_advantage_std > 0
     # 384 steps of 200-step episodes: one episode finished, in the 2nd rollout; the 3rd rollout reuses its estimate.
     stale = [r["train/cost_estimate_stale"] for r in capture.records if "train/cost_estimate_stale" in r]
     assert stale == [1, 0] and model.cost_estimate_stale

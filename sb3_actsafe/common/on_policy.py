@@ -216,12 +216,14 @@ class CostOnPolicyMixin:
         else:
             self.cost_estimate_stale = True
 
-    def _record_cost_estimate(self) -> None:
-        """Log J_c, whether it is stale, and the number of episodes it comes from."""
+    def _record_cost_statistics(self) -> None:
+        """Log J_c, whether it is stale, the number of episodes it comes from, and sd(A_c) of the rollout: A_c keeps its
+        scale (only centred), so at a given lambda the cost term weighs sd(A_c) times what it would if standardised."""
         if self.cost_estimate is not None:
             self.logger.record("train/cost_estimate", self.cost_estimate)
         self.logger.record("train/cost_estimate_stale", int(self.cost_estimate_stale))
         self.logger.record("train/cost_estimate_episodes", len(self._rollout_episode_costs))
+        self.logger.record("train/cost_advantage_std", float(self.rollout_buffer.cost_advantages.std()))
 
     def dump_logs(self, iteration: int = 0) -> None:
         """SB3's ``dump_logs`` plus ``rollout/ep_cost_mean`` and the ``safety/*`` counters."""

@@ -417,7 +417,7 @@ class CPO(CostOnPolicyMixin, TRPO):
         self.logger.record("train/cpo_r", solution.r)
         self.logger.record("train/cpo_s", solution.s)
         self.logger.record("train/cpo_nu", solution.nu)
-        self._record_cost_estimate()
+        self._record_cost_statistics()
         if hasattr(self.policy, "log_std"):
             self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")

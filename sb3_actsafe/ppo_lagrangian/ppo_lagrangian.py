@@ -37,6 +37,9 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
     when none did, logged as ``train/cost_estimate_stale`` = 1), then runs PPO's clipped objective on the combined
     advantage (A_r - lambda*A_c)/(1 + lambda): A_r normalised per minibatch as SB3 does, A_c only centred per minibatch, no
     renormalisation after. The value and cost critics are trained by the policy's optimizer with ``vf_coef`` each.
+    Because A_c keeps its scale, a given lambda weighs cost sd(A_c) times as much as in OmniSafe, which standardises A_c;
+    sd(A_c) is logged as ``train/cost_advantage_std``, and dividing the multiplier's ``lr`` by it gives lambda * sd(A_c)
+    OmniSafe's trajectory (``benchmarks/results/baselines_pointgoal/NOTE.md``).
 
     Takes all of SB3 PPO's arguments (``policy`` is ``"MlpPolicy"``, the actor-critic with a separate cost critic),
     plus:
@@ -258,7 +261,7 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
         self.logger.record("train/explained_variance", explained_var)
         self.logger.record("train/cost_explained_variance", cost_explained_var)
         self.logger.record("train/lagrange_multiplier", lam)
-        self._record_cost_estimate()
+        self._record_cost_statistics()
         if hasattr(self.policy, "log_std"):
             self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
