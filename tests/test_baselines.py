@@ -271,6 +271,10 @@ def test_lagrange_state_dict_round_trip() -> None:
         assert b.update(50.0) == a.update(50.0)
     with pytest.raises(ValueError, match="lagrangian must be one of"):
         make_lagrangian("adam", 25.0)
+    with pytest.raises(ValueError, match=r"\['lr'\] are not arguments of the 'pid' multiplier \(PIDLagrange\), which takes"):
+        make_lagrangian("pid", 25.0, lr=0.01)
+    with pytest.raises(ValueError, match="are not arguments of the 'gradient' multiplier"):
+        PPOLagrangian("MlpPolicy", "SafePendulum-v0", lagrangian="gradient", lagrangian_kwargs=dict(kp=0.1))
 
 
 # ----------------------------------------------------------------------------------------------------------------------

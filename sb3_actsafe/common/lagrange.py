@@ -8,6 +8,7 @@ current multiplier as :attr:`value` and keep their whole state in :meth:`state_d
 from __future__ import annotations
 
 import copy
+import inspect
 from collections import deque
 from typing import Any
 
@@ -175,4 +176,11 @@ def make_lagrangian(kind: str, cost_limit: float, **kwargs: Any) -> Lagrangian:
     """
     if kind not in LAGRANGIANS:
         raise ValueError(f"lagrangian must be one of {sorted(LAGRANGIANS)}, got {kind!r}.")
+    accepted = [name for name in inspect.signature(LAGRANGIANS[kind]).parameters if name != "cost_limit"]
+    unknown = sorted(set(kwargs) - set(accepted))
+    if unknown:
+        raise ValueError(
+            f"lagrangian_kwargs {unknown} are not arguments of the {kind!r} multiplier ({LAGRANGIANS[kind].__name__}), "
+            f"which takes {accepted}. Pass lagrangian_kwargs for the lagrangian you chose."
+        )
     return LAGRANGIANS[kind](cost_limit, **kwargs)
