@@ -102,10 +102,13 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # OmniSafe standardises A_c; DESIGN §6 only centres it, and at the end of the current runs sd(A_c) is about 2.5
     # against 1 for the normalised A_r (cost_advantage_scale.json), so the same lambda weighs cost about 2.5 times as much
     # as in OmniSafe. Dividing the multiplier's learning rate by that factor gives lambda * sd(A_c) OmniSafe's trajectory.
+    # Run at commits e51ee33 (seeds 0, 1) and 278a51c (2, 3). It reached OmniSafe's cost at a higher return; not adopted,
+    # by the rule set before seeds 2 and 3 ran (adopt if the four-seed mean passes all three criteria): its mean cost is
+    # above OmniSafe's.
     "variant_multiplier_lr": (
         "ppolag-gradient",
         dict(lagrangian_kwargs=dict(lr=0.014)),
-        "variant: multiplier lr 0.014 = 0.035 / sd(A_c)",
+        "tried, not adopted: multiplier lr 0.014 = 0.035 / sd(A_c)",
     ),
 }
 
