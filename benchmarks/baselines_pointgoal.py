@@ -99,16 +99,15 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
         dict(n_epochs=40, kl_early_stop="epoch"),
         "tried, not adopted: up to 40 epochs with OmniSafe's whole-rollout KL stop",
     ),
-    # OmniSafe standardises A_c; DESIGN §6 only centres it, and at the end of the current runs sd(A_c) is about 2.5
-    # against 1 for the normalised A_r (cost_advantage_scale.json), so the same lambda weighs cost about 2.5 times as much
-    # as in OmniSafe. Dividing the multiplier's learning rate by that factor gives lambda * sd(A_c) OmniSafe's trajectory.
-    # Run at commits e51ee33 (seeds 0, 1) and 278a51c (2, 3). It reached OmniSafe's cost at a higher return; not adopted,
-    # by the rule set before seeds 2 and 3 ran (adopt if the four-seed mean passes all three criteria): its mean cost is
-    # above OmniSafe's.
+    # A slower multiplier: OmniSafe's lr 0.035 divided by sd(A_c), about 2.5 at the end of the current runs
+    # (cost_advantage_scale.json). It was chosen on a premise found false after the runs: that OmniSafe standardises A_c.
+    # Its buffer only centres A_c, as DESIGN §6 and ours do, so this is not OmniSafe's multiplier in other units. Run at
+    # commits e51ee33 (seeds 0, 1) and 278a51c (2, 3): OmniSafe's cost at a higher return. Not adopted, by the rule set
+    # before seeds 2 and 3 ran (adopt if the four-seed mean passes all three criteria): its mean cost is above OmniSafe's.
     "variant_multiplier_lr": (
         "ppolag-gradient",
         dict(lagrangian_kwargs=dict(lr=0.014)),
-        "tried, not adopted: multiplier lr 0.014 = 0.035 / sd(A_c)",
+        "tried, not adopted: multiplier lr 0.014 instead of OmniSafe's 0.035",
     ),
 }
 

@@ -159,7 +159,7 @@ def with_error(row: dict[str, Any], key: str, spec: str) -> str:
 
 def seed_means(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per algorithm and variant, the mean over its complete runs' seeds of each judged value, with the standard error over
-    seeds (sd / √n) as ``<key>_standard_error``; ``passing_seeds`` counts the seeds that pass all three criteria."""
+    seeds (sd / √n) as ``<key>_standard_error``, and the list of ``seeds``."""
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for row in rows:
         if row["status"] == "complete":

@@ -37,9 +37,8 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
     when none did, logged as ``train/cost_estimate_stale`` = 1), then runs PPO's clipped objective on the combined
     advantage (A_r - lambda*A_c)/(1 + lambda): A_r normalised per minibatch as SB3 does, A_c only centred per minibatch, no
     renormalisation after. The value and cost critics are trained by the policy's optimizer with ``vf_coef`` each.
-    Because A_c keeps its scale, a given lambda weighs cost sd(A_c) times as much as in OmniSafe, which standardises A_c;
-    sd(A_c) is logged as ``train/cost_advantage_std``, and dividing the multiplier's ``lr`` by it gives lambda * sd(A_c)
-    OmniSafe's trajectory (``benchmarks/results/baselines_pointgoal/NOTE.md``).
+    Because A_c keeps its scale (as in OmniSafe, whose buffer also only centres it), the cost term weighs lambda * sd(A_c)
+    against the normalised A_r; sd(A_c) is logged as ``train/cost_advantage_std``.
 
     Takes all of SB3 PPO's arguments (``policy`` is ``"MlpPolicy"``, the actor-critic with a separate cost critic),
     plus:
