@@ -159,14 +159,15 @@ def with_error(row: dict[str, Any], key: str, spec: str) -> str:
 
 def seed_means(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per algorithm and variant, the mean over its complete runs' seeds of each judged value, with the standard error over
-    seeds (sd / √n) as ``<key>_standard_error``, and the list of ``seeds``."""
+    seeds (sd / √n) as ``<key>_standard_error``, the list of ``seeds`` and the ``runs`` themselves."""
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for row in rows:
         if row["status"] == "complete":
             groups.setdefault((row["algo"], row["variant"]), []).append(row)
     means = []
     for (algo, variant), runs in groups.items():
-        mean: dict[str, Any] = dict(algo=algo, variant=variant, status="complete", seeds=[run["seed"] for run in runs])
+        seeds = [run["seed"] for run in runs]
+        mean: dict[str, Any] = dict(algo=algo, variant=variant, status="complete", seeds=seeds, runs=runs)
         for key in ("eval_return", "eval_cost", "train_return_last20", "train_cost_last20", "env_steps_per_s"):
             values = np.array([run[key] for run in runs], dtype=float)
             mean[key] = float(values.mean())
@@ -231,11 +232,7 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
     for m in seed_means(rows):
         v = verdicts(m, reference, omnisafe)
         name = f"{m['algo']} ({m['variant']})" if m["variant"] else m["algo"]
-        passing = sum(
-            all(verdict == "pass" for verdict in verdicts(r, reference, omnisafe).values())
-            for r in rows
-            if r["status"] == "complete" and (r["algo"], r["variant"]) == (m["algo"], m["variant"])
-        )
+        passing = sum(all(verdict == "pass" for verdict in verdicts(r, reference, omnisafe).values()) for r in m["runs"])
         lines.append(
             f"| {name} | {', '.join(map(str, m['seeds']))} | {with_error(m, 'eval_return', '.2f')} "
             f"| {with_error(m, 'eval_cost', '.1f')} | {with_error(m, 'train_return_last20', '.2f')} "

@@ -271,6 +271,9 @@ def test_lagrange_state_dict_round_trip() -> None:
         assert b.update(50.0) == a.update(50.0)
     with pytest.raises(ValueError, match="lagrangian must be one of"):
         make_lagrangian("adam", 25.0)
+
+
+def test_lagrangian_kwargs_must_belong_to_the_chosen_multiplier() -> None:
     with pytest.raises(ValueError, match=r"\['lr'\] are not arguments of the 'pid' multiplier \(PIDLagrange\), which takes"):
         make_lagrangian("pid", 25.0, lr=0.01)
     with pytest.raises(ValueError, match="are not arguments of the 'gradient' multiplier"):

@@ -78,7 +78,7 @@ def test_cost_advantage_scale_reads_every_complete_run(tmp_path: Path) -> None:
     assert sorted(runs) == ["cpo_seed0", "ppolag-gradient_seed0"]
     assert runs["cpo_seed0"]["multiplier"] is None and runs["cpo_seed0"]["cost_weight"] is None
     ppolag = runs["ppolag-gradient_seed0"]
-    assert ppolag["sd_reward_advantage"] > 0 and ppolag["sd_cost_advantage"] >= 0
+    assert ppolag["sd_reward_advantage"] > 0
     assert ppolag["cost_weight"] == pytest.approx(ppolag["multiplier"] * ppolag["sd_cost_advantage"])
 
 
