@@ -50,6 +50,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from rl_zoo3.utils import linear_schedule
 
 from benchmarks.common import environment_info
 from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
@@ -109,7 +110,28 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
         dict(lagrangian_kwargs=dict(lr=0.014)),
         "tried, not adopted: multiplier lr 0.014 instead of OmniSafe's 0.035",
     ),
+    # OmniSafe 0.5's PPOLag default linear_lr_decay: True, missed in ALGOS: its actor's lr falls linearly from 3e-4 to 0
+    # over the run (torch LinearLR, stepped per epoch). SB3's PPO has one optimiser, so here the critics' lr falls with
+    # it (OmniSafe keeps theirs). Rule fixed before the runs: adopt into both PPOLag entries of ALGOS if the mean over
+    # seeds 0-3 passes all three criteria.
+    "variant_linear_lr": (
+        "ppolag-gradient",
+        dict(learning_rate="lin_3e-4"),
+        "OmniSafe's linear lr decay: lr 3e-4 falling linearly to 0, critics' with it",
+    ),
 }
+
+
+def with_schedules(hyperparameters: dict[str, Any]) -> dict[str, Any]:
+    """The hyperparameters as the algorithm takes them: a ``learning_rate`` written ``"lin_<initial>"``, as in RL Zoo
+    files, becomes RL Zoo's linear schedule from <initial> to 0 over the run (``config.json`` keeps the string)."""
+    learning_rate = hyperparameters.get("learning_rate")
+    if not isinstance(learning_rate, str):
+        return hyperparameters
+    kind, _, initial = learning_rate.partition("_")
+    if kind != "lin":
+        raise ValueError(f"learning_rate {learning_rate!r}: the only schedule written as a string is 'lin_<initial>'.")
+    return {**hyperparameters, "learning_rate": linear_schedule(float(initial))}
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
@@ -317,7 +339,9 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         print(f"resuming {run.root} from {model.num_timesteps} steps (resume {resumes})")
     else:
         _truncate_episodes(run.episodes, 0)
-        model = algo_class("MlpPolicy", env, cost_limit=COST_LIMIT, seed=args.seed, device="cpu", verbose=0, **kwargs)
+        model = algo_class(
+            "MlpPolicy", env, cost_limit=COST_LIMIT, seed=args.seed, device="cpu", verbose=0, **with_schedules(kwargs)
+        )
     model.set_logger(configure(str(run.root / "logs" / f"part{resumes}"), ["csv"] + (["stdout"] if args.verbose else [])))
 
     remaining = args.total_steps - model.num_timesteps
