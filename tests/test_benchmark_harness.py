@@ -73,7 +73,7 @@ def test_every_variant_builds_its_algorithm(name: str) -> None:
 
 def test_a_learning_rate_string_must_be_a_linear_schedule() -> None:
     assert baselines_pointgoal.with_schedules({"learning_rate": 1e-3}) == {"learning_rate": 1e-3}
-    with pytest.raises(ValueError, match="'exp_1e-3'.*'lin_<initial>'"):
+    with pytest.raises(ValueError, match=r"'exp_1e-3'.*'lin_<initial>'"):
         baselines_pointgoal.with_schedules({"learning_rate": "exp_1e-3"})
 
 
