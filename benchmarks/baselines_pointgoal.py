@@ -76,7 +76,12 @@ _COMMON: dict[str, Any] = dict(
 #: ``steps_per_epoch``, so that J_c is the mean of about 20 episodes of 1,000 steps), 64x64 tanh nets, gamma 0.99,
 #: GAE 0.95, observation normalisation; PPO clip 0.2, target KL 0.02, lr 3e-4; CPO KL 0.01, 15 CG steps, damping 0.1,
 #: critic lr 1e-3 with 10 passes of batch 128. PPO does 10 epochs of batch 64 with SB3's minibatch KL stop (SB3's
-#: defaults).
+#: defaults). Where OmniSafe 0.5's defaults differ (read from its wheel): its actor lr decays linearly to 0
+#: (``linear_lr_decay``; here constant, see ``variant_linear_lr``); actor and critics have their own optimisers, each
+#: clipped at a gradient norm of 40 (SB3: one optimiser, the joint gradient clipped at 0.5), critics get an L2 penalty of
+#: 0.001, layers are kaiming-uniform initialised (SB3: orthogonal); J_c is the mean of the last 50 finished episodes
+#: (here the episodes of this rollout, as the issue asks); CPO's line search tries 15 fractions (here 10; every CPO step
+#: of the committed runs was accepted at full length, so this did not bind).
 ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
     "cpo": (CPO, dict(_COMMON, batch_size=128, learning_rate=1e-3, target_kl=0.01, cg_max_steps=15, n_critic_updates=10)),
     "ppolag-gradient": (
