@@ -80,8 +80,8 @@ _COMMON: dict[str, Any] = dict(
 #: (``linear_lr_decay``; here constant, see ``variant_linear_lr``); actor and critics have their own optimisers, each
 #: clipped at a gradient norm of 40 (SB3: one optimiser, the joint gradient clipped at 0.5), critics get an L2 penalty of
 #: 0.001, layers are kaiming-uniform initialised (SB3: orthogonal); J_c is the mean of the last 50 finished episodes
-#: (here the episodes of this rollout, as the issue asks); CPO's line search tries 15 fractions (here 10; every CPO step
-#: of the committed runs was accepted at full length, so this did not bind).
+#: (here the episodes of this rollout, as the issue asks); CPO's line search tries 15 fractions (here 10; every step of the
+#: current CPO runs was accepted at full length, so this did not bind).
 ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
     "cpo": (CPO, dict(_COMMON, batch_size=128, learning_rate=1e-3, target_kl=0.01, cg_max_steps=15, n_critic_updates=10)),
     "ppolag-gradient": (
