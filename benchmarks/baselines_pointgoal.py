@@ -72,37 +72,40 @@ _COMMON: dict[str, Any] = dict(
     cost_gae_lambda=0.95,
     policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64])),
 )
-#: Algorithm name -> (class, keyword arguments), after OmniSafe 0.5's defaults: 20,000-step rollouts (its
-#: ``steps_per_epoch``, so that J_c is the mean of about 20 episodes of 1,000 steps), 64x64 tanh nets, gamma 0.99,
-#: GAE 0.95, observation normalisation; PPO clip 0.2, target KL 0.02, lr 3e-4; CPO KL 0.01, 15 CG steps, damping 0.1,
-#: critic lr 1e-3 with 10 passes of batch 128. PPO does 10 epochs of batch 64 with SB3's minibatch KL stop (SB3's
-#: defaults). Where OmniSafe 0.5's defaults differ (read from its wheel): its actor lr decays linearly to 0
-#: (``linear_lr_decay``; here constant, see ``variant_linear_lr``); actor and critics have their own optimisers, each
+#: Algorithm name -> (class, keyword arguments), after OmniSafe 0.5's defaults: 20,000-step rollouts (its ``steps_per_epoch``,
+#: so that J_c is the mean of about 20 episodes of 1,000 steps), 64x64 tanh nets, gamma 0.99, GAE 0.95, observation
+#: normalisation; PPO clip 0.2, target KL 0.02, lr 3e-4 falling linearly to 0 over the run (OmniSafe's ``linear_lr_decay``,
+#: which these entries had missed: SB3's PPO has one optimiser, so the critics' rate falls with the actor's, where OmniSafe
+#: keeps the critics' constant. The constant-lr runs are in ``superseded_constant_lr/``; the decay was adopted by a rule fixed
+#: before its runs: the mean over seeds 0 to 3 of ppolag-gradient passes all three criteria); CPO KL 0.01, 15 CG steps, damping
+#: 0.1, critic lr 1e-3 with 10 passes of batch 128. PPO does 10 epochs of batch 64 with SB3's minibatch KL stop (SB3's
+#: defaults). Where OmniSafe 0.5's defaults differ (read from its wheel): actor and critics have their own optimisers, each
 #: clipped at a gradient norm of 40 (SB3: one optimiser, the joint gradient clipped at 0.5), critics get an L2 penalty of
-#: 0.001, layers are kaiming-uniform initialised (SB3: orthogonal); J_c is the mean of the last 50 finished episodes
-#: (here the episodes of this rollout, as the issue asks); CPO's line search tries 15 fractions (here 10; every step of the
-#: current CPO runs was accepted at full length, so this did not bind).
+#: 0.001, layers are kaiming-uniform initialised (SB3: orthogonal); J_c is the mean of the last 50 finished episodes (here the
+#: episodes of this rollout, as the issue asks); CPO's line search tries 15 fractions (here 10; every step of the current CPO
+#: runs was accepted at full length, so this did not bind).
 ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
     "cpo": (CPO, dict(_COMMON, batch_size=128, learning_rate=1e-3, target_kl=0.01, cg_max_steps=15, n_critic_updates=10)),
     "ppolag-gradient": (
         PPOLagrangian,
-        dict(_COMMON, batch_size=64, n_epochs=10, learning_rate=3e-4, target_kl=0.02, lagrangian="gradient"),
+        dict(_COMMON, batch_size=64, n_epochs=10, learning_rate="lin_3e-4", target_kl=0.02, lagrangian="gradient"),
     ),
     "ppolag-pid": (
         PPOLagrangian,
-        dict(_COMMON, batch_size=64, n_epochs=10, learning_rate=3e-4, target_kl=0.02, lagrangian="pid"),
+        dict(_COMMON, batch_size=64, n_epochs=10, learning_rate="lin_3e-4", target_kl=0.02, lagrangian="pid"),
     ),
 }
 
 
 #: Variants of an ``ALGOS`` entry, run with ``--variant <name>`` into ``<out>/<name>/``: name -> (algorithm, the
-#: hyperparameters that replace its own, what differs). The report lists their runs after the current ones.
+#: hyperparameters that replace its own, what differs). The report lists their runs after the current ones. Both ran
+#: before ``ALGOS`` took the linear lr decay, so they pin the constant lr they ran with.
 VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # OmniSafe PPOLag's update schedule (40 epochs, whole-rollout KL after each); run at commit 2a98b47, whose ALGOS entry
     # these overrides reproduce. A lower return on both seeds.
     "tried_epoch_kl": (
         "ppolag-gradient",
-        dict(n_epochs=40, kl_early_stop="epoch"),
+        dict(learning_rate=3e-4, n_epochs=40, kl_early_stop="epoch"),
         "tried, not adopted: up to 40 epochs with OmniSafe's whole-rollout KL stop",
     ),
     # A slower multiplier: OmniSafe's lr 0.035 divided by sd(A_c), about 2.5 at the end of the current runs
@@ -112,17 +115,8 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # before seeds 2 and 3 ran (adopt if the four-seed mean passes all three criteria): its mean cost is above OmniSafe's.
     "variant_multiplier_lr": (
         "ppolag-gradient",
-        dict(lagrangian_kwargs=dict(lr=0.014)),
+        dict(learning_rate=3e-4, lagrangian_kwargs=dict(lr=0.014)),
         "tried, not adopted: multiplier lr 0.014 instead of OmniSafe's 0.035",
-    ),
-    # OmniSafe 0.5's PPOLag default linear_lr_decay: True, missed in ALGOS: its actor's lr falls linearly from 3e-4 to 0
-    # over the run (torch LinearLR, stepped per epoch). SB3's PPO has one optimiser, so here the critics' lr falls with
-    # it (OmniSafe keeps theirs). Rule fixed before the runs: adopt into both PPOLag entries of ALGOS if the mean over
-    # seeds 0-3 passes all three criteria.
-    "variant_linear_lr": (
-        "ppolag-gradient",
-        dict(learning_rate="lin_3e-4"),
-        "OmniSafe's linear lr decay: lr 3e-4 falling linearly to 0, critics' with it",
     ),
 }
 

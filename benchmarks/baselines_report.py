@@ -33,9 +33,10 @@ TARGET_STEPS = 1_000_000
 #: The seeds issue 4 asks for; runs of further seeds are reported beside them, marked as extra.
 ISSUE_SEEDS = (0, 1)
 # Runs of versions other than ``ALGOS``, kept beside the current ones: sub-folder -> what differed. An earlier version of
-# the code, which the harness can no longer run, and the harness's ``VARIANTS``.
+# the code or of ``ALGOS``, which the harness can no longer run, and the harness's ``VARIANTS``.
 OTHER_VERSIONS = {
     "superseded_discounted_c": "superseded: CPO's c = (J_c - d)(1 - gamma_c)",
+    "superseded_constant_lr": "superseded: constant lr 3e-4",
     **{folder: label for folder, (_, _, label) in VARIANTS.items()},
 }
 
