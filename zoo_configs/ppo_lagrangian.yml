@@ -51,7 +51,7 @@ SafetyPointGoal1Gymnasium-v0: &safety_gym
   gae_lambda: 0.95  # untuned (benchmarks/baselines_pointgoal.py)
   cost_gamma: 0.99  # untuned (benchmarks/baselines_pointgoal.py)
   cost_gae_lambda: 0.95  # untuned (benchmarks/baselines_pointgoal.py)
-  learning_rate: !!float 3e-4  # untuned (benchmarks/baselines_pointgoal.py)
+  learning_rate: lin_3e-4  # untuned (benchmarks/baselines_pointgoal.py; linear to 0 over the run, as OmniSafe's PPOLag)
   target_kl: 0.02  # untuned (benchmarks/baselines_pointgoal.py)
   lagrangian: 'gradient'  # untuned (benchmarks/baselines_pointgoal.py)
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"  # untuned (benchmarks/baselines_pointgoal.py)
