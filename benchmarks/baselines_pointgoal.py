@@ -128,9 +128,16 @@ def with_schedules(hyperparameters: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(learning_rate, str):
         return hyperparameters
     kind, _, initial = learning_rate.partition("_")
-    if kind != "lin":
-        raise ValueError(f"learning_rate {learning_rate!r}: the only schedule written as a string is 'lin_<initial>'.")
-    return {**hyperparameters, "learning_rate": linear_schedule(float(initial))}
+    try:
+        initial_value = float(initial) if kind == "lin" else None
+    except ValueError:
+        initial_value = None
+    if initial_value is None:
+        raise ValueError(
+            f"learning_rate {learning_rate!r}: the only schedule written as a string is 'lin_<initial>', "
+            "with <initial> a number, e.g. 'lin_3e-4'."
+        )
+    return {**hyperparameters, "learning_rate": linear_schedule(initial_value)}
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:

@@ -63,18 +63,23 @@ def test_every_variant_builds_its_algorithm(name: str) -> None:
     for key, value in overrides.items():
         if key == "lagrangian_kwargs":
             assert all(getattr(model.lagrange, k) == v for k, v in value.items())
-        elif key == "learning_rate" and isinstance(value, str):
-            initial = float(value.removeprefix("lin_"))
-            # SB3's progress_remaining runs from 1 to 0 over the run
-            assert [model.lr_schedule(p) for p in (1.0, 0.25, 0.0)] == pytest.approx([initial, initial / 4, 0.0])
         else:
             assert getattr(model, key) == value
 
 
+@pytest.mark.parametrize("algo", ["ppolag-gradient", "ppolag-pid"])
+def test_ppolag_entries_decay_the_learning_rate_linearly(algo: str) -> None:
+    algo_class, kwargs = baselines_pointgoal.ALGOS[algo]
+    model = algo_class("MlpPolicy", baselines_pointgoal.make_env(0), **baselines_pointgoal.with_schedules(kwargs))
+    # SB3's progress_remaining runs from 1 to 0 over the run
+    assert [model.lr_schedule(p) for p in (1.0, 0.25, 0.0)] == pytest.approx([3e-4, 7.5e-5, 0.0])
+
+
 def test_a_learning_rate_string_must_be_a_linear_schedule() -> None:
     assert baselines_pointgoal.with_schedules({"learning_rate": 1e-3}) == {"learning_rate": 1e-3}
-    with pytest.raises(ValueError, match=r"'exp_1e-3'.*'lin_<initial>'"):
-        baselines_pointgoal.with_schedules({"learning_rate": "exp_1e-3"})
+    for bad in ("exp_1e-3", "lin_fast"):
+        with pytest.raises(ValueError, match=rf"{bad!r}.*'lin_<initial>'"):
+            baselines_pointgoal.with_schedules({"learning_rate": bad})
 
 
 def test_cost_advantage_scale_reads_every_complete_run(tmp_path: Path) -> None:
