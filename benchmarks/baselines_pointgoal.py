@@ -74,16 +74,17 @@ _COMMON: dict[str, Any] = dict(
 )
 #: Algorithm name -> (class, keyword arguments), after OmniSafe 0.5's defaults: 20,000-step rollouts (its ``steps_per_epoch``,
 #: so that J_c is the mean of about 20 episodes of 1,000 steps), 64x64 tanh nets, gamma 0.99, GAE 0.95, observation
-#: normalisation; PPO clip 0.2, target KL 0.02, lr 3e-4 falling linearly to 0 over the run (OmniSafe's ``linear_lr_decay``,
-#: which these entries had missed: SB3's PPO has one optimiser, so the critics' rate falls with the actor's, where OmniSafe
-#: keeps the critics' constant. The constant-lr runs are in ``superseded_constant_lr/``; the decay was adopted by a rule fixed
-#: before its runs: the mean over seeds 0 to 3 of ppolag-gradient passes all three criteria); CPO KL 0.01, 15 CG steps, damping
-#: 0.1, critic lr 1e-3 with 10 passes of batch 128. PPO does 10 epochs of batch 64 with SB3's minibatch KL stop (SB3's
-#: defaults). Where OmniSafe 0.5's defaults differ (read from its wheel): actor and critics have their own optimisers, each
-#: clipped at a gradient norm of 40 (SB3: one optimiser, the joint gradient clipped at 0.5), critics get an L2 penalty of
-#: 0.001, layers are kaiming-uniform initialised (SB3: orthogonal); J_c is the mean of the last 50 finished episodes (here the
-#: episodes of this rollout, as the issue asks); CPO's line search tries 15 fractions (here 10; every step of the current CPO
-#: runs was accepted at full length, so this did not bind).
+#: normalisation; PPO clip 0.2, target KL 0.02, lr 3e-4 falling linearly to 0 over the run (``linear_lr_decay`` of its
+#: PPOLag and CPPOPID); CPO KL 0.01, 15 CG steps, damping 0.1, critic lr 1e-3 with 10 passes of batch 128. PPO does 10
+#: epochs of batch 64 with SB3's minibatch KL stop (SB3's defaults).
+#: The lr decay came late: it was adopted by a rule fixed before its runs (the mean over seeds 0 to 3 of ppolag-gradient
+#: passes all three criteria); the constant-lr runs are in ``superseded_constant_lr/``.
+#: Where OmniSafe 0.5's defaults differ (read from its wheel): actor and critics have their own optimisers, each clipped at a
+#: gradient norm of 40, and the critics' lr stays constant (SB3: one optimiser, so the critics' lr decays with the actor's,
+#: and the joint gradient is clipped at 0.5); critics get an L2 penalty of 0.001; layers are kaiming-uniform initialised
+#: (SB3: orthogonal); J_c is the mean of the last 50 finished episodes (here the episodes of this rollout, as the issue
+#: asks); CPO's line search tries 15 fractions (here 10; every step of the current CPO runs was accepted at full length, so
+#: this did not bind).
 ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
     "cpo": (CPO, dict(_COMMON, batch_size=128, learning_rate=1e-3, target_kl=0.01, cg_max_steps=15, n_critic_updates=10)),
     "ppolag-gradient": (
@@ -128,16 +129,15 @@ def with_schedules(hyperparameters: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(learning_rate, str):
         return hyperparameters
     kind, _, initial = learning_rate.partition("_")
-    try:
-        initial_value = float(initial) if kind == "lin" else None
-    except ValueError:
-        initial_value = None
-    if initial_value is None:
-        raise ValueError(
-            f"learning_rate {learning_rate!r}: the only schedule written as a string is 'lin_<initial>', "
-            "with <initial> a number, e.g. 'lin_3e-4'."
-        )
-    return {**hyperparameters, "learning_rate": linear_schedule(initial_value)}
+    if kind == "lin":
+        try:
+            return {**hyperparameters, "learning_rate": linear_schedule(float(initial))}
+        except ValueError:
+            pass
+    raise ValueError(
+        f"learning_rate {learning_rate!r}: the only schedule written as a string is 'lin_<initial>', "
+        "with <initial> a number, e.g. 'lin_3e-4'."
+    )
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
