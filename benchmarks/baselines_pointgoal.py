@@ -98,9 +98,16 @@ ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
 }
 
 
+# OmniSafe's optimisers, as near as one optimiser comes: the critics in their own param group at a constant lr 3e-4 while
+# the actor's decays, and the gradient clipped at norm 40 (OmniSafe clips actor and critics apart, each at 40; here the
+# joint gradient). OmniSafe's L2 penalty on the critics is still left out. Rule fixed before the runs: adopted into ALGOS
+# for a configuration if both its seeds 0 and 1 pass all three criteria (the rule on the seeds).
+_OMNISAFE_OPTIMISERS = dict(critic_learning_rate=3e-4, max_grad_norm=40.0)
+_OMNISAFE_OPTIMISERS_LABEL = "critics at a constant lr in their own param group, gradient clipped at 40 (OmniSafe's)"
+
 #: Variants of an ``ALGOS`` entry, run with ``--variant <name>`` into ``<out>/<name>/``: name -> (algorithm, the
-#: hyperparameters that replace its own, what differs). The report lists their runs after the current ones. Both ran
-#: before ``ALGOS`` took the linear lr decay, so they pin the constant lr they ran with.
+#: hyperparameters that replace its own, what differs). The report lists their runs after the current ones. The first
+#: two ran before ``ALGOS`` took the linear lr decay, so they pin the constant lr they ran with.
 VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # OmniSafe PPOLag's update schedule (40 epochs, whole-rollout KL after each); run at commit 2a98b47, whose ALGOS entry
     # these overrides reproduce. A lower return on both seeds.
@@ -119,6 +126,8 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
         dict(learning_rate=3e-4, lagrangian_kwargs=dict(lr=0.014)),
         "tried, not adopted: multiplier lr 0.014 instead of OmniSafe's 0.035",
     ),
+    "variant_omnisafe_optimisers": ("ppolag-gradient", _OMNISAFE_OPTIMISERS, _OMNISAFE_OPTIMISERS_LABEL),
+    "variant_omnisafe_optimisers_pid": ("ppolag-pid", _OMNISAFE_OPTIMISERS, _OMNISAFE_OPTIMISERS_LABEL),
 }
 
 

@@ -29,8 +29,9 @@ ALGOS: list[tuple[type, dict[str, Any]]] = [
     (PPOLagrangian, dict(n_epochs=2, lagrangian="pid")),
     (CPO, dict(n_critic_updates=2)),
     (PPOLagrangian, dict(n_epochs=3, target_kl=0.01, kl_early_stop="epoch")),
+    (PPOLagrangian, dict(n_epochs=2, learning_rate=lambda progress: 1e-3 * progress, critic_learning_rate=5e-4)),
 ]
-ALGO_IDS = ["ppolag-gradient", "ppolag-pid", "cpo", "ppolag-epoch-kl"]
+ALGO_IDS = ["ppolag-gradient", "ppolag-pid", "cpo", "ppolag-epoch-kl", "ppolag-critic-lr"]
 
 
 class _Capture(KVWriter):
@@ -97,6 +98,8 @@ def test_save_load_round_trip(algo: type, extra: dict[str, Any], tmp_path: Any) 
             assert a_state["optimizer"]["state"][0]["exp_avg"] == b_state["optimizer"]["state"][0]["exp_avg"]
         else:
             assert a_state == b_state
+        learning_rates = [[g["lr"] for g in m.policy.optimizer.param_groups] for m in (model, loaded)]
+        assert learning_rates[0] == learning_rates[1]
         loaded.set_env(model.get_env())
         loaded.learn(128, reset_num_timesteps=False)
 
@@ -161,6 +164,31 @@ def test_minibatch_kl_stop_logs_its_epochs_but_no_whole_rollout_kl() -> None:
 def test_bad_kl_early_stop_is_refused() -> None:
     with pytest.raises(ValueError, match=r"kl_early_stop='per_batch' is not one of .* use 'minibatch'"):
         _make(PPOLagrangian, dict(kl_early_stop="per_batch"))
+
+
+def test_critic_learning_rate_trains_the_critics_in_their_own_group() -> None:
+    model = _make(PPOLagrangian, dict(n_epochs=2, learning_rate=lambda progress: 1e-3 * progress, critic_learning_rate=1e-12))
+    policy = model.policy
+    actor_group, critic_group = policy.optimizer.param_groups
+    critics = [policy.mlp_extractor.value_net, policy.value_net, policy.cost_value_net]
+    critic_ids = {id(p) for module in critics for p in module.parameters()}
+    assert {id(p) for p in critic_group["params"]} == critic_ids
+    assert {id(p) for p in actor_group["params"]} == {id(p) for p in policy.parameters()} - critic_ids
+    before = copy.deepcopy(policy.state_dict())
+    model.learn(2 * 128)
+    # the actor's lr followed its schedule, down to 0 at the last update (progress remaining 0); the critics' stayed put
+    assert actor_group["lr"] == 0.0 and critic_group["lr"] == 1e-12
+    assert model.logger.name_to_value["train/critic_learning_rate"] == 1e-12
+    after = policy.state_dict()
+    critic_names = [n for n in after if n.startswith(("mlp_extractor.value_net", "value_net", "cost_value_net"))]
+    assert critic_names and all(th.allclose(before[n], after[n], atol=1e-9) for n in critic_names)
+    assert not th.allclose(before["action_net.weight"], after["action_net.weight"])
+
+
+@pytest.mark.parametrize("bad", [0.0, -1e-3, "lin_3e-4"])
+def test_bad_critic_learning_rate_is_refused(bad: float) -> None:
+    with pytest.raises(ValueError, match=r"critic_learning_rate=.* must be > 0, a schedule, or None"):
+        _make(PPOLagrangian, dict(critic_learning_rate=bad))
 
 
 # ----------------------------------------------------------------------------------------------------------------------

@@ -16,7 +16,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.distributions import kl_divergence, sum_independent_dims
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.utils import explained_variance
+from stable_baselines3.common.utils import FloatSchedule, explained_variance
 from torch.nn import functional as F
 
 from sb3_actsafe.common.buffers import CostRolloutBuffer
@@ -36,7 +36,8 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
     Each update first sets lambda from J_c, the mean cost of the episodes that finished in the rollout (the last estimate
     when none did, logged as ``train/cost_estimate_stale`` = 1), then runs PPO's clipped objective on the combined
     advantage (A_r - lambda*A_c)/(1 + lambda): A_r normalised per minibatch as SB3 does, A_c only centred per minibatch, no
-    renormalisation after. The value and cost critics are trained by the policy's optimizer with ``vf_coef`` each.
+    renormalisation after. The value and cost critics are trained by the policy's optimizer with ``vf_coef`` each, in
+    their own parameter group when ``critic_learning_rate`` is given.
     Because A_c keeps its scale (as in OmniSafe, whose buffer also only centres it), the cost term weighs lambda * sd(A_c)
     against the normalised A_r; sd(A_c) is logged as ``train/cost_advantage_std``.
 
@@ -56,6 +57,11 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
         compute the exact KL(pi_old || pi) summed over action dimensions and averaged over the whole rollout, and stop
         when it exceeds ``target_kl``. Logged as ``train/epochs`` (epochs run, a stopped one counted) and, with
         ``"epoch"``, ``train/kl``.
+    :param critic_learning_rate: learning rate (float or schedule of the progress remaining) of the critics: the value
+        and cost networks and their layers of ``mlp_extractor`` (and their features extractor when not shared), put in a
+        second parameter group of the policy's optimizer. ``None`` (SB3's PPO): one group, all at ``learning_rate``.
+        OmniSafe's critics have their own optimisers, at a constant lr while the actor's decays. Logged as
+        ``train/critic_learning_rate``. ``max_grad_norm`` still clips the joint gradient.
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy}
@@ -91,6 +97,7 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
         lagrangian: str = "gradient",
         lagrangian_kwargs: dict[str, Any] | None = None,
         kl_early_stop: str = "minibatch",
+        critic_learning_rate: float | Schedule | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -133,6 +140,13 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
                 "use 'minibatch' (SB3's PPO) or 'epoch' (OmniSafe's PPOLag)"
             )
         self.kl_early_stop = kl_early_stop
+        positive_number = isinstance(critic_learning_rate, (int, float)) and critic_learning_rate > 0
+        if not (critic_learning_rate is None or positive_number or callable(critic_learning_rate)):
+            raise ValueError(
+                f"critic_learning_rate={critic_learning_rate!r} must be > 0, a schedule, or None (the critics then train at "
+                "learning_rate, as in SB3's PPO)"
+            )
+        self.critic_learning_rate = critic_learning_rate
         self._init_cost(cost_limit, cost_key, cost_gamma, cost_gae_lambda)
         self.lagrangian = lagrangian
         self.lagrangian_kwargs = dict(lagrangian_kwargs or {})
@@ -142,8 +156,35 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
     def _setup_model(self) -> None:
         self._setup_cost_buffer()
         super()._setup_model()
+        if self.critic_learning_rate is not None:
+            self._setup_critic_parameter_group()
         assert self.cost_limit is not None
         self.lagrange = make_lagrangian(self.lagrangian, self.cost_limit, **self.lagrangian_kwargs)
+
+    def _setup_critic_parameter_group(self) -> None:
+        """Rebuild the policy's optimizer with two parameter groups: the actor's (and a shared features extractor's) at
+        ``learning_rate``, then the critics' at ``critic_learning_rate``."""
+        self.critic_lr_schedule = FloatSchedule(self.critic_learning_rate)
+        policy = self.policy
+        critic_modules = [policy.mlp_extractor.value_net, policy.value_net, policy.cost_value_net]
+        if not policy.share_features_extractor:
+            critic_modules.append(policy.vf_features_extractor)
+        critic_parameters = [p for module in critic_modules for p in module.parameters()]
+        critic_ids = {id(p) for p in critic_parameters}
+        actor_parameters = [p for p in policy.parameters() if id(p) not in critic_ids]
+        policy.optimizer = policy.optimizer_class(  # type: ignore[call-arg]
+            [dict(params=actor_parameters), dict(params=critic_parameters, lr=self.critic_lr_schedule(1.0))],
+            lr=self.lr_schedule(1.0),
+            **policy.optimizer_kwargs,
+        )
+
+    def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
+        super()._update_learning_rate(optimizers)
+        if self.critic_learning_rate is None:
+            return
+        critic_lr = self.critic_lr_schedule(self._current_progress_remaining)
+        self.logger.record("train/critic_learning_rate", critic_lr)
+        self.policy.optimizer.param_groups[1]["lr"] = critic_lr
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, torch_variables = super()._get_torch_save_params()
