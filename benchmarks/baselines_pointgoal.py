@@ -102,9 +102,11 @@ ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
 # the actor's decays, and the gradient clipped at norm 40 (OmniSafe clips actor and critics apart, each at 40; here the
 # joint gradient). OmniSafe's L2 penalty on the critics is still left out. Rule fixed before the runs: adopted into ALGOS
 # for a configuration if both its seeds 0 and 1 pass all three criteria (the rule on the seeds). Run at
-# commit d4778ed, seed 1 first: both configurations missed a criterion on seed 1, so neither is adopted.
+# commit d4778ed, seed 1 first, then seed 0: both configurations missed a criterion on seed 1, so neither is adopted.
 _OMNISAFE_OPTIMISERS = dict(critic_learning_rate=3e-4, max_grad_norm=40.0)
-_OMNISAFE_OPTIMISERS_LABEL = "tried, not adopted: critics at a constant lr in their own param group, gradient clipped at 40 (OmniSafe's)"
+_OMNISAFE_OPTIMISERS_LABEL = (
+    "tried, not adopted: critics at a constant lr in their own param group, gradient clipped at 40 (OmniSafe's)"
+)
 
 #: Variants of an ``ALGOS`` entry, run with ``--variant <name>`` into ``<out>/<name>/``: name -> (algorithm, the
 #: hyperparameters that replace its own, what differs). The report lists their runs after the current ones. The first
