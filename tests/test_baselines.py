@@ -186,7 +186,7 @@ def test_critic_learning_rate_trains_the_critics_in_their_own_group() -> None:
 
 
 @pytest.mark.parametrize("bad", [0.0, -1e-3, "lin_3e-4"])
-def test_bad_critic_learning_rate_is_refused(bad: float) -> None:
+def test_bad_critic_learning_rate_is_refused(bad: float | str) -> None:
     with pytest.raises(ValueError, match=r"critic_learning_rate=.* must be > 0, a schedule, or None"):
         _make(PPOLagrangian, dict(critic_learning_rate=bad))
 
