@@ -81,7 +81,8 @@ _COMMON: dict[str, Any] = dict(
 #: passes all three criteria); the constant-lr runs are in ``superseded_constant_lr/``.
 #: Where OmniSafe 0.5's defaults differ (read from its wheel): actor and critics have their own optimisers, each clipped at a
 #: gradient norm of 40, and the critics' lr stays constant (SB3: one optimiser, so the critics' lr decays with the actor's,
-#: and the joint gradient is clipped at 0.5); critics get an L2 penalty of 0.001; layers are kaiming-uniform initialised
+#: and the joint gradient is clipped at 0.5; both were tried as the ``variant_omnisafe_optimisers`` variants below, and not
+#: adopted); critics get an L2 penalty of 0.001; layers are kaiming-uniform initialised
 #: (SB3: orthogonal); J_c is the mean of the last 50 finished episodes (here the episodes of this rollout, as the issue
 #: asks); CPO's line search tries 15 fractions (here 10; every step of the current CPO runs was accepted at full length, so
 #: this did not bind).
