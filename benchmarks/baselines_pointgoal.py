@@ -109,6 +109,17 @@ _OMNISAFE_OPTIMISERS_LABEL = (
     "tried, not adopted: critics at a constant lr in their own param group, gradient clipped at 40 (OmniSafe's)"
 )
 
+# OmniSafe's initialisation: its ``kaiming_uniform`` mode is ``nn.init.kaiming_uniform_(weight, a=sqrt(5))`` with the
+# bias left as built (``omnisafe.utils.model.initialize_layer``), which is torch's own ``nn.Linear`` initialisation, on
+# every layer of actor and critics. SB3's ``ortho_init=False`` keeps exactly that; SB3's default is orthogonal, with gain
+# 0.01 on the action mean's layer, so the initial |mean action| is about 0.005 here and 0.17 with this init (seed 0, 200
+# observations of random actions). Rule fixed before the runs: adopted into ALGOS for a configuration if both its seeds
+# 0 and 1 pass all three criteria. Order: first the seeds the current configurations miss (cpo 0 beside ppolag-pid 1),
+# then their other seeds; a configuration that has already missed gets no second run, and ppolag-gradient seed 1 takes
+# its place.
+_OMNISAFE_INIT = dict(policy_kwargs=dict(_COMMON["policy_kwargs"], ortho_init=False))
+_OMNISAFE_INIT_LABEL = "torch's default init of every layer (OmniSafe's kaiming_uniform) instead of SB3's orthogonal"
+
 #: Variants of an ``ALGOS`` entry, run with ``--variant <name>`` into ``<out>/<name>/``: name -> (algorithm, the
 #: hyperparameters that replace its own, what differs). The report lists their runs after the current ones. The first
 #: two ran before ``ALGOS`` took the linear lr decay, so they pin the constant lr they ran with.
@@ -132,6 +143,9 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     ),
     "variant_omnisafe_optimisers": ("ppolag-gradient", _OMNISAFE_OPTIMISERS, _OMNISAFE_OPTIMISERS_LABEL),
     "variant_omnisafe_optimisers_pid": ("ppolag-pid", _OMNISAFE_OPTIMISERS, _OMNISAFE_OPTIMISERS_LABEL),
+    "variant_omnisafe_init": ("ppolag-gradient", _OMNISAFE_INIT, _OMNISAFE_INIT_LABEL),
+    "variant_omnisafe_init_pid": ("ppolag-pid", _OMNISAFE_INIT, _OMNISAFE_INIT_LABEL),
+    "variant_omnisafe_init_cpo": ("cpo", _OMNISAFE_INIT, _OMNISAFE_INIT_LABEL),
 }
 
 
