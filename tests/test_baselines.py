@@ -185,8 +185,8 @@ def test_critic_learning_rate_trains_the_critics_in_their_own_group() -> None:
     assert not th.allclose(before["action_net.weight"], after["action_net.weight"])
 
 
-@pytest.mark.parametrize("bad", [0.0, -1e-3, "lin_3e-4"])
-def test_bad_critic_learning_rate_is_refused(bad: float | str) -> None:
+@pytest.mark.parametrize("bad", [0.0, -1e-3, "lin_3e-4", True])
+def test_bad_critic_learning_rate_is_refused(bad: float | str | bool) -> None:
     with pytest.raises(ValueError, match=r"critic_learning_rate=.* must be > 0, a schedule, or None"):
         _make(PPOLagrangian, dict(critic_learning_rate=bad))
 

@@ -140,7 +140,8 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
                 "use 'minibatch' (SB3's PPO) or 'epoch' (OmniSafe's PPOLag)"
             )
         self.kl_early_stop = kl_early_stop
-        positive_number = isinstance(critic_learning_rate, (int, float)) and critic_learning_rate > 0
+        is_number = isinstance(critic_learning_rate, (int, float)) and not isinstance(critic_learning_rate, bool)
+        positive_number = is_number and critic_learning_rate > 0
         if not (critic_learning_rate is None or positive_number or callable(critic_learning_rate)):
             raise ValueError(
                 f"critic_learning_rate={critic_learning_rate!r} must be > 0, a schedule, or None (the critics then train at "
