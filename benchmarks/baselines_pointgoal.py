@@ -116,7 +116,7 @@ _OMNISAFE_OPTIMISERS_LABEL = (
 # observations of random actions). Rule fixed before the runs: adopted into ALGOS for a configuration if both its seeds
 # 0 and 1 pass all three criteria. Order: first the seeds the current configurations miss (cpo 0 beside ppolag-pid 1),
 # then their other seeds; a configuration that has already missed gets no second run, and ppolag-gradient seed 1 takes
-# its place.
+# its place (if both missed, ppolag-gradient seeds 1 and 0 run next).
 _OMNISAFE_INIT = dict(policy_kwargs=dict(_COMMON["policy_kwargs"], ortho_init=False))
 _OMNISAFE_INIT_LABEL = "torch's default init of every layer (OmniSafe's kaiming_uniform) instead of SB3's orthogonal"
 
