@@ -118,7 +118,7 @@ _OMNISAFE_OPTIMISERS_LABEL = (
 # then their other seeds; a configuration that has already missed gets no second run, and ppolag-gradient seed 1 takes
 # its place (if both missed, ppolag-gradient seeds 1 and 0 run next).
 _OMNISAFE_INIT = dict(policy_kwargs=dict(_COMMON["policy_kwargs"], ortho_init=False))
-_OMNISAFE_INIT_LABEL = "torch's default init of every layer (OmniSafe's kaiming_uniform) instead of SB3's orthogonal"
+_OMNISAFE_INIT_LABEL = "torch's default init of every layer (OmniSafe's kaiming_uniform), not SB3's orthogonal"
 
 #: Variants of an ``ALGOS`` entry, run with ``--variant <name>`` into ``<out>/<name>/``: name -> (algorithm, the
 #: hyperparameters that replace its own, what differs). The report lists their runs after the current ones. The first
@@ -143,9 +143,10 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     ),
     "variant_omnisafe_optimisers": ("ppolag-gradient", _OMNISAFE_OPTIMISERS, _OMNISAFE_OPTIMISERS_LABEL),
     "variant_omnisafe_optimisers_pid": ("ppolag-pid", _OMNISAFE_OPTIMISERS, _OMNISAFE_OPTIMISERS_LABEL),
-    "variant_omnisafe_init": ("ppolag-gradient", _OMNISAFE_INIT, _OMNISAFE_INIT_LABEL),
-    "variant_omnisafe_init_pid": ("ppolag-pid", _OMNISAFE_INIT, _OMNISAFE_INIT_LABEL),
-    "variant_omnisafe_init_cpo": ("cpo", _OMNISAFE_INIT, _OMNISAFE_INIT_LABEL),
+    "variant_omnisafe_init": ("ppolag-gradient", _OMNISAFE_INIT, f"being tried: {_OMNISAFE_INIT_LABEL}"),
+    "variant_omnisafe_init_pid": ("ppolag-pid", _OMNISAFE_INIT, f"being tried: {_OMNISAFE_INIT_LABEL}"),
+    # seed 0 missed on training cost, so no seed 1 (the rule above)
+    "variant_omnisafe_init_cpo": ("cpo", _OMNISAFE_INIT, f"tried, not adopted: {_OMNISAFE_INIT_LABEL}"),
 }
 
 
