@@ -82,10 +82,10 @@ _COMMON: dict[str, Any] = dict(
 #: Where OmniSafe 0.5's defaults differ (read from its wheel): actor and critics have their own optimisers, each clipped at a
 #: gradient norm of 40, and the critics' lr stays constant (SB3: one optimiser, so the critics' lr decays with the actor's,
 #: and the joint gradient is clipped at 0.5; both were tried as the ``variant_omnisafe_optimisers`` variants below, and not
-#: adopted); critics get an L2 penalty of 0.001; layers are kaiming-uniform initialised
-#: (SB3: orthogonal); J_c is the mean of the last 50 finished episodes (here the episodes of this rollout, as the issue
-#: asks); CPO's line search tries 15 fractions (here 10; every step of the current CPO runs was accepted at full length, so
-#: this did not bind).
+#: adopted); critics get an L2 penalty of 0.001; layers are kaiming-uniform initialised (SB3: orthogonal; tried as the
+#: ``variant_omnisafe_init`` variants below); J_c is the mean of the last 50 finished episodes (here the episodes of this
+#: rollout, as the issue asks); CPO's line search tries 15 fractions (here 10; every step of the current CPO runs was
+#: accepted at full length, so this did not bind).
 ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
     "cpo": (CPO, dict(_COMMON, batch_size=128, learning_rate=1e-3, target_kl=0.01, cg_max_steps=15, n_critic_updates=10)),
     "ppolag-gradient": (
@@ -143,8 +143,10 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     ),
     "variant_omnisafe_optimisers": ("ppolag-gradient", _OMNISAFE_OPTIMISERS, _OMNISAFE_OPTIMISERS_LABEL),
     "variant_omnisafe_optimisers_pid": ("ppolag-pid", _OMNISAFE_OPTIMISERS, _OMNISAFE_OPTIMISERS_LABEL),
+    # seed 1 passed; seed 0 (and seed 2, extra, beside it) running
     "variant_omnisafe_init": ("ppolag-gradient", _OMNISAFE_INIT, f"being tried: {_OMNISAFE_INIT_LABEL}"),
-    "variant_omnisafe_init_pid": ("ppolag-pid", _OMNISAFE_INIT, f"being tried: {_OMNISAFE_INIT_LABEL}"),
+    # seed 1 passed, seed 0 missed on evaluation return
+    "variant_omnisafe_init_pid": ("ppolag-pid", _OMNISAFE_INIT, f"tried, not adopted: {_OMNISAFE_INIT_LABEL}"),
     # seed 0 missed on training cost, so no seed 1 (the rule above)
     "variant_omnisafe_init_cpo": ("cpo", _OMNISAFE_INIT, f"tried, not adopted: {_OMNISAFE_INIT_LABEL}"),
 }
