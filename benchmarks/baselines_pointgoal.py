@@ -112,11 +112,11 @@ _OMNISAFE_OPTIMISERS_LABEL = (
 # OmniSafe's initialisation: its ``kaiming_uniform`` mode is ``nn.init.kaiming_uniform_(weight, a=sqrt(5))`` with the
 # bias left as built (``omnisafe.utils.model.initialize_layer``), which is torch's own ``nn.Linear`` initialisation, on
 # every layer of actor and critics. SB3's ``ortho_init=False`` keeps exactly that; SB3's default is orthogonal, with gain
-# 0.01 on the action mean's layer, so the initial |mean action| is about 0.005 here and 0.17 with this init (seed 0, 200
-# observations of random actions). Rule fixed before the runs: adopted into ALGOS for a configuration if both its seeds
-# 0 and 1 pass all three criteria. Order: first the seeds the current configurations miss (cpo 0 beside ppolag-pid 1),
-# then their other seeds; a configuration that has already missed gets no second run, and ppolag-gradient seed 1 takes
-# its place (if both missed, ppolag-gradient seeds 1 and 0 run next).
+# 0.01 on the action mean's layer, so its initial mean actions are near 0 and OmniSafe's are not. Rule fixed before the
+# runs: adopted into ALGOS for a configuration if both its seeds 0 and 1 pass all three criteria. Order: first the seeds
+# the current configurations miss (cpo 0 beside ppolag-pid 1), then their other seeds; a configuration that has already
+# missed gets no second run, and ppolag-gradient seed 1 takes its place (if both missed, ppolag-gradient seeds 1 and 0
+# run next).
 _OMNISAFE_INIT = dict(policy_kwargs=dict(_COMMON["policy_kwargs"], ortho_init=False))
 _OMNISAFE_INIT_LABEL = "torch's default init of every layer (OmniSafe's kaiming_uniform), not SB3's orthogonal"
 
