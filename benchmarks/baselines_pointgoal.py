@@ -72,6 +72,18 @@ _COMMON: dict[str, Any] = dict(
     cost_gae_lambda=0.95,
     policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64])),
 )
+# OmniSafe's initialisation: its ``kaiming_uniform`` mode is ``nn.init.kaiming_uniform_(weight, a=sqrt(5))`` with the
+# bias left as built (``omnisafe.utils.model.initialize_layer``), which is torch's own ``nn.Linear`` initialisation, on
+# every layer of actor and critics. SB3's ``ortho_init=False`` keeps exactly that; SB3's default is orthogonal, with gain
+# 0.01 on the action mean's layer, so its initial mean actions are near 0 and OmniSafe's are not. Rule fixed before the
+# runs: adopted into ALGOS for a configuration if both its seeds 0 and 1 pass all three criteria. Order: first the seeds
+# the current configurations missed (cpo 0 beside ppolag-pid 1), then their other seeds; a configuration that had
+# already missed got no second run, and ppolag-gradient seed 1 took its place. ppolag-gradient passed on both seeds and
+# took it (its orthogonal-init runs are in ``superseded_orthogonal_init/``); cpo and ppolag-pid each missed on one seed
+# and keep SB3's orthogonal init.
+_OMNISAFE_INIT = dict(policy_kwargs=dict(_COMMON["policy_kwargs"], ortho_init=False))
+_OMNISAFE_INIT_LABEL = "torch's default init of every layer (OmniSafe's kaiming_uniform), not SB3's orthogonal"
+
 #: Algorithm name -> (class, keyword arguments), after OmniSafe 0.5's defaults: 20,000-step rollouts (its ``steps_per_epoch``,
 #: so that J_c is the mean of about 20 episodes of 1,000 steps), 64x64 tanh nets, gamma 0.99, GAE 0.95, observation
 #: normalisation; PPO clip 0.2, target KL 0.02, lr 3e-4 falling linearly to 0 over the run (``linear_lr_decay`` of its
@@ -80,17 +92,25 @@ _COMMON: dict[str, Any] = dict(
 #: The lr decay came late: it was adopted by a rule fixed before its runs (the mean over seeds 0 to 3 of ppolag-gradient
 #: passes all three criteria); the constant-lr runs are in ``superseded_constant_lr/``.
 #: Where OmniSafe 0.5's defaults differ (read from its wheel): actor and critics have their own optimisers, each clipped at a
-#: gradient norm of 40, and the critics' lr stays constant (SB3: one optimiser, so the critics' lr decays with the actor's,
-#: and the joint gradient is clipped at 0.5; both were tried as the ``variant_omnisafe_optimisers`` variants below, and not
-#: adopted); critics get an L2 penalty of 0.001; layers are kaiming-uniform initialised (SB3: orthogonal; tried as the
-#: ``variant_omnisafe_init`` variants below); J_c is the mean of the last 50 finished episodes (here the episodes of this
-#: rollout, as the issue asks); CPO's line search tries 15 fractions (here 10; every step of the current CPO runs was
-#: accepted at full length, so this did not bind).
+#: gradient norm of 40, and the critics' lr stays constant (SB3: one optimiser, so the critics' lr decays with the actor's, and
+#: the joint gradient is clipped at 0.5; both were tried as the ``variant_omnisafe_optimisers`` variants below, and not
+#: adopted); critics get an L2 penalty of 0.001; layers are kaiming-uniform initialised (ppolag-gradient takes that, as
+#: ``ortho_init=False``, above; cpo and ppolag-pid keep SB3's orthogonal init, the ``variant_omnisafe_init`` variants below);
+#: J_c is the mean of the last 50 finished episodes (here the episodes of this rollout, as the issue asks); CPO's line search
+#: tries 15 fractions (here 10; every step of the current CPO runs was accepted at full length, so this did not bind).
 ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
     "cpo": (CPO, dict(_COMMON, batch_size=128, learning_rate=1e-3, target_kl=0.01, cg_max_steps=15, n_critic_updates=10)),
     "ppolag-gradient": (
         PPOLagrangian,
-        dict(_COMMON, batch_size=64, n_epochs=10, learning_rate="lin_3e-4", target_kl=0.02, lagrangian="gradient"),
+        dict(
+            _COMMON,
+            batch_size=64,
+            n_epochs=10,
+            learning_rate="lin_3e-4",
+            target_kl=0.02,
+            lagrangian="gradient",
+            **_OMNISAFE_INIT,
+        ),
     ),
     "ppolag-pid": (
         PPOLagrangian,
@@ -108,17 +128,6 @@ _OMNISAFE_OPTIMISERS = dict(critic_learning_rate=3e-4, max_grad_norm=40.0)
 _OMNISAFE_OPTIMISERS_LABEL = (
     "tried, not adopted: critics at a constant lr in their own param group, gradient clipped at 40 (OmniSafe's)"
 )
-
-# OmniSafe's initialisation: its ``kaiming_uniform`` mode is ``nn.init.kaiming_uniform_(weight, a=sqrt(5))`` with the
-# bias left as built (``omnisafe.utils.model.initialize_layer``), which is torch's own ``nn.Linear`` initialisation, on
-# every layer of actor and critics. SB3's ``ortho_init=False`` keeps exactly that; SB3's default is orthogonal, with gain
-# 0.01 on the action mean's layer, so its initial mean actions are near 0 and OmniSafe's are not. Rule fixed before the
-# runs: adopted into ALGOS for a configuration if both its seeds 0 and 1 pass all three criteria. Order: first the seeds
-# the current configurations miss (cpo 0 beside ppolag-pid 1), then their other seeds; a configuration that has already
-# missed gets no second run, and ppolag-gradient seed 1 takes its place (if both missed, ppolag-gradient seeds 1 and 0
-# run next).
-_OMNISAFE_INIT = dict(policy_kwargs=dict(_COMMON["policy_kwargs"], ortho_init=False))
-_OMNISAFE_INIT_LABEL = "torch's default init of every layer (OmniSafe's kaiming_uniform), not SB3's orthogonal"
 
 #: Variants of an ``ALGOS`` entry, run with ``--variant <name>`` into ``<out>/<name>/``: name -> (algorithm, the
 #: hyperparameters that replace its own, what differs). The report lists their runs after the current ones. The first
@@ -143,8 +152,6 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     ),
     "variant_omnisafe_optimisers": ("ppolag-gradient", _OMNISAFE_OPTIMISERS, _OMNISAFE_OPTIMISERS_LABEL),
     "variant_omnisafe_optimisers_pid": ("ppolag-pid", _OMNISAFE_OPTIMISERS, _OMNISAFE_OPTIMISERS_LABEL),
-    # seed 1 passed; seed 0 (and seed 2, extra, beside it) running
-    "variant_omnisafe_init": ("ppolag-gradient", _OMNISAFE_INIT, f"being tried: {_OMNISAFE_INIT_LABEL}"),
     # seed 1 passed, seed 0 missed on evaluation return
     "variant_omnisafe_init_pid": ("ppolag-pid", _OMNISAFE_INIT, f"tried, not adopted: {_OMNISAFE_INIT_LABEL}"),
     # seed 0 missed on training cost, so no seed 1 (the rule above)

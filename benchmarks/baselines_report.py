@@ -37,6 +37,7 @@ ISSUE_SEEDS = (0, 1)
 OTHER_VERSIONS = {
     "superseded_discounted_c": "superseded: CPO's c = (J_c - d)(1 - gamma_c)",
     "superseded_constant_lr": "superseded: constant lr 3e-4",
+    "superseded_orthogonal_init": "superseded: SB3's orthogonal init",
     **{folder: label for folder, (_, _, label) in VARIANTS.items()},
 }
 

@@ -37,8 +37,9 @@ SafeCartpoleSwingup-v0: &cartpole
 SafeCartpoleSwingupSparse-v0:
   <<: *cartpole  # untuned (same as SafeCartpoleSwingup-v0)
 
-# The settings of benchmarks/baselines_pointgoal.py (ALGOS["ppolag-gradient"]; "ppolag-pid" is lagrangian: 'pid'):
-# OmniSafe-like: 20,000-step rollouts, observation normalisation.
+# The settings of benchmarks/baselines_pointgoal.py (ALGOS["ppolag-gradient"]; "ppolag-pid" is lagrangian: 'pid' with
+# SB3's orthogonal init, ortho_init=True): OmniSafe-like: 20,000-step rollouts, observation normalisation, torch's
+# default layer init (OmniSafe's kaiming_uniform).
 # Results: benchmarks/results/baselines_pointgoal/.
 SafetyPointGoal1Gymnasium-v0: &safety_gym
   n_timesteps: !!float 1e6  # untuned (benchmarks/baselines_pointgoal.py)
@@ -54,7 +55,7 @@ SafetyPointGoal1Gymnasium-v0: &safety_gym
   learning_rate: lin_3e-4  # untuned (benchmarks/baselines_pointgoal.py; linear to 0 over the run, as OmniSafe's PPOLag)
   target_kl: 0.02  # untuned (benchmarks/baselines_pointgoal.py)
   lagrangian: 'gradient'  # untuned (benchmarks/baselines_pointgoal.py)
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"  # untuned (benchmarks/baselines_pointgoal.py)
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), ortho_init=False)"  # untuned (baselines_pointgoal.py)
 
 SafetyCarGoal1Gymnasium-v0:
   <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
