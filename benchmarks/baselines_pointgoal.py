@@ -97,7 +97,8 @@ _OMNISAFE_INIT_LABEL = "torch's default init of every layer (OmniSafe's kaiming_
 #: adopted); critics get an L2 penalty of 0.001; layers are kaiming-uniform initialised (ppolag-gradient takes that, as
 #: ``ortho_init=False``, above; cpo and ppolag-pid keep SB3's orthogonal init, the ``variant_omnisafe_init`` variants below);
 #: J_c is the mean of the last 50 finished episodes (here the episodes of this rollout, as the issue asks); CPO's line search
-#: tries 15 fractions (here 10; every step of the current CPO runs was accepted at full length, so this did not bind).
+#: tries 20 fractions (its ``_update_actor`` passes 20; here 10; every step of the current CPO runs was accepted at full
+#: length, so this did not bind).
 ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
     "cpo": (CPO, dict(_COMMON, batch_size=128, learning_rate=1e-3, target_kl=0.01, cg_max_steps=15, n_critic_updates=10)),
     "ppolag-gradient": (
