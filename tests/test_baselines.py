@@ -191,6 +191,46 @@ def test_bad_critic_learning_rate_is_refused(bad: float | str | bool) -> None:
         _make(PPOLagrangian, dict(critic_learning_rate=bad))
 
 
+CRITIC_PREFIXES = ("mlp_extractor.value_net", "value_net", "cost_value_net")
+
+
+@pytest.mark.parametrize("algo", [PPOLagrangian, CPO])
+def test_critic_l2_penalty_is_the_coefficient_times_the_critics_squared_parameters(algo: type, tmp_path: Any) -> None:
+    model = _make(algo, dict(critic_l2_coef=0.01))
+    critic_ids = {id(p) for p in model.policy.critic_parameters()}
+    named = dict(model.policy.named_parameters())
+    critics = [p for name, p in named.items() if name.startswith(CRITIC_PREFIXES)]
+    assert critic_ids == {id(p) for p in critics}
+    by_hand = 0.01 * sum(float((p.detach().double() ** 2).sum()) for p in critics)
+    assert model.critic_l2_penalty().item() == pytest.approx(by_hand, rel=1e-5)
+    assert _make(algo, {}).critic_l2_penalty().item() == 0.0
+    model.save(tmp_path / "model.zip")
+    assert algo.load(tmp_path / "model.zip", device="cpu").critic_l2_coef == 0.01
+
+
+@pytest.mark.parametrize("algo", [PPOLagrangian, CPO])
+def test_critic_l2_penalty_shrinks_the_critics(algo: type) -> None:
+    def critic_norm(model: Any) -> float:
+        return float(sum((p.detach() ** 2).sum() for p in model.policy.critic_parameters()))
+
+    # a large lr, so that a few Adam steps can move the weights far
+    extra = dict(learning_rate=0.01, **(dict(n_epochs=2) if algo is PPOLagrangian else dict(n_critic_updates=2)))
+    plain, penalised = _make(algo, extra), _make(algo, dict(extra, critic_l2_coef=10.0))
+    assert critic_norm(plain) == pytest.approx(critic_norm(penalised))
+    plain.learn(4 * 128)
+    penalised.learn(4 * 128)
+    assert critic_norm(penalised) < 0.9 * critic_norm(plain)
+    assert penalised.logger.name_to_value["train/critic_l2_penalty"] > 0
+    assert "train/critic_l2_penalty" not in plain.logger.name_to_value
+
+
+@pytest.mark.parametrize("bad", [-1e-3, True, "0.001", None])
+@pytest.mark.parametrize("algo", [PPOLagrangian, CPO])
+def test_bad_critic_l2_coef_is_refused(algo: type, bad: Any) -> None:
+    with pytest.raises(ValueError, match=r"critic_l2_coef=.* must be a number >= 0"):
+        _make(algo, dict(critic_l2_coef=bad))
+
+
 # ----------------------------------------------------------------------------------------------------------------------
 # Cost GAE with a time-limit truncation
 # ----------------------------------------------------------------------------------------------------------------------

@@ -68,6 +68,26 @@ class CostOnPolicyMixin:
         self.cost_estimate_stale = True
         self._rollout_episode_costs: list[float] = []
 
+    def _init_critic_l2(self, critic_l2_coef: float) -> None:
+        """Check and set ``critic_l2_coef``; call with :meth:`_init_cost`."""
+        is_number = isinstance(critic_l2_coef, (int, float)) and not isinstance(critic_l2_coef, bool)
+        if not (is_number and critic_l2_coef >= 0):
+            raise ValueError(
+                f"critic_l2_coef={critic_l2_coef!r} must be a number >= 0 (0: no penalty, as in SB3; OmniSafe's "
+                "critic_norm_coef is 0.001)"
+            )
+        self.critic_l2_coef = float(critic_l2_coef)
+
+    def critic_l2_penalty(self) -> th.Tensor:
+        """The L2 penalty on the critics, ``critic_l2_coef`` times the sum of their squared parameters, weights and
+        biases (OmniSafe's ``use_critic_norm``, added to each critic's MSE loss); a zero tensor when the coefficient is 0.
+
+        :return: the penalty, a scalar tensor with gradients to the critics' parameters
+        """
+        if self.critic_l2_coef == 0:
+            return th.zeros((), device=self.device)
+        return self.critic_l2_coef * sum(param.pow(2).sum() for param in self.policy.critic_parameters())
+
     def _setup_cost_buffer(self) -> None:
         """Resolve ``cost_limit`` and make ``OnPolicyAlgorithm._setup_model`` build a :class:`CostRolloutBuffer`."""
         if self.cost_limit is None:

@@ -60,6 +60,17 @@ class CostActorCriticPolicy(ActorCriticPolicy):
         data.update(cost_net_arch=self.cost_net_arch)
         return data
 
+    def critic_parameters(self) -> list[nn.Parameter]:
+        """The parameters of the value and cost critics: ``value_net``, ``cost_value_net``, the value layers of
+        ``mlp_extractor`` and, when not shared with the actor, ``vf_features_extractor``.
+
+        :return: the critics' parameters, none of the actor's
+        """
+        modules: list[nn.Module] = [self.mlp_extractor.value_net, self.value_net, self.cost_value_net]
+        if not self.share_features_extractor:
+            modules.append(self.vf_features_extractor)
+        return [param for module in modules for param in module.parameters()]
+
     def predict_cost_values(self, obs: PyTorchObs) -> th.Tensor:
         """The cost critic's estimate V_c(s).
 

@@ -225,6 +225,9 @@ class CPO(CostOnPolicyMixin, TRPO):
     :param cost_key: info key of the per-step cost
     :param cost_gamma: gamma_c, discount of the cost
     :param cost_gae_lambda: lambda_c of the cost GAE
+    :param critic_l2_coef: coefficient of an L2 penalty on the critics' parameters, added to their MSE losses, as
+        OmniSafe's ``use_critic_norm`` with ``critic_norm_coef`` (0.001 there); 0: none, as in sb3-contrib's TRPO.
+        Logged as ``train/critic_l2_penalty`` when > 0.
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy}
@@ -256,6 +259,7 @@ class CPO(CostOnPolicyMixin, TRPO):
         cost_key: str = "cost",
         cost_gamma: float = 0.99,
         cost_gae_lambda: float = 0.95,
+        critic_l2_coef: float = 0.0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -293,6 +297,7 @@ class CPO(CostOnPolicyMixin, TRPO):
             _init_setup_model=False,
         )
         self._init_cost(cost_limit, cost_key, cost_gamma, cost_gae_lambda)
+        self._init_critic_l2(critic_l2_coef)
         if _init_setup_model:
             self._setup_model()
 
@@ -379,18 +384,20 @@ class CPO(CostOnPolicyMixin, TRPO):
             if alpha == 0:
                 set_actor_params(0.0)
 
-        value_losses, cost_value_losses = [], []
+        value_losses, cost_value_losses, critic_l2_penalties = [], [], []
         for _ in range(self.n_critic_updates):
             for critic_data in self.rollout_buffer.get(self.batch_size):
                 values_pred = self.policy.predict_values(critic_data.observations).flatten()
                 cost_values_pred = self.policy.predict_cost_values(critic_data.observations).flatten()
                 value_loss = F.mse_loss(critic_data.returns, values_pred)
                 cost_value_loss = F.mse_loss(critic_data.cost_returns, cost_values_pred)
+                critic_l2_penalty = self.critic_l2_penalty()
                 value_losses.append(value_loss.item())
                 cost_value_losses.append(cost_value_loss.item())
+                critic_l2_penalties.append(critic_l2_penalty.item())
 
                 self.policy.optimizer.zero_grad()
-                (value_loss + cost_value_loss).backward()
+                (value_loss + cost_value_loss + critic_l2_penalty).backward()
                 for param in actor_params:
                     param.grad = None
                 self.policy.optimizer.step()
@@ -405,6 +412,8 @@ class CPO(CostOnPolicyMixin, TRPO):
         self.logger.record("train/cost_objective_change", cost_change)
         self.logger.record("train/value_loss", np.mean(value_losses))
         self.logger.record("train/cost_value_loss", np.mean(cost_value_losses))
+        if self.critic_l2_coef > 0:
+            self.logger.record("train/critic_l2_penalty", np.mean(critic_l2_penalties))
         self.logger.record("train/kl_divergence_loss", final_kl)
         self.logger.record("train/explained_variance", explained_var)
         self.logger.record("train/cost_explained_variance", cost_explained_var)

@@ -62,6 +62,9 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
         second parameter group of the policy's optimizer. ``None`` (SB3's PPO): one group, all at ``learning_rate``.
         OmniSafe's critics have their own optimisers, at a constant lr while the actor's decays. Logged as
         ``train/critic_learning_rate``. ``max_grad_norm`` still clips the joint gradient.
+    :param critic_l2_coef: coefficient of an L2 penalty on the critics' parameters, added to their MSE losses (inside
+        ``vf_coef``), as OmniSafe's ``use_critic_norm`` with ``critic_norm_coef`` (0.001 there); 0: none, as in SB3's PPO.
+        Logged as ``train/critic_l2_penalty`` when > 0.
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy}
@@ -98,6 +101,7 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
         lagrangian_kwargs: dict[str, Any] | None = None,
         kl_early_stop: str = "minibatch",
         critic_learning_rate: float | Schedule | None = None,
+        critic_l2_coef: float = 0.0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -149,6 +153,7 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
             )
         self.critic_learning_rate = critic_learning_rate
         self._init_cost(cost_limit, cost_key, cost_gamma, cost_gae_lambda)
+        self._init_critic_l2(critic_l2_coef)
         self.lagrangian = lagrangian
         self.lagrangian_kwargs = dict(lagrangian_kwargs or {})
         if _init_setup_model:
@@ -167,10 +172,7 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
         ``learning_rate``, then the critics' at ``critic_learning_rate``."""
         self.critic_lr_schedule = FloatSchedule(self.critic_learning_rate)
         policy = self.policy
-        critic_modules = [policy.mlp_extractor.value_net, policy.value_net, policy.cost_value_net]
-        if not policy.share_features_extractor:
-            critic_modules.append(policy.vf_features_extractor)
-        critic_parameters = [p for module in critic_modules for p in module.parameters()]
+        critic_parameters = policy.critic_parameters()
         critic_ids = {id(p) for p in critic_parameters}
         actor_parameters = [p for p in policy.parameters() if id(p) not in critic_ids]
         policy.optimizer = policy.optimizer_class(  # type: ignore[call-arg]
@@ -204,6 +206,7 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
         lam = self.lagrange.value
 
         entropy_losses, pg_losses, value_losses, cost_value_losses, clip_fractions = [], [], [], [], []
+        critic_l2_penalties = []
         approx_kl_divs: list[float] = []
         stop_per_epoch = self.target_kl is not None and self.kl_early_stop == "epoch"
         if stop_per_epoch:
@@ -255,7 +258,11 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
                 entropy_loss = -th.mean(-log_prob) if entropy is None else -th.mean(entropy)
                 entropy_losses.append(entropy_loss.item())
 
-                loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * (value_loss + cost_value_loss)
+                critic_l2_penalty = self.critic_l2_penalty()
+                critic_l2_penalties.append(critic_l2_penalty.item())
+
+                critic_loss = value_loss + cost_value_loss + critic_l2_penalty
+                loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * critic_loss
 
                 with th.no_grad():
                     log_ratio = log_prob - rollout_data.old_log_prob
@@ -295,6 +302,8 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
         self.logger.record("train/policy_gradient_loss", np.mean(pg_losses))
         self.logger.record("train/value_loss", np.mean(value_losses))
         self.logger.record("train/cost_value_loss", np.mean(cost_value_losses))
+        if self.critic_l2_coef > 0:
+            self.logger.record("train/critic_l2_penalty", np.mean(critic_l2_penalties))
         self.logger.record("train/approx_kl", np.mean(approx_kl_divs))
         self.logger.record("train/epochs", epoch + 1)
         self.logger.record("train/clip_fraction", np.mean(clip_fractions))
