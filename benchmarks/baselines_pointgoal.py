@@ -165,8 +165,14 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     "variant_omnisafe_init_pid": ("ppolag-pid", _OMNISAFE_INIT, f"tried, not adopted: {_OMNISAFE_INIT_LABEL}"),
     # seed 0 missed on training cost, so no seed 1 (the rule above)
     "variant_omnisafe_init_cpo": ("cpo", _OMNISAFE_INIT, f"tried, not adopted: {_OMNISAFE_INIT_LABEL}"),
+    # seed 0 passed; seed 1 running
     "variant_omnisafe_critic_l2_cpo": ("cpo", _OMNISAFE_CRITIC_L2, f"being tried: {_OMNISAFE_CRITIC_L2_LABEL}"),
-    "variant_omnisafe_critic_l2_pid": ("ppolag-pid", _OMNISAFE_CRITIC_L2, f"being tried: {_OMNISAFE_CRITIC_L2_LABEL}"),
+    # seed 1 missed on evaluation return, so no seed 0 (the rule above)
+    "variant_omnisafe_critic_l2_pid": (
+        "ppolag-pid",
+        _OMNISAFE_CRITIC_L2,
+        f"tried, not adopted: {_OMNISAFE_CRITIC_L2_LABEL}",
+    ),
 }
 
 
