@@ -83,6 +83,7 @@ _COMMON: dict[str, Any] = dict(
 # and keep SB3's orthogonal init.
 _OMNISAFE_INIT = dict(policy_kwargs=dict(_COMMON["policy_kwargs"], ortho_init=False))
 _OMNISAFE_INIT_LABEL = "torch's default init of every layer (OmniSafe's kaiming_uniform), not SB3's orthogonal"
+_ORTHOGONAL_INIT = dict(policy_kwargs=_COMMON["policy_kwargs"])
 
 #: Algorithm name -> (class, keyword arguments), after OmniSafe 0.5's defaults: 20,000-step rollouts (its ``steps_per_epoch``,
 #: so that J_c is the mean of about 20 episodes of 1,000 steps), 64x64 tanh nets, gamma 0.99, GAE 0.95, observation
@@ -139,14 +140,16 @@ _OMNISAFE_CRITIC_L2 = dict(critic_l2_coef=0.001)
 _OMNISAFE_CRITIC_L2_LABEL = "L2 penalty 0.001 on the critics' parameters (OmniSafe's critic_norm_coef)"
 
 #: Variants of an ``ALGOS`` entry, run with ``--variant <name>`` into ``<out>/<name>/``: name -> (algorithm, the
-#: hyperparameters that replace its own, what differs). The report lists their runs after the current ones. The first
-#: two ran before ``ALGOS`` took the linear lr decay, so they pin the constant lr they ran with.
+#: hyperparameters that replace its own, what differs). The report lists their runs after the current ones. Each
+#: reproduces the ``config.json`` of its runs: the first two ran before ``ALGOS`` took the linear lr decay, so they pin
+#: the constant lr they ran with, and the first three ran before ppolag-gradient took torch's default init, so they pin
+#: SB3's orthogonal one (``_ORTHOGONAL_INIT``).
 VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # OmniSafe PPOLag's update schedule (40 epochs, whole-rollout KL after each); run at commit 2a98b47, whose ALGOS entry
     # these overrides reproduce. A lower return on both seeds.
     "tried_epoch_kl": (
         "ppolag-gradient",
-        dict(learning_rate=3e-4, n_epochs=40, kl_early_stop="epoch"),
+        dict(learning_rate=3e-4, n_epochs=40, kl_early_stop="epoch", **_ORTHOGONAL_INIT),
         "tried, not adopted: up to 40 epochs with OmniSafe's whole-rollout KL stop",
     ),
     # A slower multiplier: OmniSafe's lr 0.035 divided by sd(A_c), about 2.5 at the end of the current runs
@@ -156,10 +159,14 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # before seeds 2 and 3 ran (adopt if the four-seed mean passes all three criteria): its mean cost is above OmniSafe's.
     "variant_multiplier_lr": (
         "ppolag-gradient",
-        dict(learning_rate=3e-4, lagrangian_kwargs=dict(lr=0.014)),
+        dict(learning_rate=3e-4, lagrangian_kwargs=dict(lr=0.014), **_ORTHOGONAL_INIT),
         "tried, not adopted: multiplier lr 0.014 instead of OmniSafe's 0.035",
     ),
-    "variant_omnisafe_optimisers": ("ppolag-gradient", _OMNISAFE_OPTIMISERS, _OMNISAFE_OPTIMISERS_LABEL),
+    "variant_omnisafe_optimisers": (
+        "ppolag-gradient",
+        dict(_OMNISAFE_OPTIMISERS, **_ORTHOGONAL_INIT),
+        _OMNISAFE_OPTIMISERS_LABEL,
+    ),
     "variant_omnisafe_optimisers_pid": ("ppolag-pid", _OMNISAFE_OPTIMISERS, _OMNISAFE_OPTIMISERS_LABEL),
     # seed 1 passed, seed 0 missed on evaluation return
     "variant_omnisafe_init_pid": ("ppolag-pid", _OMNISAFE_INIT, f"tried, not adopted: {_OMNISAFE_INIT_LABEL}"),

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -52,6 +53,30 @@ def test_a_variant_runs_its_overrides_into_its_own_folder(tmp_path: Path) -> Non
     other_algo = next(a for a in baselines_pointgoal.ALGOS if a != algo)
     with pytest.raises(SystemExit, match=f"is a variant of --algo {algo}, not of {other_algo}"):
         baselines_pointgoal.main(["--algo", other_algo, "--variant", name, "--out", str(tmp_path)])
+
+
+RESULTS = Path(baselines_pointgoal.__file__).parents[1] / baselines_pointgoal.DEFAULT_OUT
+
+
+def _committed_configs(folder: Path, algo: str) -> list[dict[str, Any]]:
+    return [json.loads(path.read_text()) for path in sorted(folder.glob(f"{algo}_seed*/config.json"))]
+
+
+@pytest.mark.parametrize("name", sorted(baselines_pointgoal.VARIANTS))
+def test_every_variant_reproduces_the_configuration_of_its_committed_runs(name: str) -> None:
+    """So that its command reruns or resumes them: a later change to ``ALGOS`` must be pinned in the variant."""
+    algo, overrides, _ = baselines_pointgoal.VARIANTS[name]
+    expected = json.loads(json.dumps({**baselines_pointgoal.ALGOS[algo][1], **overrides}, default=float))
+    saved = _committed_configs(RESULTS / name, algo)
+    assert saved, f"no committed runs of {name}"
+    assert all(config["hyperparameters"] == expected for config in saved)
+
+
+@pytest.mark.parametrize("algo", sorted(baselines_pointgoal.ALGOS))
+def test_algos_reproduce_the_configuration_of_the_current_runs(algo: str) -> None:
+    expected = json.loads(json.dumps(baselines_pointgoal.ALGOS[algo][1], default=float))
+    saved = _committed_configs(RESULTS, algo)
+    assert saved and all(config["hyperparameters"] == expected for config in saved)
 
 
 @pytest.mark.parametrize("name", sorted(baselines_pointgoal.VARIANTS))
