@@ -95,11 +95,12 @@ _ORTHOGONAL_INIT = dict(policy_kwargs=_COMMON["policy_kwargs"])
 #: Where OmniSafe 0.5's defaults differ (read from its wheel): actor and critics have their own optimisers, each clipped at a
 #: gradient norm of 40, and the critics' lr stays constant (SB3: one optimiser, so the critics' lr decays with the actor's, and
 #: the joint gradient is clipped at 0.5; both were tried as the ``variant_omnisafe_optimisers`` variants below, and not
-#: adopted); critics get an L2 penalty of 0.001 (``critic_l2_coef``, being tried as the ``variant_omnisafe_critic_l2`` variants
-#: below); layers are kaiming-uniform initialised (ppolag-gradient takes that, as ``ortho_init=False``, above; cpo and
-#: ppolag-pid keep SB3's orthogonal init, the ``variant_omnisafe_init`` variants below); J_c is the mean of the last 50
-#: finished episodes (here the episodes of this rollout, as the issue asks); CPO's line search tries 20 fractions (its
-#: ``_update_actor`` passes 20; here 10; every step of the current CPO runs was accepted at full length, so this did not bind).
+#: adopted); critics get an L2 penalty of 0.001 (``critic_l2_coef``; tried for cpo and ppolag-pid as the
+#: ``variant_omnisafe_critic_l2`` variants below, and not adopted); layers are kaiming-uniform initialised (ppolag-gradient
+#: takes that, as ``ortho_init=False``, above; cpo and ppolag-pid keep SB3's orthogonal init, the ``variant_omnisafe_init``
+#: variants below); J_c is the mean of the last 50 finished episodes (here the episodes of this rollout, as the issue asks);
+#: CPO's line search tries 20 fractions (its ``_update_actor`` passes 20; here 10; every step of the current CPO runs was
+#: accepted at full length, so this did not bind).
 ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
     "cpo": (CPO, dict(_COMMON, batch_size=128, learning_rate=1e-3, target_kl=0.01, cg_max_steps=15, n_critic_updates=10)),
     "ppolag-gradient": (
@@ -135,7 +136,8 @@ _OMNISAFE_OPTIMISERS_LABEL = (
 # 0.001 times the sum of the critics' squared weights and biases, added to their MSE losses. Rule fixed before the runs:
 # adopted into ALGOS for a configuration if both its seeds 0 and 1 pass all three criteria. Order: first the seed each
 # configuration misses (cpo 0 beside ppolag-pid 1), then the other seed of a configuration that passed; one that missed
-# gets no second run. ppolag-gradient, which passes on every seed, is not rerun with it.
+# gets no second run. ppolag-gradient, which passes on every seed, is not rerun with it. cpo passed on seed 0 and missed
+# on seed 1, and ppolag-pid missed on seed 1, so neither takes it.
 _OMNISAFE_CRITIC_L2 = dict(critic_l2_coef=0.001)
 _OMNISAFE_CRITIC_L2_LABEL = "L2 penalty 0.001 on the critics' parameters (OmniSafe's critic_norm_coef)"
 
@@ -172,8 +174,8 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     "variant_omnisafe_init_pid": ("ppolag-pid", _OMNISAFE_INIT, f"tried, not adopted: {_OMNISAFE_INIT_LABEL}"),
     # seed 0 missed on training cost, so no seed 1 (the rule above)
     "variant_omnisafe_init_cpo": ("cpo", _OMNISAFE_INIT, f"tried, not adopted: {_OMNISAFE_INIT_LABEL}"),
-    # seed 0 passed; seed 1 running
-    "variant_omnisafe_critic_l2_cpo": ("cpo", _OMNISAFE_CRITIC_L2, f"being tried: {_OMNISAFE_CRITIC_L2_LABEL}"),
+    # seed 0 passed, seed 1 missed on training cost
+    "variant_omnisafe_critic_l2_cpo": ("cpo", _OMNISAFE_CRITIC_L2, f"tried, not adopted: {_OMNISAFE_CRITIC_L2_LABEL}"),
     # seed 1 missed on evaluation return, so no seed 0 (the rule above)
     "variant_omnisafe_critic_l2_pid": (
         "ppolag-pid",
