@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import ast
+import json
 import os
 import platform
+import re
 import subprocess
 import sys
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch as th
 
 PACKAGES = ("sb3_actsafe", "stable_baselines3", "sb3_contrib", "gymnasium", "torch", "numpy", "safety_gymnasium", "mujoco")
@@ -46,3 +50,143 @@ def environment_info() -> dict[str, Any]:
         "torch_threads": th.get_num_threads(),
         "command": " ".join(sys.argv),
     }
+
+
+# Tried configurations: ``<suite results>/ablations/<label>/``, each with an ``ablation.json`` that says what it changed, and
+# the run folders of that configuration beside it (DESIGN §7). The current configuration's runs stay at the top level.
+ABLATIONS = "ablations"
+ABLATION_FILE = "ablation.json"
+_BARE_WORD = re.compile(r"[A-Za-z_][\w.+-]*")
+
+
+def parse_overrides(items: list[str], arguments: set[str], owner: str, fixed: dict[str, str] | None = None) -> dict[str, Any]:
+    """``key=value`` overrides of a benchmark's configuration, each value read with :func:`ast.literal_eval` (a bare word
+    such as ``pid`` or ``lin_3e-4`` is taken as that string).
+
+    :param arguments: the keys allowed (the constructor arguments of ``owner``)
+    :param fixed: keys the harness sets itself, each with the reason it cannot be overridden
+    :raises SystemExit: for an item without ``=``, a key not in ``arguments`` or in ``fixed``, a value that does not parse,
+        or a key given twice
+    """
+    overrides: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise SystemExit(f"--variant {item!r}: expected key=value, e.g. learning_rate=1e-4.")
+        if fixed and key in fixed:
+            raise SystemExit(f"--variant {item!r}: {key!r} is set by the harness ({fixed[key]}), not by a variant.")
+        if key not in arguments:
+            raise SystemExit(
+                f"--variant {item!r}: {key!r} is not an argument of {owner}. Its arguments: {', '.join(sorted(arguments))}."
+            )
+        if key in overrides:
+            raise SystemExit(f"--variant {item!r}: {key!r} is given twice.")
+        try:
+            overrides[key] = ast.literal_eval(text.strip())
+        except (ValueError, SyntaxError):
+            if not _BARE_WORD.fullmatch(text.strip()):
+                raise SystemExit(
+                    f"--variant {item!r}: the value {text!r} is not a Python literal (a number, True/False/None, a quoted "
+                    "string, a list or a dict) nor a bare word."
+                ) from None
+            overrides[key] = text.strip()
+    return overrides
+
+
+def _label_items(key: str, value: Any) -> list[str]:
+    if isinstance(value, dict) and value:
+        return [item for k, v in sorted(value.items()) for item in _label_items(f"{key}.{k}", v)]
+    text = value if isinstance(value, str) else repr(value).replace(" ", "")
+    return [f"{key}={text}"]
+
+
+def override_label(overrides: dict[str, Any]) -> str:
+    """The folder name of a variant: its overrides as ``key=value`` joined by ``,``, sorted, nested dicts spelt with dotted
+    keys (``lagrangian_kwargs.lr=0.014``)."""
+    if not overrides:
+        raise ValueError("a variant needs at least one override")
+    label = ",".join(item for key, value in sorted(overrides.items()) for item in _label_items(key, value))
+    return label.replace(os.sep, "_")
+
+
+def as_json(data: Any) -> Any:
+    """``data`` as it reads back from JSON (tuples become lists, numpy floats floats), so that it compares equal to a
+    saved copy."""
+    return json.loads(json.dumps(data, default=float))
+
+
+def write_ablation(
+    folder: Path,
+    suite: str,
+    kind: str,
+    overrides: dict[str, Any],
+    base: dict[str, Any],
+    origin: str,
+    description: str | None = None,
+) -> dict[str, Any]:
+    """Create or update ``<folder>/ablation.json`` with the runs of ``kind`` (an algorithm, a cost path): the ``overrides``
+    relative to ``base``, the current configuration of ``kind`` when they were written, and where they came from.
+
+    :raises SystemExit: if the file already holds other overrides or another base for ``kind`` (the label would then
+        name two configurations)
+    """
+    path = folder / ABLATION_FILE
+    data: dict[str, Any] = {"suite": suite, "label": folder.name, "description": description, "runs": {}}
+    if path.exists():
+        data = json.loads(path.read_text())
+    entry = as_json({"overrides": overrides, "base": base, "origin": origin})
+    saved = data["runs"].get(kind)
+    if saved is not None and (saved["overrides"], saved["base"]) != (entry["overrides"], entry["base"]):
+        raise SystemExit(
+            f"{path} holds other overrides or another base configuration for {kind}:\n  saved: {saved}\n  now:   {entry}\n"
+            f"Move {folder} away, or run with the saved overrides."
+        )
+    if saved is None:
+        data["runs"][kind] = entry
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(data, indent=2) + "\n")
+        os.replace(tmp, path)
+    return data
+
+
+def read_ablations(results: Path) -> list[tuple[Path, dict[str, Any]]]:
+    """``(folder, ablation.json)`` of every tried configuration under ``<results>/ablations/``, by label."""
+    folder = results / ABLATIONS
+    if not folder.is_dir():
+        return []
+    return [(path.parent, json.loads(path.read_text())) for path in sorted(folder.glob(f"*/{ABLATION_FILE}"))]
+
+
+def _flatten(config: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in config.items():
+        if isinstance(value, dict) and value:
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def config_changes(config: dict[str, Any], current: dict[str, Any]) -> list[str]:
+    """How ``config`` differs from ``current``, as ``key=value`` (nested dicts spelt with dotted keys) and ``key unset``
+    for a key of ``current`` that ``config`` lacks."""
+    ours, theirs = _flatten(as_json(config)), _flatten(as_json(current))
+    changed = [key for key, value in ours.items() if key not in theirs or theirs[key] != value]
+    return [_label_items(key, ours[key])[0] for key in changed] + [f"{key} unset" for key in theirs if key not in ours]
+
+
+def mean_sd(values: list[float]) -> tuple[float, float | None, int]:
+    """Mean, sample sd (None for a single value) and count."""
+    array = np.asarray(values, dtype=float)
+    return float(array.mean()), (float(array.std(ddof=1)) if len(array) > 1 else None), len(array)
+
+
+def mean_spread(values: list[float], spec: str, spread: str = "sd") -> str:
+    """``mean ± sd`` (or ``± standard error`` with ``spread="se"``) of ``values`` in ``spec``; the mean alone for one
+    value."""
+    mean, sd, n = mean_sd(values)
+    if sd is None:
+        return format(mean, spec)
+    return f"{mean:{spec}} ± {(sd if spread == 'sd' else sd / np.sqrt(n)):{spec}}"
