@@ -12,7 +12,11 @@ from typing import Any
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"
 
-from sb3_actsafe.envs import register_envs
+from sb3_actsafe.third_party_notices import drop_adroit_notice
+
+drop_adroit_notice()
+
+from sb3_actsafe.envs import register_envs  # noqa: E402  (after the notice is dropped: this imports gymnasium)
 
 __version__ = "0.1.0"
 

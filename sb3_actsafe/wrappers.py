@@ -9,6 +9,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from sb3_actsafe.common.step_checks import check_output_shape
+
 CostFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 
 
@@ -18,8 +20,10 @@ def evaluate_cost_fn(cost_fn: CostFn, obs: Any, action: Any, next_obs: Any) -> f
     def batch(x: Any) -> torch.Tensor:
         return torch.as_tensor(np.asarray(x)).reshape(1, -1)
 
-    cost = cost_fn(batch(obs), batch(action), batch(next_obs))
-    return float(torch.as_tensor(cost).reshape(-1)[0])
+    obs_batch, action_batch = batch(obs), batch(action)
+    cost = cost_fn(obs_batch, action_batch, batch(next_obs))
+    check_output_shape("cost_fn", cost, (1,), obs_batch, action_batch)
+    return float(cost[0])
 
 
 class CostWrapper(gym.Wrapper):

@@ -24,6 +24,7 @@ from sb3_actsafe.actsafe.policies import EXPANSION, EXPLOITATION, ActSafePolicy,
 from sb3_actsafe.common.costs import read_costs, resolve_cost_limit, safe_env_info_of
 from sb3_actsafe.common.monitor import EpisodeCostTracker
 from sb3_actsafe.common.replay_buffer import CostReplayBuffer
+from sb3_actsafe.common.step_checks import check_finite_observation, check_finite_step
 from sb3_actsafe.envs.registry import callable_name, resolve_callable
 from sb3_actsafe.wrappers import ActionRepeat
 
@@ -86,7 +87,8 @@ class ActSafe(OffPolicyAlgorithm):
     :param noise_beta: colored-noise exponent
     :param initial_std: initial sampling std
     :param planner_gamma: discount of the planning objective
-    :param exploration_scale: scale of the intrinsic reward
+    :param exploration_scale: the expansion objective: ``None`` (the paper's) plans for the intrinsic reward alone; a
+        number λ >= 0 plans for the predicted reward plus λ times the intrinsic reward
     :param reward_optimism: weight of the std of the predicted return in exploitation
     :param n_members: ensemble size K
     :param n_model_elites: ensemble members used as particles, None for all
@@ -141,7 +143,7 @@ class ActSafe(OffPolicyAlgorithm):
         noise_beta: float = 2.0,
         initial_std: float = 0.5,
         planner_gamma: float = 0.99,
-        exploration_scale: float = 1.0,
+        exploration_scale: float | None = None,
         reward_optimism: float = 0.0,
         n_members: int = 5,
         n_model_elites: int | None = None,
@@ -388,6 +390,7 @@ class ActSafe(OffPolicyAlgorithm):
         resets_env = reset_num_timesteps or self._last_obs is None
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         assert self.env is not None
+        check_finite_observation(self._last_obs, "the first observation, from env.reset()")
         if self.cost_tracker is None or reset_num_timesteps:
             self.cost_tracker = EpisodeCostTracker(self.n_envs, float(self.cost_limit))
         if resets_env or self._train_state is None:
@@ -450,6 +453,7 @@ class ActSafe(OffPolicyAlgorithm):
     ) -> None:
         assert self.cost_tracker is not None and self._train_state is not None
         costs = read_costs(infos, self.cost_key)
+        check_finite_step(new_obs, reward, dones, infos)
         self.max_observed_cost = max(self.max_observed_cost, float(costs.max()))
         self.cost_tracker.update(costs, dones, warmup=self.step_phase == WARMUP)
         assert self._train_state.spent is not None

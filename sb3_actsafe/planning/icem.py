@@ -18,6 +18,7 @@ from typing import NamedTuple, Protocol
 import torch
 from torch import Tensor
 
+from sb3_actsafe.common.step_checks import check_output_shape
 from sb3_actsafe.dynamics.ensemble import ModelStep
 from sb3_actsafe.planning.objectives import intrinsic_reward, pessimistic_cost
 
@@ -112,7 +113,9 @@ class ConstrainedICEM:
     :param cost_pessimism: κ of ``mean + κ std`` over particles
     :param pessimism: ``"mean_std"`` or ``"max"`` over particles
     :param reward_optimism: weight of the std over particles of the discounted return (exploitation)
-    :param exploration_scale: scale of the intrinsic reward
+    :param exploration_scale: ``None`` (the paper's expansion): the expansion objective is the intrinsic reward alone;
+        a number λ >= 0: it is the discounted sum of ``r̂ + λ·r_int``, weighing the predicted reward against the
+        information gain, as the official ActSafe code's OPAX exploration does
     :param device: device of the planner's tensors
     """
 
@@ -132,7 +135,7 @@ class ConstrainedICEM:
         cost_pessimism: float = 1.0,
         pessimism: str = "mean_std",
         reward_optimism: float = 0.0,
-        exploration_scale: float = 1.0,
+        exploration_scale: float | None = None,
         device: torch.device | str = "cpu",
     ) -> None:
         if horizon < 1 or population < 1 or iterations < 1:
@@ -141,6 +144,13 @@ class ConstrainedICEM:
             raise ValueError(f"pessimism must be 'mean_std' or 'max', got {pessimism!r}")
         if not 0.0 <= momentum < 1.0:
             raise ValueError(f"momentum must be in [0, 1), got {momentum}")
+        if exploration_scale is not None and (
+            isinstance(exploration_scale, bool) or not isinstance(exploration_scale, (int, float)) or exploration_scale < 0
+        ):
+            raise ValueError(
+                f"exploration_scale must be None (expansion plans for the intrinsic reward alone) or a number >= 0 (it "
+                f"plans for reward + exploration_scale * intrinsic reward), got {exploration_scale!r}"
+            )
         self.action_dim = action_dim
         self.horizon = horizon
         self.population = population
@@ -270,7 +280,12 @@ class ConstrainedICEM:
         for t in range(int(horizon_left.max().clamp(1, h))):
             action = raw[t].expand(p, m, a)
             out = model.step(state, action, deterministic=deterministic, generator=generator)
-            step_cost = out.cost if cost_fn is None else cost_fn(state, action, out.next_obs)
+            if cost_fn is None:
+                step_cost = out.cost
+            else:
+                step_cost = cost_fn(state, action, out.next_obs)
+                if t == 0:
+                    check_output_shape("cost_fn", step_cost, (p, m), state, action)
             step_cost = step_cost.clamp(0.0, cost_clip_max)
             step_reward = out.reward
             if alive is not None:
@@ -279,18 +294,21 @@ class ConstrainedICEM:
             ret_p += weight[t] * step_reward
             # Epistemic variance: spread across particles of the predicted mean Δs (standardised), OPAX/ActSafe bonus.
             deviation = out.next_obs_mean_normalized - out.next_obs_mean_normalized.mean(dim=0)
-            r_int = intrinsic_reward(deviation.square().mean(dim=0), sigma2, self.exploration_scale)
+            r_int = intrinsic_reward(deviation.square().mean(dim=0), sigma2)
             if alive is not None:
                 r_int = r_int * alive.mean(dim=0)
             if termination_fn is not None:
-                terminated = termination_fn(state, action, out.next_obs).to(sequences.dtype).reshape(p, m)
+                terminated = termination_fn(state, action, out.next_obs)
+                if t == 0:
+                    check_output_shape("termination_fn", terminated, (p, m), state, action)
+                terminated = terminated.to(sequences.dtype)
                 alive = (1.0 - terminated) if alive is None else alive * (1.0 - terminated)
             int_discounted += weight[t] * r_int
             int_sum += valid[t] * r_int
             state = out.next_obs
         ret = ret_p.mean(dim=0)
         if mode == "expansion":
-            objective = int_discounted
+            objective = int_discounted if self.exploration_scale is None else ret + self.exploration_scale * int_discounted
         elif self.reward_optimism != 0.0:
             objective = ret + self.reward_optimism * ret_p.std(dim=0, correction=0)
         else:
