@@ -8,7 +8,8 @@ from typing import NamedTuple
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
+from stable_baselines3.common.type_aliases import TensorDict
 from stable_baselines3.common.vec_env import VecNormalize
 
 
@@ -16,6 +17,20 @@ class CostRolloutBufferSamples(NamedTuple):
     """SB3's ``RolloutBufferSamples`` plus the cost value, cost advantage and cost return of each sample."""
 
     observations: th.Tensor
+    actions: th.Tensor
+    old_values: th.Tensor
+    old_log_prob: th.Tensor
+    advantages: th.Tensor
+    returns: th.Tensor
+    old_cost_values: th.Tensor
+    cost_advantages: th.Tensor
+    cost_returns: th.Tensor
+
+
+class CostDictRolloutBufferSamples(NamedTuple):
+    """SB3's ``DictRolloutBufferSamples`` plus the cost value, cost advantage and cost return of each sample."""
+
+    observations: TensorDict
     actions: th.Tensor
     old_values: th.Tensor
     old_log_prob: th.Tensor
@@ -150,3 +165,32 @@ class CostRolloutBuffer(RolloutBuffer):
             self.cost_returns[batch_inds].flatten(),
         )
         return CostRolloutBufferSamples(*tuple(map(self.to_torch, data)))
+
+
+class CostDictRolloutBuffer(CostRolloutBuffer, DictRolloutBuffer):
+    """:class:`CostRolloutBuffer` for ``Dict`` observations: its cost channel on SB3's ``DictRolloutBuffer``.
+
+    The bases' order puts the cost channel first; its ``super()`` calls then reach ``DictRolloutBuffer``, which stores
+    one array per observation key. Takes :class:`CostRolloutBuffer`'s arguments, with a ``spaces.Dict``
+    ``observation_space``.
+    """
+
+    observation_space: spaces.Dict
+    obs_shape: dict[str, tuple[int, ...]]  # type: ignore[assignment]
+    observations: dict[str, np.ndarray]  # type: ignore[assignment]
+
+    def _get_samples(  # type: ignore[override]
+        self, batch_inds: np.ndarray, env: VecNormalize | None = None
+    ) -> CostDictRolloutBufferSamples:
+        data = (
+            self.actions[batch_inds].astype(np.float32, copy=False),
+            self.values[batch_inds].flatten(),
+            self.log_probs[batch_inds].flatten(),
+            self.advantages[batch_inds].flatten(),
+            self.returns[batch_inds].flatten(),
+            self.cost_values[batch_inds].flatten(),
+            self.cost_advantages[batch_inds].flatten(),
+            self.cost_returns[batch_inds].flatten(),
+        )
+        observations = {key: self.to_torch(obs[batch_inds]) for key, obs in self.observations.items()}
+        return CostDictRolloutBufferSamples(observations, *tuple(map(self.to_torch, data)))

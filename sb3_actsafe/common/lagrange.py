@@ -2,7 +2,10 @@
 
 Both classes are updated once per rollout with the mean cost J_c of the episodes that finished in it, expose the
 current multiplier as :attr:`value` and keep their whole state in :meth:`state_dict`, which ``torch.save`` stores and
-``torch.load(weights_only=True)`` reads back, so ``model.save`` / ``load`` restore them.
+``torch.load(weights_only=True)`` reads back, so ``model.save`` / ``load`` restore them. Their ``load_state_dict`` takes
+``strict`` as torch's ``Module.load_state_dict`` does, which is how ``BaseAlgorithm.set_parameters`` passes its
+``exact_match``: strict, a missing or unexpected entry raises a ``RuntimeError`` naming them; not strict, the entries
+given are loaded and the others left as they are.
 """
 
 from __future__ import annotations
@@ -13,6 +16,29 @@ from collections import deque
 from typing import Any
 
 import torch as th
+
+
+def _check_state_keys(owner: object, state_dict: dict[str, Any], expected: list[str], strict: bool) -> None:
+    """Raise, when ``strict``, if ``state_dict`` lacks one of ``expected`` or has another key, with the message of
+    torch's ``Module.load_state_dict``.
+
+    :param owner: the object being loaded, named in the message
+    :param state_dict: the state to load
+    :param expected: the keys of the owner's full state
+    :param strict: whether the keys must match exactly
+    :raises RuntimeError: naming the missing and the unexpected keys
+    """
+    if not strict:
+        return
+    missing = [key for key in expected if key not in state_dict]
+    unexpected = [key for key in state_dict if key not in expected]
+    errors = []
+    if missing:
+        errors.append("Missing key(s) in state_dict: " + ", ".join(f'"{key}"' for key in missing) + ".")
+    if unexpected:
+        errors.append("Unexpected key(s) in state_dict: " + ", ".join(f'"{key}"' for key in unexpected) + ".")
+    if errors:
+        raise RuntimeError(f"Error(s) in loading state_dict for {type(owner).__name__}:\n\t" + "\n\t".join(errors))
 
 
 class GradientLagrange:
@@ -61,14 +87,19 @@ class GradientLagrange:
         return copy.deepcopy({"multiplier": self.multiplier.detach(), "optimizer": self.optimizer.state_dict()})
 
     def load_state_dict(self, state_dict: dict[str, Any], strict: bool = True) -> None:
-        """Restore :meth:`state_dict`'s output.
+        """Restore :meth:`state_dict`'s output, or part of it.
 
-        :param state_dict: the saved state
-        :param strict: unused, for ``BaseAlgorithm.set_parameters``
+        :param state_dict: the saved state, ``"multiplier"`` and ``"optimizer"``
+        :param strict: whether ``state_dict`` must have exactly these two entries (``BaseAlgorithm.set_parameters``
+            passes its ``exact_match``); ``False``: load the entries given, keep the others
+        :raises RuntimeError: when ``strict`` and an entry is missing or unexpected
         """
-        with th.no_grad():
-            self.multiplier.copy_(state_dict["multiplier"])
-        self.optimizer.load_state_dict(copy.deepcopy(state_dict["optimizer"]))
+        _check_state_keys(self, state_dict, ["multiplier", "optimizer"], strict)
+        if "multiplier" in state_dict:
+            with th.no_grad():
+                self.multiplier.copy_(state_dict["multiplier"])
+        if "optimizer" in state_dict:
+            self.optimizer.load_state_dict(copy.deepcopy(state_dict["optimizer"]))
 
 
 class PIDLagrange:
@@ -150,16 +181,19 @@ class PIDLagrange:
         }
 
     def load_state_dict(self, state_dict: dict[str, Any], strict: bool = True) -> None:
-        """Restore :meth:`state_dict`'s output.
+        """Restore :meth:`state_dict`'s output, or part of it.
 
-        :param state_dict: the saved state
-        :param strict: unused, for ``BaseAlgorithm.set_parameters``
+        :param state_dict: the saved state, the five entries of :meth:`state_dict`
+        :param strict: whether ``state_dict`` must have exactly these entries (``BaseAlgorithm.set_parameters`` passes
+            its ``exact_match``); ``False``: load the entries given, keep the others
+        :raises RuntimeError: when ``strict`` and an entry is missing or unexpected
         """
-        self.integral = float(state_dict["integral"])
-        self.delta_ema = float(state_dict["delta_ema"])
-        self.cost_ema = float(state_dict["cost_ema"])
-        self.cost_ema_history = deque((float(v) for v in state_dict["cost_ema_history"]), maxlen=self.delay)
-        self.multiplier = float(state_dict["multiplier"])
+        _check_state_keys(self, state_dict, list(self.state_dict()), strict)
+        for name in ("integral", "delta_ema", "cost_ema", "multiplier"):
+            if name in state_dict:
+                setattr(self, name, float(state_dict[name]))
+        if "cost_ema_history" in state_dict:
+            self.cost_ema_history = deque((float(v) for v in state_dict["cost_ema_history"]), maxlen=self.delay)
 
 
 Lagrangian = GradientLagrange | PIDLagrange

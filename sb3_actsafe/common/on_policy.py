@@ -20,7 +20,7 @@ from stable_baselines3.common.type_aliases import MaybeCallback
 from stable_baselines3.common.utils import obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_actsafe.common.buffers import CostRolloutBuffer
+from sb3_actsafe.common.buffers import CostDictRolloutBuffer, CostRolloutBuffer
 from sb3_actsafe.common.costs import read_costs, resolve_cost_limit
 from sb3_actsafe.common.monitor import EpisodeCostTracker
 from sb3_actsafe.common.policies import CostActorCriticPolicy
@@ -89,13 +89,13 @@ class CostOnPolicyMixin:
         return self.critic_l2_coef * sum(param.pow(2).sum() for param in self.policy.critic_parameters())
 
     def _setup_cost_buffer(self) -> None:
-        """Resolve ``cost_limit`` and make ``OnPolicyAlgorithm._setup_model`` build a :class:`CostRolloutBuffer`."""
+        """Resolve ``cost_limit`` and make ``OnPolicyAlgorithm._setup_model`` build a :class:`CostRolloutBuffer`, or a
+        :class:`CostDictRolloutBuffer` for ``Dict`` observations (as SB3's ``OnPolicyAlgorithm`` picks its buffer)."""
         if self.cost_limit is None:
             self.cost_limit = resolve_cost_limit(None, self.env)
-        if isinstance(self.observation_space, spaces.Dict):
-            raise ValueError("The cost baselines support Box/Discrete observations only (no Dict observation spaces).")
         if self.rollout_buffer_class is None:
-            self.rollout_buffer_class = CostRolloutBuffer
+            is_dict = isinstance(self.observation_space, spaces.Dict)
+            self.rollout_buffer_class = CostDictRolloutBuffer if is_dict else CostRolloutBuffer
         if not issubclass(self.rollout_buffer_class, CostRolloutBuffer):
             raise TypeError(f"rollout_buffer_class must subclass CostRolloutBuffer, got {self.rollout_buffer_class}.")
         self.rollout_buffer_kwargs = {

@@ -31,10 +31,10 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
-from sb3_actsafe.common.buffers import CostRolloutBuffer, CostRolloutBufferSamples
+from sb3_actsafe.common.buffers import CostDictRolloutBufferSamples, CostRolloutBuffer, CostRolloutBufferSamples
 from sb3_actsafe.common.on_policy import CostOnPolicyMixin
 from sb3_actsafe.common.policies import CostActorCriticPolicy
-from sb3_actsafe.cpo.policies import MlpPolicy
+from sb3_actsafe.cpo.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 SelfCPO = TypeVar("SelfCPO", bound="CPO")
 
@@ -218,8 +218,11 @@ class CPO(CostOnPolicyMixin, TRPO):
     then :func:`cpo_line_search`. ``train/cpo_case`` logs the :class:`CPOCase` value and ``train/cpo_case_name`` its
     name.
 
-    Takes all of sb3-contrib TRPO's arguments (``policy`` is ``"MlpPolicy"``, the actor-critic with a separate cost
-    critic), plus:
+    Takes all of sb3-contrib TRPO's arguments, plus the ones below. ``policy`` is ``"MlpPolicy"``, ``"CnnPolicy"``
+    (images) or ``"MultiInputPolicy"`` (``Dict`` observations, stored in a
+    :class:`~sb3_actsafe.common.buffers.CostDictRolloutBuffer`): TRPO's actor-critic policies, each with a separate
+    cost critic that has its own features extractor (:class:`~sb3_actsafe.common.policies.CostActorCriticPolicy`),
+    which the natural-gradient step leaves alone.
 
     :param cost_limit: per-episode cost budget d; ``None``: the env registration's default
     :param cost_key: info key of the per-step cost
@@ -230,7 +233,11 @@ class CPO(CostOnPolicyMixin, TRPO):
         Logged as ``train/critic_l2_penalty`` when > 0.
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy}
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
     policy: CostActorCriticPolicy
     rollout_buffer: CostRolloutBuffer
 
@@ -317,9 +324,12 @@ class CPO(CostOnPolicyMixin, TRPO):
         self._update_learning_rate(self.policy.optimizer)
         c = self.constraint_value()
 
-        rollout_data: CostRolloutBufferSamples = next(self.rollout_buffer.get(batch_size=None))
+        rollout_data: CostRolloutBufferSamples | CostDictRolloutBufferSamples = next(self.rollout_buffer.get(batch_size=None))
         if self.sub_sampling_factor > 1:
-            rollout_data = CostRolloutBufferSamples(*(t[:: self.sub_sampling_factor] for t in rollout_data))
+            every = slice(None, None, self.sub_sampling_factor)
+            rollout_data = type(rollout_data)(
+                *({key: obs[every] for key, obs in t.items()} if isinstance(t, dict) else t[every] for t in rollout_data)
+            )
 
         actions = rollout_data.actions
         if isinstance(self.action_space, spaces.Discrete):

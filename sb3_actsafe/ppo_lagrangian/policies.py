@@ -1,7 +1,20 @@
 """Policies of :class:`~sb3_actsafe.ppo_lagrangian.PPOLagrangian`: actor-critic with a separate cost critic."""
 
-from sb3_actsafe.common.policies import CostActorCriticPolicy
+from sb3_actsafe.common.policies import (
+    CostActorCriticCnnPolicy,
+    CostActorCriticPolicy,
+    CostMultiInputActorCriticPolicy,
+)
 
 MlpPolicy = CostActorCriticPolicy
+CnnPolicy = CostActorCriticCnnPolicy
+MultiInputPolicy = CostMultiInputActorCriticPolicy
 
-__all__ = ["CostActorCriticPolicy", "MlpPolicy"]
+__all__ = [
+    "CnnPolicy",
+    "CostActorCriticCnnPolicy",
+    "CostActorCriticPolicy",
+    "CostMultiInputActorCriticPolicy",
+    "MlpPolicy",
+    "MultiInputPolicy",
+]

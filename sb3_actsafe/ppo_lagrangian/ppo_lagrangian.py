@@ -23,7 +23,7 @@ from sb3_actsafe.common.buffers import CostRolloutBuffer
 from sb3_actsafe.common.lagrange import Lagrangian, make_lagrangian
 from sb3_actsafe.common.on_policy import CostOnPolicyMixin
 from sb3_actsafe.common.policies import CostActorCriticPolicy
-from sb3_actsafe.ppo_lagrangian.policies import MlpPolicy
+from sb3_actsafe.ppo_lagrangian.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 SelfPPOLagrangian = TypeVar("SelfPPOLagrangian", bound="PPOLagrangian")
 
@@ -41,8 +41,10 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
     Because A_c keeps its scale (as in OmniSafe, whose buffer also only centres it), the cost term weighs lambda * sd(A_c)
     against the normalised A_r; sd(A_c) is logged as ``train/cost_advantage_std``.
 
-    Takes all of SB3 PPO's arguments (``policy`` is ``"MlpPolicy"``, the actor-critic with a separate cost critic),
-    plus:
+    Takes all of SB3 PPO's arguments, plus the ones below. ``policy`` is ``"MlpPolicy"``, ``"CnnPolicy"`` (images) or
+    ``"MultiInputPolicy"`` (``Dict`` observations, stored in a
+    :class:`~sb3_actsafe.common.buffers.CostDictRolloutBuffer`): SB3's actor-critic policies, each with a separate
+    cost critic that has its own features extractor (:class:`~sb3_actsafe.common.policies.CostActorCriticPolicy`).
 
     :param cost_limit: per-episode cost budget d; ``None``: the env registration's default
     :param cost_key: info key of the per-step cost
@@ -67,7 +69,11 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
         Logged as ``train/critic_l2_penalty`` when > 0.
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy}
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
     policy: CostActorCriticPolicy
     rollout_buffer: CostRolloutBuffer
     lagrange: Lagrangian
