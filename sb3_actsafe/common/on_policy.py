@@ -24,6 +24,7 @@ from sb3_actsafe.common.buffers import CostDictRolloutBuffer, CostRolloutBuffer
 from sb3_actsafe.common.costs import read_costs, resolve_cost_limit
 from sb3_actsafe.common.monitor import EpisodeCostTracker
 from sb3_actsafe.common.policies import CostActorCriticPolicy
+from sb3_actsafe.common.step_checks import check_finite_observation, check_finite_step
 
 
 class CostOnPolicyMixin:
@@ -118,6 +119,7 @@ class CostOnPolicyMixin:
         )
         assert self.env is not None
         assert self.cost_limit is not None
+        check_finite_observation(self._last_obs, "the first observation, from env.reset()")
         if reset_num_timesteps or self.cost_tracker is None:
             self.cost_tracker = EpisodeCostTracker(self.env.num_envs, self.cost_limit)
         elif env_will_reset:
@@ -174,6 +176,7 @@ class CostOnPolicyMixin:
 
             new_obs, rewards, dones, infos = env.step(clipped_actions)
             costs = read_costs(infos, self.cost_key)
+            check_finite_step(new_obs, rewards, dones, infos)
             self._rollout_episode_costs.extend(self.cost_tracker.update(costs, dones))
 
             self.num_timesteps += env.num_envs
