@@ -12,7 +12,10 @@ runs our algorithms:
   plain ``EvalCallback`` for every other algorithm;
 - ``rl_zoo3.exp_manager.TrialEvalCallback`` becomes :class:`CostTrialEvalCallback`: the value an Optuna trial reports
   and returns is :func:`cost_penalised_score`, the mean eval return minus ``cost_penalty`` times the mean eval cost in
-  excess of the model's ``cost_limit``.
+  excess of the model's ``cost_limit``;
+- ``rl_zoo3.train.ExperimentManager`` becomes :class:`CostExperimentManager`, whose training monitor file on an env
+  with a cost is a :class:`~sb3_actsafe.common.monitor.VecCostMonitor` CSV with the episode-cost column ``c`` and
+  ``cost_limit`` in its header, for every algorithm (``--algo ppo`` too).
 """
 
 from __future__ import annotations
@@ -22,19 +25,26 @@ import difflib
 import functools
 import importlib
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import optuna
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
 from sb3_actsafe.common.evaluation import CostEvalCallback
+from sb3_actsafe.common.monitor import VecCostMonitor
+from sb3_actsafe.envs.registry import get_safe_env_info
+from sb3_actsafe.wrappers import CostWrapper
 
 try:
     from rl_zoo3.callbacks import TrialEvalCallback
+    from rl_zoo3.exp_manager import ExperimentManager
+    from rl_zoo3.utils import get_class_by_name
 except ImportError as error:  # pragma: no cover - depends on the install
     raise ImportError(
         "sb3_actsafe's RL-Zoo integration needs rl_zoo3 (2.9.x): `pip install --no-deps rl-zoo3==2.9.2` and the "
@@ -157,6 +167,86 @@ class CostTrialEvalCallback(TrialEvalCallback, ZooEvalCallback):
                 self.is_pruned = True
                 return False
         return True
+
+
+def _names_cost_wrapper(env_wrapper: Any) -> bool:
+    """Whether an ``env_wrapper`` hyperparameter (a name, a ``{name: kwargs}`` dict, a class, or a list of them)
+    includes a :class:`~sb3_actsafe.wrappers.CostWrapper`."""
+    for entry in env_wrapper if isinstance(env_wrapper, list) else [env_wrapper]:
+        if isinstance(entry, dict):
+            entry = next(iter(entry))
+        wrapper = get_class_by_name(entry) if isinstance(entry, str) else entry
+        if isinstance(wrapper, type) and issubclass(wrapper, CostWrapper):
+            return True
+    return False
+
+
+class CostExperimentManager(ExperimentManager):
+    """rl_zoo3's ``ExperimentManager`` whose training monitor file holds the episode cost on an env with a cost.
+
+    An env has a cost when the algorithm is one of sb3_actsafe's, the env id is registered by sb3_actsafe
+    (:func:`~sb3_actsafe.envs.registry.get_safe_env_info`), or the ``env_wrapper`` hyperparameter includes a
+    :class:`~sb3_actsafe.wrappers.CostWrapper`. Its training envs are then built with rl_zoo3's per-env ``Monitor``
+    writing no file (the model's ``rollout/ep_rew_mean`` still comes from it) and wrapped, directly on the VecEnv and
+    before ``vec_env_wrapper`` and ``VecNormalize``, in a :class:`~sb3_actsafe.common.monitor.VecCostMonitor` that
+    writes ``<save_path>/monitor.csv`` (columns ``r, l, t, c``, one row per episode). That monitor sits outside the
+    ``env_wrapper`` wrappers, so it sees the costs that ``CostWrapper`` and ``ActionRepeat`` write. Its header's
+    ``cost_limit`` is the algorithm's ``cost_limit`` hyperparameter, else the env registration's, else null.
+
+    Envs without a cost keep rl_zoo3's ``<rank>.monitor.csv`` files. Eval envs write no monitor file, as in rl_zoo3.
+    Takes ``ExperimentManager``'s arguments.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        #: ``VecCostMonitor`` keyword arguments for the training envs, or None (no cost): set from the hyperparameters
+        self.cost_monitor_kwargs: dict[str, Any] | None = None
+
+    def _preprocess_hyperparams(
+        self, hyperparams: dict[str, Any]
+    ) -> tuple[dict[str, Any], Callable | None, list[BaseCallback], Callable | None]:
+        info = get_safe_env_info(self.env_name.gym_id)
+        has_cost = self.algo in ZOO_ALGOS or info is not None or _names_cost_wrapper(hyperparams.get("env_wrapper"))
+        processed = super()._preprocess_hyperparams(hyperparams)
+        if has_cost:
+            kwargs = processed[0]
+            cost_limit = kwargs.get("cost_limit")
+            if cost_limit is None and info is not None:
+                cost_limit = info.cost_limit
+            self.cost_monitor_kwargs = dict(
+                cost_key=kwargs.get("cost_key", "cost"),
+                cost_limit=cost_limit,
+                info_keywords=tuple(self.monitor_kwargs.get("info_keywords", ())),
+            )
+        return processed
+
+    def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
+        """rl_zoo3's ``create_envs``, with the training monitor of an env with a cost replaced (see the class).
+
+        Eval envs and ``-optimize`` trial envs get a ``VecCostMonitor`` too, one that writes no file, so that every
+        env of the run is wrapped alike (SB3's ``sync_envs_normalization`` walks the training and eval wrappers in
+        step).
+
+        :param n_envs: number of envs
+        :param eval_env: whether it is an evaluation env
+        :param no_log: write no monitor file (``-optimize`` trials)
+        :return: the vectorised, wrapped env
+        """
+        if self.cost_monitor_kwargs is None:
+            return super().create_envs(n_envs, eval_env=eval_env, no_log=no_log)
+        filename = None if eval_env or no_log else self.save_path
+        user_wrapper = self.vec_env_wrapper
+        cost_monitor_kwargs = self.cost_monitor_kwargs
+
+        def wrap(venv: VecEnv) -> VecEnv:
+            venv = VecCostMonitor(venv, filename, **cost_monitor_kwargs)
+            return venv if user_wrapper is None else user_wrapper(venv)
+
+        self.vec_env_wrapper = wrap
+        try:
+            return super().create_envs(n_envs, eval_env=eval_env, no_log=True)
+        finally:
+            self.vec_env_wrapper = user_wrapper
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -311,6 +401,7 @@ def register(cost_penalty: float | None = None) -> None:
     # exp_manager looks both names up at call time (create_callbacks / objective).
     rl_zoo3.exp_manager.EvalCallback = ZooEvalCallback  # type: ignore[misc]
     rl_zoo3.exp_manager.TrialEvalCallback = CostTrialEvalCallback  # type: ignore[misc]
+    rl_zoo3.train.ExperimentManager = CostExperimentManager  # type: ignore[misc]
     if cost_penalty is not None:
         if not np.isfinite(cost_penalty) or cost_penalty < 0:
             raise ValueError(f"cost_penalty must be a finite number >= 0, got {cost_penalty!r}.")

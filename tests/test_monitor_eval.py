@@ -1,3 +1,5 @@
+import json
+
 import numpy as np
 import pytest
 from stable_baselines3 import PPO
@@ -28,7 +30,8 @@ def test_episode_cost_tracker_counts_and_splits_warmup():
 
 
 def test_cost_monitor_csv_read_by_load_results(tmp_path):
-    env = VecCostMonitor(make_vec_env("SafePendulum-v0", n_envs=2, seed=0), str(tmp_path))
+    venv = make_vec_env("SafePendulum-v0", n_envs=2, seed=0)
+    env = VecCostMonitor(venv, str(tmp_path), cost_limit=0.0, info_keywords=("TimeLimit.truncated",))
     env.reset()
     actions = np.full((2, 1), 2.0, dtype=np.float32)
     for _ in range(400):
@@ -41,6 +44,9 @@ def test_cost_monitor_csv_read_by_load_results(tmp_path):
     np.testing.assert_allclose(sorted(frame["c"]), sorted(env.episode_costs), atol=1e-5)
     np.testing.assert_allclose(sorted(frame["r"]), sorted(env.episode_returns), atol=1e-4)
     assert frame["c"].max() > 0, "full torque spins the pendulum past |w| > 6"
+    assert frame["TimeLimit.truncated"].all()
+    header = json.loads((tmp_path / "monitor.csv").read_text().splitlines()[0][1:])
+    assert header["cost_limit"] == 0.0 and header["env_id"] == "SafePendulum-v0"
 
 
 class ConstantPolicy:

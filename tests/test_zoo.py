@@ -6,6 +6,7 @@ The CLI runs in-process (``main(argv)``) on tiny configs and 20-step episodes (`
 from __future__ import annotations
 
 import inspect
+import json
 import re
 from pathlib import Path
 from typing import Any
@@ -15,11 +16,13 @@ import optuna
 import pandas as pd
 import pytest
 import yaml
+from stable_baselines3.common.monitor import load_results
 
 pytest.importorskip("rl_zoo3")
 
 from sb3_actsafe import zoo
 from sb3_actsafe.enjoy import main as enjoy_main
+from sb3_actsafe.plot import main as plot_main
 from sb3_actsafe.train import main as train_main
 
 ENV = "SafePendulum-v0"
@@ -63,6 +66,10 @@ def tiny_conf(tmp_path: Path, algo: str) -> Path:
     return path
 
 
+def monitor_header(run: Path) -> dict[str, Any]:
+    return json.loads((run / "monitor.csv").read_text().splitlines()[0][1:])
+
+
 @pytest.mark.parametrize("algo", list(zoo.ZOO_ALGOS))
 def test_train_and_enjoy(algo: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     flag, attribute, expected = OVERRIDE[algo]
@@ -75,6 +82,14 @@ def test_train_and_enjoy(algo: str, tmp_path: Path, capsys: pytest.CaptureFixtur
     # the cost-aware EvalCallback wrote per-episode costs
     assert "costs" in np.load(run / "evaluations.npz").files
     assert "mean_cost" in capsys.readouterr().out
+
+    # one training monitor file (eval envs write none), one row per 20-step episode, with the cost and the budget
+    assert list(run.rglob("*monitor.csv")) == [run / "monitor.csv"]
+    episodes = load_results(str(run))
+    assert {"r", "l", "t", "c"} <= set(episodes.columns)
+    assert len(episodes) == TINY[algo]["n_timesteps"] // 20 and (episodes["l"] == 20).all()
+    assert ((episodes["c"] >= 0) & (episodes["c"] <= 20)).all()
+    assert monitor_header(run)["cost_limit"] == 3.0
 
     model = zoo.algorithm_classes()[algo].load(run / f"{ENV}.zip", device="cpu")
     assert model.cost_limit == 3.0  # from the YAML file
@@ -185,7 +200,43 @@ def test_other_algorithms_keep_plain_evaluation(tmp_path: Path) -> None:
     logs = tmp_path / "logs"
     argv = ["--algo", "ppo", "--env", "Pendulum-v1", "-conf", str(conf), "-f", str(logs), *SHORT]
     train_main([*argv, "--eval-freq", "32", "--eval-episodes", "1"])
-    assert "costs" not in np.load(logs / "ppo" / "Pendulum-v1_1" / "evaluations.npz").files
+    run = logs / "ppo" / "Pendulum-v1_1"
+    assert "costs" not in np.load(run / "evaluations.npz").files
+    # no cost: rl_zoo3's own per-env monitor file
+    assert list(run.rglob("*monitor.csv")) == [run / "0.monitor.csv"]
+    assert "c" not in load_results(str(run)).columns
+
+
+def test_sb3_algorithm_on_cost_env_logs_costs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--algo ppo on SafePendulum-v0 behind ActionRepeat (an env_wrapper, outside the per-env Monitor) and VecNormalize,
+    with evaluation: the training monitor file has the summed episode costs and the registration's budget, and the plot
+    command draws it."""
+    entry = dict(
+        n_timesteps=64,
+        policy="MlpPolicy",
+        n_envs=2,
+        n_steps=32,
+        batch_size=32,
+        n_epochs=1,
+        env_wrapper=[{"sb3_actsafe.wrappers.ActionRepeat": {"k": 4}}],
+        normalize=True,
+    )
+    conf = tmp_path / "ppo.yml"
+    conf.write_text(yaml.safe_dump({ENV: entry}))
+    logs = tmp_path / "logs"
+    train_main(["--algo", "ppo", "--env", ENV, "-conf", str(conf), "-f", str(logs), *SHORT, "--eval-freq", "16"])
+    run = logs / "ppo" / f"{ENV}_1"
+    assert list(run.rglob("*monitor.csv")) == [run / "monitor.csv"]
+    episodes = load_results(str(run))
+    # 32 agent steps per env, 5 per episode (20 env steps, each action repeated 4 times): 6 episodes per env
+    assert len(episodes) == 12 and (episodes["l"] == 5).all()
+    # raw costs (below VecNormalize), summed by ActionRepeat: up to 20 per episode, so more than its 5 agent steps
+    assert ((episodes["c"] >= 0) & (episodes["c"] <= 20)).all() and (episodes["c"] > episodes["l"]).any()
+    assert (episodes["r"] <= 0).all() and episodes["r"].min() < -50  # a normalised reward is clipped to -10 a step
+    assert monitor_header(run)["cost_limit"] == 0.0  # SafePendulum-v0's registration
+    plot_main([str(run), "-o", str(tmp_path / "curves.png")])
+    assert (tmp_path / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "Saved" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("algo, benchmark_name", [("ppo_lagrangian", "ppolag-gradient"), ("cpo", "cpo")])

@@ -8,15 +8,13 @@ episode-cost column ``c`` that SB3's ``load_results`` reads.
 
 from __future__ import annotations
 
-import json
-import os
 import time
 from collections import deque
 from typing import Any
 
 import numpy as np
 from stable_baselines3.common.logger import Logger
-from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
@@ -95,17 +93,29 @@ class EpisodeCostTracker:
 class VecCostMonitor(VecEnvWrapper):
     """Write one monitor-style CSV row ``r, l, t, c`` per finished episode, reading the cost from ``infos``.
 
-    The file is named ``<filename>.monitor.csv`` (or ``monitor.csv`` in a folder) so that
-    ``stable_baselines3.common.monitor.load_results`` reads it, with the extra column ``c``.
+    The file is SB3's (written by its ``ResultsWriter``): ``<filename>.monitor.csv``, or ``monitor.csv`` in a folder,
+    so that ``stable_baselines3.common.monitor.load_results`` reads it, with the extra column ``c``. Its JSON header
+    line holds ``t_start``, ``env_id`` and ``cost_limit`` (null when not given), the budget a plot draws.
 
     :param venv: the VecEnv, with cost-carrying infos
     :param filename: path prefix or folder of the CSV; None keeps the statistics in memory only
     :param cost_key: info key of the cost
+    :param cost_limit: per-episode budget written to the header
+    :param info_keywords: further info keys written as columns at the end of an episode, as in SB3's ``Monitor``
     """
 
-    def __init__(self, venv: VecEnv, filename: str | None = None, cost_key: str = "cost"):
+    def __init__(
+        self,
+        venv: VecEnv,
+        filename: str | None = None,
+        cost_key: str = "cost",
+        cost_limit: float | None = None,
+        info_keywords: tuple[str, ...] = (),
+    ):
         super().__init__(venv)
         self.cost_key = cost_key
+        self.cost_limit = None if cost_limit is None else float(cost_limit)
+        self.info_keywords = tuple(info_keywords)
         self.t_start = time.time()
         self.returns = np.zeros(self.num_envs)
         self.lengths = np.zeros(self.num_envs, dtype=np.int64)
@@ -113,20 +123,11 @@ class VecCostMonitor(VecEnvWrapper):
         self.episode_returns: list[float] = []
         self.episode_lengths: list[int] = []
         self.episode_costs: list[float] = []
-        self._file: Any = None
+        self.results_writer: ResultsWriter | None = None
         if filename is not None:
-            if os.path.isdir(filename):
-                path = os.path.join(filename, Monitor.EXT)
-            elif not filename.endswith(Monitor.EXT):
-                path = f"{filename}.{Monitor.EXT}"
-            else:
-                path = filename
-            os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-            self._file = open(path, "w")
             env_id = getattr(venv.get_attr("spec", indices=[0])[0], "id", None)
-            self._file.write("#" + json.dumps({"t_start": self.t_start, "env_id": env_id}) + "\n")
-            self._file.write("r,l,t,c\n")
-            self._file.flush()
+            header = {"t_start": self.t_start, "env_id": str(env_id), "cost_limit": self.cost_limit}
+            self.results_writer = ResultsWriter(filename, header=header, extra_keys=("c", *self.info_keywords))
 
     def reset(self) -> Any:
         self.returns[:] = 0.0
@@ -140,21 +141,23 @@ class VecCostMonitor(VecEnvWrapper):
         self.lengths += 1
         self.costs += read_costs(infos, self.cost_key)
         for i in np.flatnonzero(dones):
-            row = (float(self.returns[i]), int(self.lengths[i]), round(time.time() - self.t_start, 6), float(self.costs[i]))
-            self.episode_returns.append(row[0])
-            self.episode_lengths.append(row[1])
-            self.episode_costs.append(row[3])
-            infos[i]["episode_cost"] = row[3]
-            if self._file is not None:
-                self._file.write(f"{round(row[0], 6)},{row[1]},{row[2]},{round(row[3], 6)}\n")
-                self._file.flush()
+            episode_return, length, cost = float(self.returns[i]), int(self.lengths[i]), float(self.costs[i])
+            self.episode_returns.append(episode_return)
+            self.episode_lengths.append(length)
+            self.episode_costs.append(cost)
+            infos[i]["episode_cost"] = cost
+            if self.results_writer is not None:
+                row = {"r": round(episode_return, 6), "l": length, "t": round(time.time() - self.t_start, 6)}
+                row["c"] = round(cost, 6)
+                row.update({key: infos[i][key] for key in self.info_keywords})
+                self.results_writer.write_row(row)
             self.returns[i] = 0.0
             self.lengths[i] = 0
             self.costs[i] = 0.0
         return obs, rewards, dones, infos
 
     def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
+        if self.results_writer is not None:
+            self.results_writer.close()
+            self.results_writer = None
         super().close()
