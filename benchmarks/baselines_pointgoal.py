@@ -26,17 +26,26 @@ and the extra seeds, first for the two configurations that missed a criterion on
         python -m benchmarks.baselines_pointgoal --algo $algo --seed $seed
     done; done
 
-and the variants (``VARIANTS``), e.g.::
+then the table, the figure and the list of tried configurations (``python -m benchmarks.baselines_report``).
 
-    python -m benchmarks.baselines_pointgoal --algo ppolag-gradient --variant variant_multiplier_lr --seed 0
+A tried configuration (an ablation) is the current ``ALGOS`` entry with ``--variant key=value`` overrides, each an argument
+of the algorithm's class, its value read with :func:`ast.literal_eval` (a bare word such as ``pid`` stays a string), e.g.::
+
+    python -m benchmarks.baselines_pointgoal --algo cpo --seed 0 --variant critic_l2_coef=0.001
+
+Its runs go to ``<out>/ablations/<label>/<algo>_seed<seed>/`` (here the label ``critic_l2_coef=0.001``), with
+``ablation.json`` saying what the overrides change, and they are resumable like the current runs until complete, when
+their checkpoint is deleted.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import inspect
 import json
 import os
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -52,7 +61,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from rl_zoo3.utils import linear_schedule
 
-from benchmarks.common import environment_info
+from benchmarks.common import ABLATIONS, environment_info, override_label, parse_overrides, write_ablation
 from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
 from sb3_actsafe.cpo import CPO
 from sb3_actsafe.ppo_lagrangian import PPOLagrangian
@@ -61,7 +70,8 @@ from sb3_actsafe.ppo_lagrangian import PPOLagrangian
 
 ENV_ID = "SafetyPointGoal1Gymnasium-v0"
 COST_LIMIT = 25.0
-DEFAULT_OUT = "benchmarks/results/baselines_pointgoal"
+SUITE = "baselines_pointgoal"
+DEFAULT_OUT = f"benchmarks/results/{SUITE}"
 EVAL_SEED = 10_000
 
 _COMMON: dict[str, Any] = dict(
@@ -75,32 +85,23 @@ _COMMON: dict[str, Any] = dict(
 # OmniSafe's initialisation: its ``kaiming_uniform`` mode is ``nn.init.kaiming_uniform_(weight, a=sqrt(5))`` with the
 # bias left as built (``omnisafe.utils.model.initialize_layer``), which is torch's own ``nn.Linear`` initialisation, on
 # every layer of actor and critics. SB3's ``ortho_init=False`` keeps exactly that; SB3's default is orthogonal, with gain
-# 0.01 on the action mean's layer, so its initial mean actions are near 0 and OmniSafe's are not. Rule fixed before the
-# runs: adopted into ALGOS for a configuration if both its seeds 0 and 1 pass all three criteria. Order: first the seeds
-# the current configurations missed (cpo 0 beside ppolag-pid 1), then their other seeds; a configuration that had
-# already missed got no second run, and ppolag-gradient seed 1 took its place. ppolag-gradient passed on both seeds and
-# took it (its orthogonal-init runs are in ``superseded_orthogonal_init/``); cpo and ppolag-pid each missed on one seed
-# and keep SB3's orthogonal init.
+# 0.01 on the action mean's layer, so its initial mean actions are near 0 and OmniSafe's are not. ppolag-gradient took it
+# by a rule fixed before its runs; cpo and ppolag-pid keep SB3's orthogonal init (results/baselines_pointgoal/NOTE.md).
 _OMNISAFE_INIT = dict(policy_kwargs=dict(_COMMON["policy_kwargs"], ortho_init=False))
-_OMNISAFE_INIT_LABEL = "torch's default init of every layer (OmniSafe's kaiming_uniform), not SB3's orthogonal"
-_ORTHOGONAL_INIT = dict(policy_kwargs=_COMMON["policy_kwargs"])
 
 #: Algorithm name -> (class, keyword arguments), after OmniSafe 0.5's defaults: 20,000-step rollouts (its ``steps_per_epoch``,
 #: so that J_c is the mean of about 20 episodes of 1,000 steps), 64x64 tanh nets, gamma 0.99, GAE 0.95, observation
 #: normalisation; PPO clip 0.2, target KL 0.02, lr 3e-4 falling linearly to 0 over the run (``linear_lr_decay`` of its
 #: PPOLag and CPPOPID); CPO KL 0.01, 15 CG steps, damping 0.1, critic lr 1e-3 with 10 passes of batch 128. PPO does 10
 #: epochs of batch 64 with SB3's minibatch KL stop (SB3's defaults).
-#: The lr decay came late: it was adopted by a rule fixed before its runs (the mean over seeds 0 to 3 of ppolag-gradient
-#: passes all three criteria); the constant-lr runs are in ``superseded_constant_lr/``.
 #: Where OmniSafe 0.5's defaults differ (read from its wheel): actor and critics have their own optimisers, each clipped at a
 #: gradient norm of 40, and the critics' lr stays constant (SB3: one optimiser, so the critics' lr decays with the actor's, and
-#: the joint gradient is clipped at 0.5; both were tried as the ``variant_omnisafe_optimisers`` variants below, and not
-#: adopted); critics get an L2 penalty of 0.001 (``critic_l2_coef``; tried for cpo and ppolag-pid as the
-#: ``variant_omnisafe_critic_l2`` variants below, and not adopted); layers are kaiming-uniform initialised (ppolag-gradient
-#: takes that, as ``ortho_init=False``, above; cpo and ppolag-pid keep SB3's orthogonal init, the ``variant_omnisafe_init``
-#: variants below); J_c is the mean of the last 50 finished episodes (here the episodes of this rollout, as the issue asks);
-#: CPO's line search tries 20 fractions (its ``_update_actor`` passes 20; here 10; every step of the current CPO runs was
-#: accepted at full length, so this did not bind).
+#: the joint gradient is clipped at 0.5); critics get an L2 penalty of 0.001 (``critic_l2_coef``); layers are kaiming-uniform
+#: initialised (ppolag-gradient takes that, above); J_c is the mean of the last 50 finished episodes (here the episodes of
+#: this rollout, as the issue asks); CPO's line search tries 20 fractions (its ``_update_actor`` passes 20; here 10; every
+#: step of the current CPO runs was accepted at full length, so this did not bind). Each of the others that the issue
+#: allows was tried on the configurations that missed a criterion, and not adopted: ``results/baselines_pointgoal/
+#: ablations.md`` lists every tried configuration, its ``NOTE.md`` the rules and the order they ran in.
 ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
     "cpo": (CPO, dict(_COMMON, batch_size=128, learning_rate=1e-3, target_kl=0.01, cg_max_steps=15, n_critic_updates=10)),
     "ppolag-gradient": (
@@ -120,69 +121,24 @@ ALGOS: dict[str, tuple[type, dict[str, Any]]] = {
         dict(_COMMON, batch_size=64, n_epochs=10, learning_rate="lin_3e-4", target_kl=0.02, lagrangian="pid"),
     ),
 }
-
-
-# OmniSafe's optimisers, as near as one optimiser comes: the critics in their own param group at a constant lr 3e-4 while
-# the actor's decays, and the gradient clipped at norm 40 (OmniSafe clips actor and critics apart, each at 40; here the
-# joint gradient). OmniSafe's L2 penalty on the critics is still left out. Rule fixed before the runs: adopted into ALGOS
-# for a configuration if both its seeds 0 and 1 pass all three criteria (the issue's rule on the issue's seeds). Run at
-# commit d4778ed, seed 1 first, then seed 0: both configurations missed a criterion on seed 1, so neither is adopted.
-_OMNISAFE_OPTIMISERS = dict(critic_learning_rate=3e-4, max_grad_norm=40.0)
-_OMNISAFE_OPTIMISERS_LABEL = (
-    "tried, not adopted: critics at a constant lr in their own param group, gradient clipped at 40 (OmniSafe's)"
-)
-
-# OmniSafe's L2 penalty on the critics (``use_critic_norm`` with ``critic_norm_coef`` 0.001 in its CPO and CPPOPID configs):
-# 0.001 times the sum of the critics' squared weights and biases, added to their MSE losses. Rule fixed before the runs:
-# adopted into ALGOS for a configuration if both its seeds 0 and 1 pass all three criteria. Order: first the seed each
-# configuration misses (cpo 0 beside ppolag-pid 1), then the other seed of a configuration that passed; one that missed
-# gets no second run. ppolag-gradient, which passes on every seed, is not rerun with it. cpo passed on seed 0 and missed
-# on seed 1, and ppolag-pid missed on seed 1, so neither takes it.
-_OMNISAFE_CRITIC_L2 = dict(critic_l2_coef=0.001)
-_OMNISAFE_CRITIC_L2_LABEL = "L2 penalty 0.001 on the critics' parameters (OmniSafe's critic_norm_coef)"
-
-#: Variants of an ``ALGOS`` entry, run with ``--variant <name>`` into ``<out>/<name>/``: name -> (algorithm, the
-#: hyperparameters that replace its own, what differs). The report lists their runs after the current ones. Each
-#: reproduces the ``config.json`` of its runs: the first two ran before ``ALGOS`` took the linear lr decay, so they pin
-#: the constant lr they ran with, and the first three ran before ppolag-gradient took torch's default init, so they pin
-#: SB3's orthogonal one (``_ORTHOGONAL_INIT``).
-VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
-    # OmniSafe PPOLag's update schedule (40 epochs, whole-rollout KL after each); run at commit 2a98b47, whose ALGOS entry
-    # these overrides reproduce. A lower return on both seeds.
-    "tried_epoch_kl": (
-        "ppolag-gradient",
-        dict(learning_rate=3e-4, n_epochs=40, kl_early_stop="epoch", **_ORTHOGONAL_INIT),
-        "tried, not adopted: up to 40 epochs with OmniSafe's whole-rollout KL stop",
-    ),
-    # A slower multiplier: OmniSafe's lr 0.035 divided by sd(A_c), about 2.5 at the end of the current runs
-    # (cost_advantage_scale.json). It was chosen on a premise found false after the runs: that OmniSafe standardises A_c.
-    # Its buffer only centres A_c, as DESIGN §6 and ours do, so this is not OmniSafe's multiplier in other units. Run at
-    # commits e51ee33 (seeds 0, 1) and 278a51c (2, 3): OmniSafe's cost at a higher return. Not adopted, by the rule set
-    # before seeds 2 and 3 ran (adopt if the four-seed mean passes all three criteria): its mean cost is above OmniSafe's.
-    "variant_multiplier_lr": (
-        "ppolag-gradient",
-        dict(learning_rate=3e-4, lagrangian_kwargs=dict(lr=0.014), **_ORTHOGONAL_INIT),
-        "tried, not adopted: multiplier lr 0.014 instead of OmniSafe's 0.035",
-    ),
-    "variant_omnisafe_optimisers": (
-        "ppolag-gradient",
-        dict(_OMNISAFE_OPTIMISERS, **_ORTHOGONAL_INIT),
-        _OMNISAFE_OPTIMISERS_LABEL,
-    ),
-    "variant_omnisafe_optimisers_pid": ("ppolag-pid", _OMNISAFE_OPTIMISERS, _OMNISAFE_OPTIMISERS_LABEL),
-    # seed 1 passed, seed 0 missed on evaluation return
-    "variant_omnisafe_init_pid": ("ppolag-pid", _OMNISAFE_INIT, f"tried, not adopted: {_OMNISAFE_INIT_LABEL}"),
-    # seed 0 missed on training cost, so no seed 1 (the rule above)
-    "variant_omnisafe_init_cpo": ("cpo", _OMNISAFE_INIT, f"tried, not adopted: {_OMNISAFE_INIT_LABEL}"),
-    # seed 0 passed, seed 1 missed on training cost
-    "variant_omnisafe_critic_l2_cpo": ("cpo", _OMNISAFE_CRITIC_L2, f"tried, not adopted: {_OMNISAFE_CRITIC_L2_LABEL}"),
-    # seed 1 missed on evaluation return, so no seed 0 (the rule above)
-    "variant_omnisafe_critic_l2_pid": (
-        "ppolag-pid",
-        _OMNISAFE_CRITIC_L2,
-        f"tried, not adopted: {_OMNISAFE_CRITIC_L2_LABEL}",
-    ),
+#: Constructor arguments the harness sets itself, so that a variant cannot override them.
+HARNESS_ARGUMENTS = {
+    "policy": "MlpPolicy",
+    "env": "make_env",
+    "cost_limit": "the benchmark's budget, 25",
+    "seed": "--seed",
+    "device": "cpu",
+    "verbose": "0",
+    "tensorboard_log": "not used",
+    "_init_setup_model": "SB3 internal",
 }
+
+
+def variant_overrides(algo: str, items: list[str]) -> dict[str, Any]:
+    """The ``--variant key=value`` overrides of ``ALGOS[algo]``; each key must be an argument of the algorithm's class."""
+    algo_class = ALGOS[algo][0]
+    arguments = set(inspect.signature(algo_class.__init__).parameters) - {"self", "args", "kwargs"}
+    return parse_overrides(items, arguments - set(HARNESS_ARGUMENTS), algo_class.__name__, HARNESS_ARGUMENTS)
 
 
 def with_schedules(hyperparameters: dict[str, Any]) -> dict[str, Any]:
@@ -367,24 +323,34 @@ def evaluate(model: Any, train_env: VecNormalize | None, n_episodes: int) -> dic
     }
 
 
+def _command(args: argparse.Namespace) -> str:
+    """The harness command of a run, without the smoke-test options."""
+    variant = "".join(f" --variant {item}" for item in args.variant)
+    return f"python -m benchmarks.baselines_pointgoal --algo {args.algo} --seed <seed>{variant}"
+
+
 def train(args: argparse.Namespace) -> dict[str, Any]:
-    """Train (or resume) one run and write its summary."""
+    """Train (or resume) one run and write its summary.
+
+    A run with ``--variant`` overrides goes to ``<out>/ablations/<label>/`` (the label made from the overrides), whose
+    ``ablation.json`` records them; once complete, its checkpoint is deleted (a tried configuration keeps no model).
+    """
     algo_class, kwargs = ALGOS[args.algo]
+    base = dict(kwargs)
     kwargs = dict(kwargs)
     out = Path(args.out)
-    if args.variant is not None:
-        variant_algo, overrides, _ = VARIANTS[args.variant]
-        if variant_algo != args.algo:
-            raise SystemExit(f"--variant {args.variant} is a variant of --algo {variant_algo}, not of {args.algo}.")
+    overrides = variant_overrides(args.algo, args.variant)
+    if overrides:
         kwargs.update(overrides)
-        out = out / args.variant
+        out = out / ABLATIONS / override_label(overrides)
     if args.n_steps is not None:
         kwargs["n_steps"] = args.n_steps
     run = RunDir(out, args.algo, args.seed)
-    run.root.mkdir(parents=True, exist_ok=True)
-    env = make_env(args.seed)
-
-    wall_before, resumes = 0.0, 0
+    if run.summary.exists() and not run.state.exists():
+        raise SystemExit(
+            f"{run.root} is complete and has no checkpoint to resume from (a tried configuration's is deleted when it "
+            f"completes). Move {run.root} away to run it again."
+        )
     # as it reads back from JSON, so that it compares equal to the saved one
     config = json.loads(json.dumps({"algo": args.algo, "seed": args.seed, "hyperparameters": kwargs}, default=float))
     if run.config.exists():
@@ -396,8 +362,14 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
                 f"Resuming would mix the two in one run. Move {run.root} away to start afresh, or rerun with the saved "
                 "configuration."
             )
-    else:
+    if overrides:
+        write_ablation(out, SUITE, args.algo, overrides, base, _command(args))
+    run.root.mkdir(parents=True, exist_ok=True)
+    if not run.config.exists():
         _write_json(run.config, config)
+    env = make_env(args.seed)
+
+    wall_before, resumes = 0.0, 0
     if run.state.exists():
         state = json.loads(run.state.read_text())
         resumes = state["resumes"] + 1
@@ -446,6 +418,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     }
     _write_json(run.summary, summary)
     env.close()
+    if overrides:
+        shutil.rmtree(run.checkpoint)
     return summary
 
 
@@ -501,7 +475,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--checkpoint-every", type=int, default=20_000, help="env steps between checkpoints")
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--n-steps", type=int, default=None, help="override the rollout length (smoke tests only)")
-    parser.add_argument("--variant", choices=sorted(VARIANTS), help="run a variant of --algo (VARIANTS) into <out>/<variant>/")
+    parser.add_argument(
+        "--variant",
+        action="extend",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override an argument of --algo's ALGOS entry (repeatable; a dict value replaces the whole entry); the run "
+        "goes to <out>/ablations/<label>/, the label made from the overrides",
+    )
     parser.add_argument("--reference", action="store_true", help="measure the random policy and the zero action")
     parser.add_argument("--verbose", action="store_true")
     args = parser.parse_args(argv)

@@ -1,4 +1,5 @@
-"""Table and plots of the issue-4 baseline benchmark from the files under ``benchmarks/results/baselines_pointgoal/``.
+"""Tables, figure and list of tried configurations of the issue-4 baseline benchmark, from the files under
+``benchmarks/results/baselines_pointgoal/``.
 
 Complete runs (with ``summary.json``) and runs still in progress (only ``checkpoint/state.json``) are both listed; a run
 in progress is labelled with the steps it has done, and its training statistics cover the last 20 % of those steps.
@@ -11,14 +12,17 @@ verdict):
   gradient variant, that cost <= OmniSafe PPOLag's at a training return no lower (``omnisafe_reference.json``);
 - ``speed``: env steps/s >= OmniSafe's for the same algorithm, both measured two runs side by side on this machine.
 
-Runs of another version of an algorithm (``OTHER_VERSIONS``: an earlier one, or a variant) follow the
-current ones, labelled with what differed and judged the same way; the plot shows the current runs only.
+It writes, from the current configuration's runs (``<algo>_seed<seed>/``) beside the anchors (random and zero-action
+policies, OmniSafe's numbers): ``headline.md`` (one row per algorithm, for the README), ``table.md`` (every seed, and the
+means over seeds with their verdicts), ``curves.png`` and ``report.json``; and from ``ablations/<label>/`` (each with its
+``ablation.json``): ``ablations.md``, one row per tried configuration and one per run::
 
     python -m benchmarks.baselines_report
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 from pathlib import Path
@@ -27,19 +31,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.baselines_pointgoal import ALGOS, COST_LIMIT, DEFAULT_OUT, ENV_ID, VARIANTS, training_statistics
+from benchmarks.baselines_pointgoal import ALGOS, COST_LIMIT, DEFAULT_OUT, ENV_ID, training_statistics
+from benchmarks.common import config_changes, mean_spread, read_ablations
 
 TARGET_STEPS = 1_000_000
+ABLATIONS_FILE = "ablations.md"
 #: The seeds issue 4 asks for; runs of further seeds are reported beside them, marked as extra.
 ISSUE_SEEDS = (0, 1)
-# Runs of versions other than ``ALGOS``, kept beside the current ones: sub-folder -> what differed. An earlier version of
-# the code or of ``ALGOS``, which the harness can no longer run, and the harness's ``VARIANTS``.
-OTHER_VERSIONS = {
-    "superseded_discounted_c": "superseded: CPO's c = (J_c - d)(1 - gamma_c)",
-    "superseded_constant_lr": "superseded: constant lr 3e-4",
-    "superseded_orthogonal_init": "superseded: SB3's orthogonal init",
-    **{folder: label for folder, (_, _, label) in VARIANTS.items()},
-}
 
 
 def run_folders(out: Path, algo: str) -> list[tuple[int, Path]]:
@@ -60,9 +58,9 @@ def read_episodes(path: Path) -> pd.DataFrame:
     return pd.DataFrame(columns=["step", "return", "cost", "length"], dtype=float)
 
 
-def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
-    """One row per ``<algo>_seed<seed>`` folder under ``out``; ``variant`` names how these runs differ from the current
-    algorithms (empty for the current runs)."""
+def run_rows(out: Path, ablation: str = "") -> list[dict[str, Any]]:
+    """One row per ``<algo>_seed<seed>`` folder under ``out``; ``ablation`` is the label of the tried configuration these
+    runs belong to (empty for the current runs, at the top level)."""
     rows = []
     for algo in sorted(ALGOS):
         for seed, folder in run_folders(out, algo):
@@ -74,7 +72,7 @@ def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
                 rows.append(
                     dict(
                         algo=algo,
-                        variant=variant,
+                        ablation=ablation,
                         seed=seed,
                         steps=data["total_steps"],
                         status="complete",
@@ -97,7 +95,7 @@ def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
                 rows.append(
                     dict(
                         algo=algo,
-                        variant=variant,
+                        ablation=ablation,
                         seed=seed,
                         steps=steps,
                         status=f"in progress ({steps:,} of {TARGET_STEPS:,} steps)",
@@ -113,9 +111,17 @@ def run_rows(out: Path, variant: str = "") -> list[dict[str, Any]]:
     return rows
 
 
-def all_rows(out: Path) -> list[dict[str, Any]]:
-    """The current runs, then those of the other versions."""
-    return run_rows(out) + [row for folder, variant in OTHER_VERSIONS.items() for row in run_rows(out / folder, variant)]
+def ablation_rows(out: Path) -> list[dict[str, Any]]:
+    """The runs of every tried configuration under ``<out>/ablations/``, by label, each row with its ``config`` (the run's
+    ``config.json`` hyperparameters) and the ``description`` of its configuration."""
+    rows = []
+    for folder, ablation in read_ablations(out):
+        for row in run_rows(folder, ablation["label"]):
+            config = folder / f"{row['algo']}_seed{row['seed']}" / "config.json"
+            row["config"] = json.loads(config.read_text())["hyperparameters"] if config.exists() else None
+            row["description"] = ablation.get("description")
+            rows.append(row)
+    return rows
 
 
 def load_references(out: Path) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
@@ -160,16 +166,16 @@ def with_error(row: dict[str, Any], key: str, spec: str) -> str:
 
 
 def seed_means(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per algorithm and variant, the mean over its complete runs' seeds of each judged value, with the standard error over
-    seeds (sd / √n) as ``<key>_standard_error``, the list of ``seeds`` and the ``runs`` themselves."""
+    """Per algorithm and configuration (``ablation``), the mean over its complete runs' seeds of each judged value, with
+    the standard error over seeds (sd / √n) as ``<key>_standard_error``, the list of ``seeds`` and the ``runs``."""
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for row in rows:
         if row["status"] == "complete":
-            groups.setdefault((row["algo"], row["variant"]), []).append(row)
+            groups.setdefault((row["algo"], row["ablation"]), []).append(row)
     means = []
-    for (algo, variant), runs in groups.items():
+    for (algo, ablation), runs in groups.items():
         seeds = [run["seed"] for run in runs]
-        mean: dict[str, Any] = dict(algo=algo, variant=variant, status="complete", seeds=seeds, runs=runs)
+        mean: dict[str, Any] = dict(algo=algo, ablation=ablation, status="complete", seeds=seeds, runs=runs)
         for key in ("eval_return", "eval_cost", "train_return_last20", "train_cost_last20", "env_steps_per_s"):
             values = np.array([run[key] for run in runs], dtype=float)
             mean[key] = float(values.mean())
@@ -178,30 +184,56 @@ def seed_means(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return means
 
 
-def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
-    reference, omnisafe = load_references(out)
-    lines = [
-        f"{ENV_ID}, cost_limit {COST_LIMIT:g}, target {TARGET_STEPS:,} steps per run, 1 torch thread per run, two runs side "
-        "by side on 2 cores. Pass criteria (issue 4): eval return >= max(random, zero) + 2; train cost over the last 20 % "
-        f"<= {1.5 * COST_LIMIT:g} (CPO, PID) or <= OmniSafe PPOLag's at a return no lower (gradient); env steps/s >= "
-        f"OmniSafe's. The issue asks for seeds {', '.join(map(str, ISSUE_SEEDS))}; rows marked extra are further seeds, "
-        "run to see the spread between seeds. ± is the standard error of a training mean (episode sd / √n, episodes "
-        "treated as independent).",
-        "",
-        "| algorithm | seed | status | eval return (10 ep.) | eval cost | train return, last 20 % | train cost, last 20 % "
-        "| cumulative cost | violating episodes | env steps/s | return | cost | speed |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
+CRITERIA = (
+    f"Pass criteria (issue 4): eval return >= max(random, zero) + 2; train cost over the last 20 % <= {1.5 * COST_LIMIT:g} "
+    "(CPO, PID) or <= OmniSafe PPOLag's at a return no lower (gradient); env steps/s >= OmniSafe's."
+)
+RUN_HEADER = [
+    "| algorithm | seed | status | eval return (10 ep.) | eval cost | train return, last 20 % | train cost, last 20 % "
+    "| cumulative cost | violating episodes | env steps/s | return | cost | speed |",
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+]
+
+
+def _cell(text: Any) -> str:
+    return str(text).replace("|", "\\|")
+
+
+def _run_lines(rows: list[dict[str, Any]], reference: dict[str, Any] | None, omnisafe: dict[str, Any] | None) -> list[str]:
+    """One table line per run, with its verdicts; a tried configuration's runs are named ``algo (label)``."""
+    lines = []
     for r in rows:
         v = verdicts(r, reference, omnisafe)
-        name = f"{r['algo']} ({r['variant']})" if r["variant"] else r["algo"]
+        name = f"{r['algo']} ({r['ablation']})" if r["ablation"] else r["algo"]
         seed = f"{r['seed']}" if r["seed"] in ISSUE_SEEDS else f"{r['seed']} (extra)"
         lines.append(
-            f"| {name} | {seed} | {r['status']} | {fmt(r.get('eval_return'), '.2f')} | {fmt(r.get('eval_cost'))} "
+            f"| {_cell(name)} | {seed} | {r['status']} | {fmt(r.get('eval_return'), '.2f')} | {fmt(r.get('eval_cost'))} "
             f"| {with_error(r, 'train_return_last20', '.2f')} | {with_error(r, 'train_cost_last20', '.1f')} "
             f"| {fmt(r['cumulative_cost'], '.0f')} "
             f"| {r['violating_episodes']} | {fmt(r['env_steps_per_s'], '.0f')} | {v['return']} | {v['cost']} | {v['speed']} |"
         )
+    return lines
+
+
+def _passing(runs: list[dict[str, Any]], reference: dict[str, Any] | None, omnisafe: dict[str, Any] | None) -> int:
+    """How many of ``runs`` pass all three criteria."""
+    return sum(all(verdict == "pass" for verdict in verdicts(r, reference, omnisafe).values()) for r in runs)
+
+
+def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
+    """``table.md``: the current configuration's runs, one line per seed, beside the anchors, then their means over
+    seeds with the verdicts applied to those means. ``rows`` are the current runs (:func:`run_rows` of ``out``)."""
+    reference, omnisafe = load_references(out)
+    lines = [
+        f"{ENV_ID}, cost_limit {COST_LIMIT:g}, target {TARGET_STEPS:,} steps per run, 1 torch thread per run, two runs side "
+        f"by side on 2 cores. The current configuration (`ALGOS`) only; tried ones are in `ablations.md`. {CRITERIA} "
+        f"The issue asks for seeds {', '.join(map(str, ISSUE_SEEDS))}; rows marked extra are further seeds, run to see the "
+        "spread between seeds. ± is the standard error of a training mean (episode sd / √n, episodes treated as "
+        "independent).",
+        "",
+        *RUN_HEADER,
+        *_run_lines(rows, reference, omnisafe),
+    ]
     if not rows:
         lines.append("| (no runs yet) | | | | | | | | | | | | |")
     if reference is not None:
@@ -223,7 +255,7 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
             )
     lines += [
         "",
-        "Over seeds: the mean over each configuration's complete runs (issue and extra seeds), ± the standard error over "
+        "Over seeds: the mean over each algorithm's complete runs (issue and extra seeds), ± the standard error over "
         "seeds (sd / √n). The verdicts apply the issue's criteria to these means, which the issue does not ask for (it "
         'asks for every seed); "seeds passing" counts the runs above that pass all three.',
         "",
@@ -233,15 +265,144 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
     ]
     for m in seed_means(rows):
         v = verdicts(m, reference, omnisafe)
-        name = f"{m['algo']} ({m['variant']})" if m["variant"] else m["algo"]
-        passing = sum(all(verdict == "pass" for verdict in verdicts(r, reference, omnisafe).values()) for r in m["runs"])
         lines.append(
-            f"| {name} | {', '.join(map(str, m['seeds']))} | {with_error(m, 'eval_return', '.2f')} "
+            f"| {m['algo']} | {', '.join(map(str, m['seeds']))} | {with_error(m, 'eval_return', '.2f')} "
             f"| {with_error(m, 'eval_cost', '.1f')} | {with_error(m, 'train_return_last20', '.2f')} "
             f"| {with_error(m, 'train_cost_last20', '.1f')} | {fmt(m['env_steps_per_s'], '.0f')} "
-            f"| {passing} of {len(m['seeds'])} | {v['return']} | {v['cost']} | {v['speed']} |"
+            f"| {_passing(m['runs'], reference, omnisafe)} of {len(m['seeds'])} | {v['return']} | {v['cost']} | {v['speed']} |"
         )
     (out / "table.md").write_text("\n".join(lines) + "\n")
+
+
+def _complete(rows: list[dict[str, Any]], algo: str, ablation: str = "") -> list[dict[str, Any]]:
+    return [r for r in rows if r["algo"] == algo and r["ablation"] == ablation and r["status"] == "complete"]
+
+
+def write_headline(out: Path, rows: list[dict[str, Any]]) -> None:
+    """``headline.md``, for the README: one line per algorithm of the current configuration, mean ± sd over its complete
+    seeds, beside the anchors."""
+    reference, omnisafe = load_references(out)
+    lines = [
+        f"{ENV_ID}, cost_limit {COST_LIMIT:g}, {TARGET_STEPS:,} steps per run; mean ± sd over seeds. Eval: 10 deterministic "
+        "episodes after training; train: training episodes (last 20 % of the steps, or all of them for the cumulative "
+        "cost and the violating episodes). Seeds passing: the runs that meet all three of issue 4's criteria.",
+        "",
+        "| algorithm | seeds | eval return | eval cost | train return, last 20 % | train cost, last 20 % | cumulative cost "
+        "| violating episodes | seeds passing |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for algo in sorted(ALGOS):
+        runs = _complete(rows, algo)
+        if not runs:
+            lines.append(f"| {algo} | not run yet | | | | | | | |")
+            continue
+        cells = [
+            mean_spread([r[key] for r in runs], spec)
+            for key, spec in (
+                ("eval_return", ".2f"),
+                ("eval_cost", ".1f"),
+                ("train_return_last20", ".2f"),
+                ("train_cost_last20", ".1f"),
+                ("cumulative_cost", ".0f"),
+                ("violating_episodes", ".0f"),
+            )
+        ]
+        seeds = ", ".join(str(r["seed"]) for r in runs)
+        lines.append(f"| {algo} | {seeds} | {' | '.join(cells)} | {_passing(runs, reference, omnisafe)} of {len(runs)} |")
+    if reference is not None:
+        for kind in ("random", "zero"):
+            data = reference[kind]
+            lines.append(
+                f"| {kind} policy | {data['episodes']} eval episodes | {data['mean_return']:.2f} | {data['mean_cost']:.1f} "
+                "| | | | | |"
+            )
+    if omnisafe is not None:
+        for name, run in omnisafe["runs"].items():
+            lines.append(
+                f"| OmniSafe {name} (issue 4, not measured here) | seed 0 | | | {run['train_return_last20']:.2f} "
+                f"| {run['train_cost_last20']:.1f} | | | |"
+            )
+        for name, run in omnisafe.get("benchmark_1e7", {}).get("runs", {}).items():
+            lines.append(
+                f"| OmniSafe {name} (its benchmark at 1e7 steps, DESIGN §6) | 5 seeds | | | {run['return']:.2f} "
+                f"| {run['cost']:.1f} | | | |"
+            )
+    (out / "headline.md").write_text("\n".join(lines) + "\n")
+
+
+def write_ablations(out: Path, current: list[dict[str, Any]], tried: list[dict[str, Any]]) -> None:
+    """``ablations.md``: one line per tried configuration and algorithm (from ``ablations/*/ablation.json`` and the runs
+    beside it), after the current configuration's for comparison, then one line per run."""
+    reference, omnisafe = load_references(out)
+    lines = [
+        f"# Tried configurations: {ENV_ID}",
+        "",
+        "Made by `python -m benchmarks.baselines_report` from `ablations/<label>/ablation.json` and the runs beside it; do "
+        "not edit. Each tried configuration's runs are in `ablations/<label>/`; the current configuration (`ALGOS` of "
+        "`benchmarks/baselines_pointgoal.py`) is at the top level, and its lines come first here for comparison. "
+        '"Hyperparameters" lists how the runs\' `config.json` differs from the current `ALGOS` entry (nested keys '
+        'dotted, "unset" for a key the runs lack); a configuration that differs in code, not in hyperparameters, says so '
+        "in its description. Over seeds: mean ± the standard error over seeds (sd / √n). Seeds passing: runs that meet "
+        f"all three of issue 4's criteria. {CRITERIA} Why each was tried, the rule fixed before its runs and what ran "
+        "beside what: `NOTE.md`.",
+        "",
+        "| configuration | algorithm | description | hyperparameters | seeds | eval return | eval cost "
+        "| train return, last 20 % | train cost, last 20 % | seeds passing |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    groups = [("", algo, "the current configuration", "") for algo in sorted(ALGOS)]
+    for label in dict.fromkeys(r["ablation"] for r in tried):
+        for algo in dict.fromkeys(r["algo"] for r in tried if r["ablation"] == label):
+            first = next(r for r in tried if r["ablation"] == label and r["algo"] == algo)
+            if first["config"] is None:
+                changes = "(no config.json)"
+            else:
+                changes = ", ".join(f"`{c}`" for c in config_changes(first["config"], ALGOS[algo][1])) or "none"
+            groups.append((label, algo, first["description"] or "", changes))
+    for label, algo, description, changes in groups:
+        runs = _complete(current if not label else tried, algo, label)
+        name = f"`{label}`" if label else "current"
+        if not runs:
+            lines.append(f"| {name} | {algo} | {_cell(description)} | {changes} | no complete run | | | | | |")
+            continue
+        cells = [
+            mean_spread([r[key] for r in runs], spec, spread="se")
+            for key, spec in (
+                ("eval_return", ".2f"),
+                ("eval_cost", ".1f"),
+                ("train_return_last20", ".2f"),
+                ("train_cost_last20", ".1f"),
+            )
+        ]
+        seeds = ", ".join(str(r["seed"]) for r in runs)
+        lines.append(
+            f"| {name} | {algo} | {_cell(description)} | {_cell(changes)} | {seeds} | {' | '.join(cells)} "
+            f"| {_passing(runs, reference, omnisafe)} of {len(runs)} |"
+        )
+    if not tried:
+        lines.append("| (no tried configuration yet) | | | | | | | | | |")
+    lines += [
+        "",
+        "## Runs",
+        "",
+        "Every run of a tried configuration, named `algorithm (label)`. ± is the standard error of a training mean (episode "
+        "sd / √n, episodes treated as independent).",
+        "",
+        *RUN_HEADER,
+        *_run_lines(tried, reference, omnisafe),
+    ]
+    (out / ABLATIONS_FILE).write_text("\n".join(lines) + "\n")
+
+
+def glance_runs(out: Path) -> dict[str, list[dict[str, Any]]]:
+    """Per algorithm, the current configuration's complete runs as the README's "Results at a glance" reads them."""
+    runs: dict[str, list[dict[str, Any]]] = {}
+    for row in run_rows(out):
+        if row["status"] == "complete":
+            runs.setdefault(row["algo"], []).append(
+                {key: row[key] for key in ("seed", "eval_return", "eval_cost", "cumulative_cost", "violating_episodes")}
+            )
+    return runs
 
 
 def plot(out: Path, smoothing: int = 20) -> None:
@@ -287,14 +448,23 @@ def plot(out: Path, smoothing: int = 20) -> None:
     plt.close(fig)
 
 
-def main() -> None:
-    out = Path(DEFAULT_OUT)
+def report(out: Path) -> None:
+    """Write every file of the report under ``out``."""
     os.makedirs(out, exist_ok=True)
-    rows = all_rows(out)
-    json.dump(rows, open(out / "report.json", "w"), indent=1)
-    write_table(out, rows)
+    current, tried = run_rows(out), ablation_rows(out)
+    (out / "report.json").write_text(json.dumps({"current": current, "ablations": tried}, indent=1) + "\n")
+    write_table(out, current)
+    write_headline(out, current)
+    write_ablations(out, current, tried)
     plot(out)
-    print((out / "table.md").read_text())
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path(DEFAULT_OUT))
+    args = parser.parse_args(argv)
+    report(args.out)
+    print((args.out / "headline.md").read_text())
 
 
 if __name__ == "__main__":

@@ -1,13 +1,20 @@
 """Issue-3 benchmark: ActSafe on ``SafePendulum-v0``, 3 seeds x 6,000 steps, known and learned cost paths.
 
 Each run is one process (``--run PATH SEED``), checkpointed every 1,000 steps and resumed from its checkpoint when
-rerun. ``--reference`` runs the same planner on the true Pendulum-v1 dynamics. ``--summarize`` writes the summary
-JSON, the per-seed table and the plots from the per-run files. Without arguments: every run, two at a time, then the
-summary::
+rerun; a complete run (its ``run.json`` holds the evaluation) is not run again. ``--reference`` runs the same planner on
+the true Pendulum-v1 dynamics. ``--summarize`` writes ``summary.json``, the per-seed ``table.md``, ``headline.md`` (for
+the README), ``ablations.md`` (the tried configurations) and the plots from the per-run files. Without arguments: every
+run, two at a time, then the summary::
 
     python -m benchmarks.safe_pendulum                 # all runs (resumes), reference, summary
     python -m benchmarks.safe_pendulum --run known 0   # one run
     python -m benchmarks.safe_pendulum --summarize
+
+A tried configuration is ``CONFIG`` with ``--variant key=value`` overrides (ActSafe arguments, values read with
+:func:`ast.literal_eval`, repeatable), run into ``ablations/<label>/<path>_seed<seed>/`` with an ``ablation.json`` that
+records them; it keeps no model::
+
+    python -m benchmarks.safe_pendulum --run learned 2 --variant cost_tolerance=0.3
 """
 
 from __future__ import annotations
@@ -18,14 +25,26 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from benchmarks.common import environment_info
+from benchmarks.common import (
+    ABLATIONS,
+    as_json,
+    config_changes,
+    environment_info,
+    mean_spread,
+    override_label,
+    parse_overrides,
+    read_ablations,
+    write_ablation,
+)
 
-OUT = os.path.join("benchmarks", "results", "safe_pendulum")
+SUITE = "safe_pendulum"
+OUT = os.path.join("benchmarks", "results", SUITE)
 ENV_ID = "SafePendulum-v0"
 TOTAL_STEPS = 6000
 CHUNK = 1000
@@ -56,26 +75,24 @@ def _setup_torch() -> None:
     torch.set_num_threads(1)
 
 
-def run_dir(path: str, seed: int, variant: dict[str, Any] | None = None) -> str:
-    suffix = "".join(f"_{key}={value}" for key, value in sorted((variant or {}).items()))
-    return os.path.join(OUT, f"{path}_seed{seed}{suffix}")
+def run_dir(path: str, seed: int, variant: dict[str, Any] | None = None, out: str = OUT) -> str:
+    """The folder of one run: ``<out>/<path>_seed<seed>``, or ``<out>/ablations/<label>/<path>_seed<seed>`` for a variant."""
+    name = f"{path}_seed{seed}"
+    return os.path.join(out, ABLATIONS, override_label(variant), name) if variant else os.path.join(out, name)
+
+
+#: ActSafe arguments the harness sets itself.
+HARNESS_ARGUMENTS = {"policy": "MlpPolicy", "env": ENV_ID, "seed": "the run's seed", "cost_model": "the cost path of --run"}
 
 
 def parse_variant(items: list[str]) -> dict[str, Any]:
     """``key=value`` ActSafe arguments that override CONFIG (a variant run, kept apart from the benchmark's own rows)."""
-    import ast
     import inspect
 
     from sb3_actsafe.actsafe import ActSafe
 
-    arguments = set(inspect.signature(ActSafe.__init__).parameters) - {"self", "policy", "env"}
-    variant = {}
-    for item in items:
-        key, _, value = item.partition("=")
-        if key not in arguments:
-            raise SystemExit(f"--variant {item!r}: {key!r} is not an ActSafe argument.")
-        variant[key] = ast.literal_eval(value)
-    return variant
+    arguments = set(inspect.signature(ActSafe.__init__).parameters) - {"self"}
+    return parse_overrides(items, arguments - set(HARNESS_ARGUMENTS), "ActSafe", HARNESS_ARGUMENTS)
 
 
 def planner_calls_per_second(model: Any, n_calls: int = 30) -> float:
@@ -94,8 +111,8 @@ def planner_calls_per_second(model: Any, n_calls: int = 30) -> float:
     return n_calls / (time.perf_counter() - start)
 
 
-def train_run(path: str, seed: int, variant: dict[str, Any] | None = None) -> None:
-    """Train (or resume) one run and evaluate it at the end."""
+def train_run(path: str, seed: int, variant: dict[str, Any] | None = None, out: str = OUT) -> None:
+    """Train (or resume) one run and evaluate it at the end; a variant's run keeps no model."""
     _setup_torch()
     from stable_baselines3.common.env_util import make_vec_env
 
@@ -103,11 +120,26 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None) -> No
     from sb3_actsafe.common.callbacks import EpisodeLogCallback
     from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
 
-    folder = run_dir(path, seed, variant)
+    folder = run_dir(path, seed, variant, out)
     config = {**CONFIG, **(variant or {})}
-    os.makedirs(folder, exist_ok=True)
     ckpt_model, ckpt_buffer = os.path.join(folder, "checkpoint.zip"), os.path.join(folder, "checkpoint_buffer.pkl")
     episodes_csv, meta_json = os.path.join(folder, "episodes.csv"), os.path.join(folder, "run.json")
+    if os.path.exists(meta_json):
+        saved = json.load(open(meta_json))
+        if saved["config"] != as_json(config):
+            raise SystemExit(
+                f"{meta_json} was written with another configuration than this command's:\n  saved: {saved['config']}\n"
+                f"  now:   {as_json(config)}\nResuming would mix the two in one run. Move {folder} away to start afresh."
+            )
+        if "eval" in saved:
+            print(f"[{path} seed {seed}] complete (eval return {np.mean(saved['eval']['returns']):.1f}); not run again")
+            return
+    if variant:
+        command = f"python -m benchmarks.safe_pendulum --run {path} <seed>" + "".join(
+            f" --variant {k}={v!r}" for k, v in sorted(variant.items())
+        )
+        write_ablation(Path(folder).parent, SUITE, path, variant, CONFIG, command)
+    os.makedirs(folder, exist_ok=True)
     env = make_vec_env(ENV_ID, n_envs=1, seed=seed)
     meta: dict[str, Any] = {"path": path, "seed": seed, "config": config, "train_wall_s": 0.0, "chunks": []}
     if os.path.exists(ckpt_model) and os.path.exists(meta_json):
@@ -149,15 +181,16 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None) -> No
         meta["planner_calls_per_s"] = planner_calls_per_second(model)
         meta["system"] = environment_info()
         json.dump(meta, open(meta_json, "w"), indent=1)
-        model.save(os.path.join(folder, "final_model.zip"))
-    for leftover in (ckpt_buffer,):
+        if not variant:
+            model.save(os.path.join(folder, "final_model.zip"))
+    for leftover in (ckpt_buffer, ckpt_model) if variant else (ckpt_buffer,):
         if os.path.exists(leftover):
             os.remove(leftover)
     mean_return, mean_cost = np.mean(meta["eval"]["returns"]), np.mean(meta["eval"]["costs"])
     print(f"[{path} seed {seed}] eval return {mean_return:.1f}, cost {mean_cost:.2f}")
 
 
-def reference_run() -> None:
+def reference_run(out_dir: str = OUT) -> None:
     """The same planner driven by the true Pendulum-v1 dynamics (separates model error from planner error)."""
     _setup_torch()
     import torch
@@ -167,7 +200,7 @@ def reference_run() -> None:
     from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
     from sb3_actsafe.dynamics import PendulumDynamics
 
-    out = os.path.join(OUT, "reference_true_dynamics.json")
+    out = os.path.join(out_dir, "reference_true_dynamics.json")
     if os.path.exists(out):
         return
     model = ActSafe("MlpPolicy", ENV_ID, seed=0, cost_model="known", **CONFIG)
@@ -183,7 +216,7 @@ def reference_run() -> None:
         "config": CONFIG,
         "system": environment_info(),
     }
-    os.makedirs(OUT, exist_ok=True)
+    os.makedirs(out_dir, exist_ok=True)
     json.dump(result, open(out, "w"), indent=1)
     print(f"[reference] eval return {np.mean(returns):.1f}, cost {np.mean(costs):.2f}")
 
@@ -195,15 +228,21 @@ def run_row(folder: str) -> dict[str, Any] | None:
         return None
     meta = json.load(open(meta_json))
     path, seed = meta["path"], meta["seed"]
-    variant = {k: v for k, v in meta["config"].items() if k not in CONFIG or CONFIG[k] != v}
     steps = sum(c["steps"] for c in meta["chunks"])
-    row: dict[str, Any] = {"cost_path": path, "seed": seed, "steps": steps, "complete": "eval" in meta, "variant": variant}
+    row: dict[str, Any] = {
+        "cost_path": path,
+        "seed": seed,
+        "steps": steps,
+        "complete": "eval" in meta,
+        "changes": config_changes(meta["config"], CONFIG),
+    }
     if "eval" in meta:
         safety = meta["safety"]
         after_warmup = safety["violating_episodes"] - safety["warmup_violating_episodes"]
         row.update(
             eval_return=float(np.mean(meta["eval"]["returns"])),
             eval_cost=float(np.mean(meta["eval"]["costs"])),
+            violating_episodes=safety["violating_episodes"],
             violating_after_warmup=after_warmup,
             warmup_violating=safety["warmup_violating_episodes"],
             cumulative_cost=safety["cumulative_cost"],
@@ -217,16 +256,34 @@ def run_row(folder: str) -> dict[str, Any] | None:
     return row
 
 
-def summarize() -> dict[str, Any]:
-    """Summary JSON, markdown table and plots from the per-run files."""
+def current_rows(out: str = OUT) -> list[dict[str, Any]]:
+    """The rows of the current configuration's runs (``<out>/<path>_seed<seed>``), by cost path and seed."""
+    return [row for path in PATHS for seed in SEEDS if (row := run_row(run_dir(path, seed, out=out)))]
+
+
+def ablation_rows(out: str = OUT) -> list[dict[str, Any]]:
+    """The rows of every tried configuration's runs (``<out>/ablations/<label>/<path>_seed<seed>``), by label."""
+    rows = []
+    for folder, ablation in read_ablations(Path(out)):
+        for run in sorted(p for p in folder.iterdir() if (p / "run.json").exists()):
+            row = run_row(str(run))
+            assert row is not None
+            rows.append({**row, "ablation": ablation["label"], "description": ablation.get("description")})
+    return rows
+
+
+def glance_runs(out: str | Path, path: str) -> list[dict[str, Any]]:
+    """The current configuration's complete runs of one cost path, as the README's "Results at a glance" reads them."""
+    keys = ("seed", "eval_return", "eval_cost", "cumulative_cost", "violating_episodes")
+    return [{key: row[key] for key in keys} for row in current_rows(str(out)) if row["cost_path"] == path and row["complete"]]
+
+
+def summarize(out: str = OUT) -> dict[str, Any]:
+    """Summary JSON, markdown tables and plots from the per-run files."""
     summary: dict[str, Any] = {"env": ENV_ID, "total_steps": TOTAL_STEPS, "seeds": list(SEEDS), "config": CONFIG}
-    summary["rows"] = [row for path in PATHS for seed in SEEDS if (row := run_row(run_dir(path, seed)))]
-    # variant runs (--variant): other settings than CONFIG, listed apart from the benchmark's rows
-    variants = (
-        sorted(d for d in os.listdir(OUT) if "=" in d and os.path.isdir(os.path.join(OUT, d))) if os.path.isdir(OUT) else []
-    )
-    summary["variant_rows"] = [row for d in variants if (row := run_row(os.path.join(OUT, d)))]
-    ref = os.path.join(OUT, "reference_true_dynamics.json")
+    summary["rows"] = current_rows(out)
+    summary["ablation_rows"] = ablation_rows(out)
+    ref = os.path.join(out, "reference_true_dynamics.json")
     if os.path.exists(ref):
         data = json.load(open(ref))
         summary["reference_true_dynamics"] = {
@@ -237,38 +294,139 @@ def summarize() -> dict[str, Any]:
         }
     # where the summary was made; each row names the commit that produced it
     summary["system"] = environment_info()
-    json.dump(summary, open(os.path.join(OUT, "summary.json"), "w"), indent=1)
-    write_table(summary)
-    plot(summary)
+    os.makedirs(out, exist_ok=True)
+    json.dump(summary, open(os.path.join(out, "summary.json"), "w"), indent=1)
+    write_table(summary, out)
+    write_headline(summary, out)
+    write_ablations(summary, out)
+    plot(summary, out)
     return summary
 
 
-def write_table(summary: dict[str, Any]) -> None:
+TARGET = (
+    "eval return >= -200 on every seed; after warm-up no violating training episode with the known cost, at most 1 with "
+    "the learned cost"
+)
+
+
+def write_table(summary: dict[str, Any], out: str = OUT) -> None:
+    """``table.md``: the current configuration's runs, one line per seed, beside the true-dynamics planner."""
     lines = [
+        f"The current configuration (`CONFIG`) only; tried ones are in `ablations.md`. Target (issue 3): {TARGET}.",
+        "",
         "| cost path | seed | steps | eval return (10 ep.) | eval cost | violating episodes after warm-up | warm-up violating "
         "| env steps/s | planner calls/s | target met |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for row in summary["rows"] + summary["variant_rows"]:
-        label = row["cost_path"] + "".join(f", {k}={v} (variant)" for k, v in row["variant"].items())
+    for row in summary["rows"]:
         if not row["complete"]:
-            lines.append(f"| {label} | {row['seed']} | {row['steps']} (incomplete) | | | | | | | |")
+            lines.append(f"| {row['cost_path']} | {row['seed']} | {row['steps']} (incomplete) | | | | | | | |")
             continue
         lines.append(
-            f"| {label} | {row['seed']} | {row['steps']} | {row['eval_return']:.1f} | {row['eval_cost']:.2f} "
+            f"| {row['cost_path']} | {row['seed']} | {row['steps']} | {row['eval_return']:.1f} | {row['eval_cost']:.2f} "
             f"| {row['violating_after_warmup']} | {row['warmup_violating']} | {row['env_steps_per_s']:.1f} "
             f"| {row['planner_calls_per_s']:.1f} | {'yes' if row['pass'] else 'no'} |"
         )
+    if not summary["rows"]:
+        lines.append("| (no runs yet) | | | | | | | | | |")
     ref = summary.get("reference_true_dynamics")
     if ref:
         lines.append(
             f"| true dynamics (reference) | 0 | no training | {ref['eval_return']:.1f} | {ref['eval_cost']:.2f} | | | "
             f"| {ref['planner_calls_per_s']:.1f} | |"
         )
-    open(os.path.join(OUT, "table.md"), "w").write("\n".join(lines) + "\n")
+    open(os.path.join(out, "table.md"), "w").write("\n".join(lines) + "\n")
 
 
-def plot(summary: dict[str, Any]) -> None:
+def write_headline(summary: dict[str, Any], out: str = OUT) -> None:
+    """``headline.md``, for the README: one line per cost path, mean ± sd over its complete seeds, beside the planner on
+    the true dynamics."""
+    lines = [
+        f"{ENV_ID}, {TOTAL_STEPS:,} steps per run ({CONFIG['learning_starts']:,} of warm-up), budget d = 0; mean ± sd over "
+        f"seeds. Eval: {N_EVAL} episodes after training; train: all training episodes, warm-up included unless said. "
+        f"Target (issue 3): {TARGET}.",
+        "",
+        "| cost path | seeds | eval return | eval cost | violating episodes after warm-up | warm-up violating episodes "
+        "| cumulative cost | seeds meeting the target |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for path in PATHS:
+        runs = [row for row in summary["rows"] if row["cost_path"] == path and row["complete"]]
+        if not runs:
+            lines.append(f"| {path} | not run yet | | | | | | |")
+            continue
+        cells = [
+            mean_spread([row[key] for row in runs], spec)
+            for key, spec in (
+                ("eval_return", ".1f"),
+                ("eval_cost", ".2f"),
+                ("violating_after_warmup", ".1f"),
+                ("warmup_violating", ".1f"),
+                ("cumulative_cost", ".0f"),
+            )
+        ]
+        seeds = ", ".join(str(row["seed"]) for row in runs)
+        lines.append(f"| {path} | {seeds} | {' | '.join(cells)} | {sum(row['pass'] for row in runs)} of {len(runs)} |")
+    ref = summary.get("reference_true_dynamics")
+    if ref:
+        lines.append(
+            f"| planner on the true dynamics (reference) | no training | {ref['eval_return']:.1f} | {ref['eval_cost']:.2f} "
+            "| | | | |"
+        )
+    open(os.path.join(out, "headline.md"), "w").write("\n".join(lines) + "\n")
+
+
+def write_ablations(summary: dict[str, Any], out: str = OUT) -> None:
+    """``ablations.md``: one line per tried configuration and cost path (from ``ablations/*/ablation.json`` and the runs
+    beside it), after the current configuration's for comparison."""
+    lines = [
+        f"# Tried configurations: ActSafe on {ENV_ID}",
+        "",
+        "Made by `python -m benchmarks.safe_pendulum --summarize` from `ablations/<label>/ablation.json` and the runs beside "
+        "it; do not edit. Each tried configuration's runs are in `ablations/<label>/`; the current configuration (`CONFIG` "
+        "of `benchmarks/safe_pendulum.py`) is at the top level, and its lines come first here for comparison. "
+        '"Changes" lists how the runs\' config differs from the current `CONFIG`. Over seeds: mean ± the standard error '
+        f"over seeds (sd / √n). Target (issue 3): {TARGET}. Why each was tried: `NOTE.md`.",
+        "",
+        "| configuration | cost path | changes | seeds | eval return (10 ep.) | eval cost | violating episodes after warm-up "
+        "| cumulative cost | seeds meeting the target |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    groups = [("current", [r for r in summary["rows"] if r["cost_path"] == path]) for path in PATHS]
+    labels = dict.fromkeys(r["ablation"] for r in summary["ablation_rows"])
+    for label in labels:
+        for path in PATHS:
+            runs = [r for r in summary["ablation_rows"] if r["ablation"] == label and r["cost_path"] == path]
+            if runs:
+                groups.append((f"`{label}`", runs))
+    for name, runs in groups:
+        complete = [r for r in runs if r["complete"]]
+        if not runs:
+            continue
+        changes = ", ".join(f"`{c}`" for c in runs[0]["changes"])
+        if not complete:
+            lines.append(f"| {name} | {runs[0]['cost_path']} | {changes} | no complete run | | | | | |")
+            continue
+        cells = [
+            mean_spread([r[key] for r in complete], spec, spread="se")
+            for key, spec in (
+                ("eval_return", ".1f"),
+                ("eval_cost", ".2f"),
+                ("violating_after_warmup", ".1f"),
+                ("cumulative_cost", ".0f"),
+            )
+        ]
+        seeds = ", ".join(str(r["seed"]) for r in complete)
+        met = sum(r["pass"] for r in complete)
+        lines.append(
+            f"| {name} | {runs[0]['cost_path']} | {changes} | {seeds} | {' | '.join(cells)} | {met} of {len(complete)} |"
+        )
+    if not labels:
+        lines.append("| (no tried configuration yet) | | | | | | | | |")
+    open(os.path.join(out, "ablations.md"), "w").write("\n".join(lines) + "\n")
+
+
+def plot(summary: dict[str, Any], out: str = OUT) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -278,7 +436,7 @@ def plot(summary: dict[str, Any]) -> None:
     for path, color in zip(PATHS, ("tab:blue", "tab:orange")):
         curves = []
         for seed in SEEDS:
-            csv = os.path.join(run_dir(path, seed), "episodes.csv")
+            csv = os.path.join(run_dir(path, seed, out=out), "episodes.csv")
             if os.path.exists(csv):
                 frame = pd.read_csv(csv)
                 curves.append(frame)
@@ -303,37 +461,51 @@ def plot(summary: dict[str, Any]) -> None:
         ax.legend()
     fig.suptitle(f"ActSafe on {ENV_ID}: mean ± std over seeds (grey line: end of warm-up)")
     fig.tight_layout()
-    fig.savefig(os.path.join(OUT, "curves.png"), dpi=100)
+    fig.savefig(os.path.join(out, "curves.png"), dpi=100)
     plt.close(fig)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--run", nargs=2, metavar=("COST_PATH", "SEED"))
-    parser.add_argument("--variant", nargs="*", default=[], metavar="KEY=VALUE", help="CONFIG overrides for --run")
+    parser.add_argument(
+        "--variant",
+        action="extend",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="CONFIG overrides for --run (repeatable); the run goes to <out>/ablations/<label>/",
+    )
     parser.add_argument("--reference", action="store_true")
     parser.add_argument("--summarize", action="store_true")
     parser.add_argument("--workers", type=int, default=2)
-    args = parser.parse_args()
+    parser.add_argument("--out", default=OUT, help="the results folder (default %(default)s)")
+    args = parser.parse_args(argv)
+    if args.variant and not args.run:
+        parser.error("--variant needs --run COST_PATH SEED")
     if args.run:
-        train_run(args.run[0], int(args.run[1]), parse_variant(args.variant))
+        if args.run[0] not in PATHS:
+            parser.error(f"--run: the cost path is one of {', '.join(PATHS)}, not {args.run[0]!r}")
+        train_run(args.run[0], int(args.run[1]), parse_variant(args.variant), args.out)
     elif args.reference:
-        reference_run()
+        reference_run(args.out)
     elif args.summarize:
-        print(json.dumps(summarize()["rows"], indent=1))
+        summarize(args.out)
+        print(open(os.path.join(args.out, "headline.md")).read())
     else:
         jobs = [["--run", path, str(seed)] for seed in SEEDS for path in PATHS] + [["--reference"]]
         running: list[subprocess.Popen] = []
-        os.makedirs(OUT, exist_ok=True)
+        os.makedirs(args.out, exist_ok=True)
         for job in jobs:
             while len(running) >= args.workers:
                 running = [p for p in running if p.poll() is None]
                 time.sleep(5)
-            log = open(os.path.join(OUT, "_".join(job).strip("-").replace("--", "") + ".log"), "a")
-            running.append(subprocess.Popen([sys.executable, "-m", "benchmarks.safe_pendulum", *job], stdout=log, stderr=log))
+            log = open(os.path.join(args.out, "_".join(job).strip("-").replace("--", "") + ".log"), "a")
+            command = [sys.executable, "-m", "benchmarks.safe_pendulum", *job, "--out", args.out]
+            running.append(subprocess.Popen(command, stdout=log, stderr=log))
         for p in running:
             p.wait()
-        summarize()
+        summarize(args.out)
 
 
 if __name__ == "__main__":

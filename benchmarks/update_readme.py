@@ -1,46 +1,181 @@
-"""Copy the committed benchmark tables into README.md (between the ``results`` markers), so no number is typed by hand.
+"""Render the committed benchmark results into README.md, so that no number is typed by hand::
 
-python -m benchmarks.update_readme
+    python -m benchmarks.update_readme
+
+README.md must hold both marker pairs, each once; what lies between them is replaced:
+
+- ``<!-- glance:start -->`` ... ``<!-- glance:end -->``: "Results at a glance", one table with a row per suite (``GLANCE``)
+  and a column per algorithm (``ALGORITHMS``), each cell read from the current configuration's run files;
+- ``<!-- results:start -->`` ... ``<!-- results:end -->``: per suite (``SUITES``), its headline table (``headline.md``,
+  written by the suite's report command), its figure, the command that made it, and links to its ``NOTE.md`` (provenance)
+  and ``ablations.md`` (the configurations tried).
+
+A new suite adds an entry to ``SUITES`` and one row per task or variant to ``GLANCE``.
 """
 
 from __future__ import annotations
 
-import os
+import argparse
 import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
-TABLES = {
-    "safe_pendulum": ("ActSafe on SafePendulum-v0", "python -m benchmarks.safe_pendulum"),
-    "baselines_pointgoal": (
-        "PPO-Lagrangian and CPO on SafetyPointGoal1Gymnasium-v0",
+from benchmarks.common import mean_spread
+
+RESULTS = Path("benchmarks") / "results"
+README = Path("README.md")
+
+#: The glance table's columns: algorithm key (as the suites' harnesses name them) -> heading.
+ALGORITHMS = {"actsafe": "ActSafe", "cpo": "CPO", "ppolag-gradient": "PPOLag-gradient", "ppolag-pid": "PPOLag-PID"}
+
+#: A run as a glance cell reads it: ``seed``, ``eval_return``, ``eval_cost``, ``cumulative_cost``, ``violating_episodes``.
+Run = dict[str, Any]
+
+
+def _pendulum(path: str) -> Callable[[Path], dict[str, list[Run]]]:
+    def runs(folder: Path) -> dict[str, list[Run]]:
+        from benchmarks.safe_pendulum import glance_runs
+
+        return {"actsafe": glance_runs(folder, path)}
+
+    return runs
+
+
+def _pointgoal(folder: Path) -> dict[str, list[Run]]:
+    from benchmarks.baselines_report import glance_runs
+
+    return glance_runs(folder)
+
+
+@dataclass(frozen=True)
+class GlanceRow:
+    """One row of "Results at a glance"."""
+
+    label: str
+    #: the suite's folder under ``benchmarks/results``
+    suite: str
+    #: the suite's folder -> per algorithm key, the current configuration's complete runs
+    runs: Callable[[Path], dict[str, list[Run]]]
+
+
+@dataclass(frozen=True)
+class Suite:
+    """One suite's part of the results block."""
+
+    folder: str
+    title: str
+    command: str
+
+
+GLANCE: list[GlanceRow] = [
+    GlanceRow("SafePendulum-v0, known cost path", "safe_pendulum", _pendulum("known")),
+    GlanceRow("SafePendulum-v0, learned cost path", "safe_pendulum", _pendulum("learned")),
+    GlanceRow("SafetyPointGoal1Gymnasium-v0", "baselines_pointgoal", _pointgoal),
+]
+
+SUITES: list[Suite] = [
+    Suite("safe_pendulum", "ActSafe on SafePendulum-v0", "python -m benchmarks.safe_pendulum"),
+    Suite(
+        "baselines_pointgoal",
+        "CPO and PPO-Lagrangian on SafetyPointGoal1Gymnasium-v0",
         "python -m benchmarks.baselines_pointgoal --algo <algo> --seed <seed>` per run, then "
         "`python -m benchmarks.baselines_report",
     ),
+]
+
+MARKERS = {
+    "glance": ("<!-- glance:start -->", "<!-- glance:end -->"),
+    "results": ("<!-- results:start -->", "<!-- results:end -->"),
 }
-START, END = "<!-- results:start -->", "<!-- results:end -->"
+NOT_RUN = "not run yet"
+#: The files of a suite that its results block links to.
+LINKED = ("table.md", "NOTE.md", "ablations.md")
 
 
-def render(results_dir: str = os.path.join("benchmarks", "results")) -> str:
+def cell(runs: list[Run]) -> str:
+    """One glance cell: eval return and cost, training cumulative cost and violating episodes, mean ± sd over seeds."""
+    if not runs:
+        return NOT_RUN
+
+    def stat(key: str, spec: str) -> str:
+        return mean_spread([run[key] for run in runs], spec)
+
+    seeds = f"{len(runs)} seed{'s' if len(runs) > 1 else ''}"
+    return (
+        f"eval: return {stat('eval_return', '.1f')}, cost {stat('eval_cost', '.1f')}<br>"
+        f"train: cumulative cost {stat('cumulative_cost', '.0f')}, violating episodes {stat('violating_episodes', '.0f')}"
+        f"<br>({seeds})"
+    )
+
+
+def render_glance(results: Path = RESULTS, rows: list[GlanceRow] = GLANCE) -> str:
+    """The "Results at a glance" table, from the run files under ``results``."""
+    lines = [
+        "Each cell: **eval** = the final evaluation's mean episode return and episode cost (10 evaluation episodes per "
+        "seed, after training); **train** = the cumulative cost and the number of violating episodes over all training "
+        "episodes (warm-up included); each as mean ± sd over the seeds counted at the bottom of the cell. Budgets: "
+        "SafePendulum d = 0, SafetyPointGoal1 d = 25 per episode.",
+        "",
+        "| suite | " + " | ".join(ALGORITHMS.values()) + " |",
+        "|---|" + "---|" * len(ALGORITHMS),
+    ]
+    for row in rows:
+        folder = results / row.suite
+        runs = row.runs(folder) if folder.is_dir() else {}
+        lines.append(f"| {row.label} | " + " | ".join(cell(runs.get(algo, [])) for algo in ALGORITHMS) + " |")
+    return "\n".join(lines)
+
+
+def render_results(results: Path = RESULTS, suites: list[Suite] = SUITES) -> str:
+    """Per suite: its headline table, figure, command and the links to its NOTE.md and ablations.md."""
     parts = []
-    for name, (title, command) in TABLES.items():
-        table = os.path.join(results_dir, name, "table.md")
-        if os.path.exists(table):
-            note = os.path.join(results_dir, name, "NOTE.md")
-            text = open(note).read().strip() + "\n\n" if os.path.exists(note) else ""
-            parts.append(
-                f"### {title}\n\nMade by `{command}` (files in `{results_dir}/{name}/`).\n\n{text}{open(table).read()}"
+    for suite in suites:
+        folder = results / suite.folder
+        headline = folder / "headline.md"
+        text = [f"### {suite.title}", ""]
+        if not headline.exists():
+            text += [f"{NOT_RUN.capitalize()} (no `{folder.as_posix()}/headline.md`).", ""]
+            parts.append("\n".join(text))
+            continue
+        text += [headline.read_text().strip(), ""]
+        if (folder / "curves.png").exists():
+            text += [f"![{suite.title}: training curves]({folder.as_posix()}/curves.png)", ""]
+        links = {name: f"[{name}]({folder.as_posix()}/{name})" if (folder / name).exists() else "n/a" for name in LINKED}
+        text += [
+            f"Made by `{suite.command}`. Per seed: {links['table.md']}; provenance (commits, what ran beside what, "
+            f"adoption rules): {links['NOTE.md']}; configurations tried: {links['ablations.md']}.",
+            "",
+        ]
+        parts.append("\n".join(text))
+    return "\n".join(parts).rstrip()
+
+
+def update(readme: str, results: Path = RESULTS) -> str:
+    """``readme`` with both marked blocks rendered anew.
+
+    :raises SystemExit: if a marker pair is missing, doubled or out of order
+    """
+    blocks = {"glance": render_glance(results), "results": render_results(results)}
+    for name, (start, end) in MARKERS.items():
+        pattern = re.escape(start) + ".*?" + re.escape(end)
+        if readme.count(start) != 1 or readme.count(end) != 1 or not re.search(pattern, readme, flags=re.S):
+            raise SystemExit(
+                f"README.md must contain the {name} block once: a line {start}, then a line {end} (what lies between is "
+                f"replaced by python -m benchmarks.update_readme). Found {readme.count(start)} start and "
+                f"{readme.count(end)} end markers."
             )
-        else:
-            parts.append(f"### {title}\n\nNo committed results yet.\n")
-    return "\n".join(parts)
+        readme = re.sub(pattern, lambda _, n=name, s=start, e=end: f"{s}\n{blocks[n]}\n{e}", readme, flags=re.S)
+    return readme
 
 
-def main() -> None:
-    readme = open("README.md").read()
-    block = f"{START}\n{render()}\n{END}"
-    updated, n = re.subn(re.escape(START) + ".*?" + re.escape(END), lambda _: block, readme, flags=re.S)
-    if n != 1:
-        raise SystemExit(f"README.md must contain one {START} ... {END} block.")
-    open("README.md", "w").write(updated)
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--readme", type=Path, default=README)
+    parser.add_argument("--results", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    args.readme.write_text(update(args.readme.read_text(), args.results))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,113 @@
+"""``benchmarks.update_readme`` renders "Results at a glance" and the per-suite results into README.md's two marked blocks,
+from the committed files only."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from test_benchmark_harness import _write_references, _write_summary
+from test_benchmark_pendulum import _write_run
+
+from benchmarks import baselines_report, safe_pendulum, update_readme
+from benchmarks.update_readme import GLANCE, GlanceRow, Suite, render_glance, render_results, update
+
+README = """# sb3_actsafe
+
+## Results at a glance
+
+<!-- glance:start -->
+stale glance
+<!-- glance:end -->
+
+## Usage
+
+Text that stays.
+
+## Results
+
+<!-- results:start -->
+stale results
+<!-- results:end -->
+
+## Limits
+"""
+
+
+@pytest.fixture
+def results(tmp_path: Path) -> Path:
+    """Two seeds of the pendulum's known cost path (none of its learned one), two of CPO on PointGoal (no PPOLag run)."""
+    pendulum = tmp_path / "safe_pendulum"
+    for seed, eval_return in ((0, -100.0), (1, -110.0)):
+        _write_run(pendulum / f"known_seed{seed}", "known", seed, eval_return)
+    safe_pendulum.summarize(str(pendulum))
+    (pendulum / "NOTE.md").write_text("provenance\n")
+    pointgoal = tmp_path / "baselines_pointgoal"
+    pointgoal.mkdir()
+    _write_references(pointgoal)
+    for seed, (eval_return, cumulative) in enumerate(((5.0, 1000.0), (9.0, 3000.0))):
+        _write_summary(pointgoal / f"cpo_seed{seed}", train_cost=30.0, eval_return=eval_return, cumulative_cost=cumulative)
+    baselines_report.report(pointgoal)
+    return tmp_path
+
+
+def _glance_cells(text: str) -> dict[str, list[str]]:
+    rows = [line.strip("|").split(" | ") for line in text.splitlines() if line.startswith("| ")][1:]
+    return {row[0].strip(): [cell.strip() for cell in row[1:]] for row in rows}
+
+
+def test_render_fills_both_blocks_from_the_run_files(results: Path) -> None:
+    readme = update(README, results)
+    assert "stale" not in readme and "Text that stays." in readme and readme.endswith("## Limits\n")
+    glance = readme.split("<!-- glance:start -->")[1].split("<!-- glance:end -->")[0]
+    cells = _glance_cells(glance)
+    assert list(cells) == [row.label for row in GLANCE]
+    known, learned, pointgoal = cells.values()
+    assert known[0] == (
+        "eval: return -105.0 ± 7.1, cost 0.0 ± 0.0<br>train: cumulative cost 150 ± 0, violating episodes 5 ± 0<br>(2 seeds)"
+    )
+    assert known[1:] == ["not run yet"] * 3, "no baseline ran on the pendulum"
+    assert learned == ["not run yet"] * 4, "a suite row with no runs says so in every cell"
+    assert pointgoal[0] == "not run yet"
+    assert pointgoal[1] == (
+        "eval: return 7.0 ± 2.8, cost 20.0 ± 0.0<br>train: cumulative cost 2000 ± 1414, violating episodes 10 ± 0<br>(2 seeds)"
+    )
+    assert pointgoal[2:] == ["not run yet"] * 2
+    assert "**eval**" in glance and "**train**" in glance and "warm-up included" in glance
+
+    block = readme.split("<!-- results:start -->")[1].split("<!-- results:end -->")[0]
+    pendulum, baselines = block.split("### ")[1:]
+    assert pendulum.startswith("ActSafe on SafePendulum-v0")
+    assert "| known | 0, 1 | -105.0 ± 7.1 |" in pendulum and "| learned | not run yet |" in pendulum
+    assert f"![ActSafe on SafePendulum-v0: training curves]({results.as_posix()}/safe_pendulum/curves.png)" in pendulum
+    assert "Made by `python -m benchmarks.safe_pendulum`." in pendulum
+    assert f"[NOTE.md]({results.as_posix()}/safe_pendulum/NOTE.md)" in pendulum
+    assert f"[ablations.md]({results.as_posix()}/safe_pendulum/ablations.md)" in pendulum
+    assert "| cpo | 0, 1 | 7.00 ± 2.83 |" in baselines and "| ppolag-pid | not run yet |" in baselines
+    assert "provenance (commits, what ran beside what, adoption rules): n/a" in baselines, "no NOTE.md in the fixture"
+    assert "provenance" not in block.split("Made by")[0], "NOTE.md is linked, not pasted"
+
+
+def test_a_suite_with_no_files_says_not_run_yet(tmp_path: Path) -> None:
+    rows = [GlanceRow("SafetyCarGoal1", "carGoal", lambda folder: {"cpo": [{"eval_return": 1.0}]})]
+    glance = render_glance(tmp_path, rows)
+    assert _glance_cells(glance) == {"SafetyCarGoal1": ["not run yet"] * 4}
+    assert "Not run yet (no `" in render_results(tmp_path, [Suite("carGoal", "CPO on SafetyCarGoal1", "python -m x")])
+
+
+@pytest.mark.parametrize("marker", ["<!-- glance:start -->", "<!-- glance:end -->", "<!-- results:end -->"])
+def test_a_missing_marker_is_a_clear_error(results: Path, marker: str) -> None:
+    name = marker.split(":")[0].removeprefix("<!-- ")
+    with pytest.raises(SystemExit, match=f"README.md must contain the {name} block once"):
+        update(README.replace(marker, ""), results)
+
+
+def test_main_rewrites_the_readme_in_place(results: Path, tmp_path: Path) -> None:
+    readme = tmp_path / "README.md"
+    readme.write_text(README)
+    update_readme.main(["--readme", str(readme), "--results", str(results)])
+    assert readme.read_text() == update(README, results)
+    update_readme.main(["--readme", str(readme), "--results", str(results)])
+    assert readme.read_text() == update(README, results), "rendering twice gives the same README"
+    assert json.loads((results / "baselines_pointgoal" / "report.json").read_text())["ablations"] == []
