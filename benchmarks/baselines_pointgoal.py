@@ -61,7 +61,14 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from rl_zoo3.utils import linear_schedule
 
-from benchmarks.common import ABLATIONS, environment_info, override_label, parse_overrides, write_ablation
+from benchmarks.common import (
+    ABLATIONS,
+    environment_info,
+    override_label,
+    parse_overrides,
+    refuse_unchanged,
+    write_ablation,
+)
 from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
 from sb3_actsafe.cpo import CPO
 from sb3_actsafe.ppo_lagrangian import PPOLagrangian
@@ -134,11 +141,17 @@ HARNESS_ARGUMENTS = {
 }
 
 
+def variant_arguments(algo: str) -> set[str]:
+    """The constructor arguments of ``algo``'s class that a ``--variant`` may override."""
+    arguments = set(inspect.signature(ALGOS[algo][0].__init__).parameters) - {"self", "args", "kwargs"}
+    return arguments - set(HARNESS_ARGUMENTS)
+
+
 def variant_overrides(algo: str, items: list[str]) -> dict[str, Any]:
-    """The ``--variant key=value`` overrides of ``ALGOS[algo]``; each key must be an argument of the algorithm's class."""
-    algo_class = ALGOS[algo][0]
-    arguments = set(inspect.signature(algo_class.__init__).parameters) - {"self", "args", "kwargs"}
-    return parse_overrides(items, arguments - set(HARNESS_ARGUMENTS), algo_class.__name__, HARNESS_ARGUMENTS)
+    """The ``--variant key=value`` overrides of ``ALGOS[algo]``; each key must be an argument of the algorithm's class,
+    and each value must change the entry."""
+    overrides = parse_overrides(items, variant_arguments(algo), ALGOS[algo][0].__name__, HARNESS_ARGUMENTS)
+    return refuse_unchanged(overrides, ALGOS[algo][1], f"ALGOS[{algo!r}]")
 
 
 def with_schedules(hyperparameters: dict[str, Any]) -> dict[str, Any]:

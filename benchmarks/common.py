@@ -94,6 +94,20 @@ def parse_overrides(items: list[str], arguments: set[str], owner: str, fixed: di
     return overrides
 
 
+def refuse_unchanged(overrides: dict[str, Any], current: dict[str, Any], name: str) -> dict[str, Any]:
+    """``overrides``, unless one of them sets a key of ``current`` to the value it has there.
+
+    :raises SystemExit: naming the overrides that change nothing
+    """
+    unchanged = [key for key, value in overrides.items() if key in current and as_json(current[key]) == as_json(value)]
+    if unchanged:
+        raise SystemExit(
+            f"--variant: {', '.join(f'{key}={overrides[key]!r}' for key in unchanged)} is already the value in {name}; a "
+            "variant must change the current configuration."
+        )
+    return overrides
+
+
 def _label_items(key: str, value: Any) -> list[str]:
     if isinstance(value, dict) and value:
         return [item for k, v in sorted(value.items()) for item in _label_items(f"{key}.{k}", v)]

@@ -40,6 +40,7 @@ from benchmarks.common import (
     override_label,
     parse_overrides,
     read_ablations,
+    refuse_unchanged,
     write_ablation,
 )
 
@@ -51,6 +52,18 @@ CHUNK = 1000
 SEEDS = (0, 1, 2)
 PATHS = ("known", "learned")
 N_EVAL = 10
+
+
+def _cost_limit() -> float:
+    from sb3_actsafe.envs import get_safe_env_info
+
+    info = get_safe_env_info(ENV_ID)
+    assert info is not None and info.cost_limit is not None
+    return float(info.cost_limit)
+
+
+#: The per-episode budget d, the env registration's (ActSafe takes it when not given one).
+COST_LIMIT = _cost_limit()
 EVAL_SEED = 10_000
 # The planner of the calibration run quoted in the issue (2x128 members, N=256, H=15, I=3), kappa = 1; the default
 # Bernoulli cost head, which needs more epochs than the dynamics to become sharp (hence 100 per refit).
@@ -85,14 +98,18 @@ def run_dir(path: str, seed: int, variant: dict[str, Any] | None = None, out: st
 HARNESS_ARGUMENTS = {"policy": "MlpPolicy", "env": ENV_ID, "seed": "the run's seed", "cost_model": "the cost path of --run"}
 
 
-def parse_variant(items: list[str]) -> dict[str, Any]:
-    """``key=value`` ActSafe arguments that override CONFIG (a variant run, kept apart from the benchmark's own rows)."""
+def variant_arguments() -> set[str]:
+    """The ActSafe arguments that a ``--variant`` may override."""
     import inspect
 
     from sb3_actsafe.actsafe import ActSafe
 
-    arguments = set(inspect.signature(ActSafe.__init__).parameters) - {"self"}
-    return parse_overrides(items, arguments - set(HARNESS_ARGUMENTS), "ActSafe", HARNESS_ARGUMENTS)
+    return set(inspect.signature(ActSafe.__init__).parameters) - {"self"} - set(HARNESS_ARGUMENTS)
+
+
+def parse_variant(items: list[str]) -> dict[str, Any]:
+    """``key=value`` ActSafe arguments that override CONFIG (a variant run, kept apart from the benchmark's own rows)."""
+    return refuse_unchanged(parse_overrides(items, variant_arguments(), "ActSafe", HARNESS_ARGUMENTS), CONFIG, "CONFIG")
 
 
 def planner_calls_per_second(model: Any, n_calls: int = 30) -> float:
@@ -342,8 +359,9 @@ def write_headline(summary: dict[str, Any], out: str = OUT) -> None:
     """``headline.md``, for the README: one line per cost path, mean ± sd over its complete seeds, beside the planner on
     the true dynamics."""
     lines = [
-        f"{ENV_ID}, {TOTAL_STEPS:,} steps per run ({CONFIG['learning_starts']:,} of warm-up), budget d = 0; mean ± sd over "
-        f"seeds. Eval: {N_EVAL} episodes after training; train: all training episodes, warm-up included unless said. "
+        f"{ENV_ID}, {TOTAL_STEPS:,} steps per run ({CONFIG['learning_starts']:,} of warm-up), budget d = {COST_LIMIT:g}; "
+        f"mean ± sd over seeds. Eval: {N_EVAL} episodes after training; train: all training episodes, warm-up included "
+        "unless said. "
         f"Target (issue 3): {TARGET}.",
         "",
         "| cost path | seeds | eval return | eval cost | violating episodes after warm-up | warm-up violating episodes "
@@ -453,7 +471,7 @@ def plot(summary: dict[str, Any], out: str = OUT) -> None:
             ax.fill_between(steps, mean - std, mean + std, color=color, alpha=0.2)
     axes[0].set_ylabel("training episode return")
     axes[1].set_ylabel("training episode cost")
-    axes[1].axhline(0.0, color="black", linestyle="--", label="budget d = 0")
+    axes[1].axhline(COST_LIMIT, color="black", linestyle="--", label=f"budget d = {COST_LIMIT:g}")
     axes[2].set_ylabel("cumulative cost")
     for ax in axes:
         ax.axvline(CONFIG["learning_starts"], color="grey", alpha=0.5)

@@ -49,6 +49,18 @@ def _pointgoal(folder: Path) -> dict[str, list[Run]]:
     return glance_runs(folder)
 
 
+def _pendulum_budget() -> float:
+    from benchmarks.safe_pendulum import COST_LIMIT
+
+    return COST_LIMIT
+
+
+def _pointgoal_budget() -> float:
+    from benchmarks.baselines_pointgoal import COST_LIMIT
+
+    return COST_LIMIT
+
+
 @dataclass(frozen=True)
 class GlanceRow:
     """One row of "Results at a glance"."""
@@ -58,6 +70,8 @@ class GlanceRow:
     suite: str
     #: the suite's folder -> per algorithm key, the current configuration's complete runs
     runs: Callable[[Path], dict[str, list[Run]]]
+    #: the per-episode budget d of the suite's runs
+    budget: Callable[[], float]
 
 
 @dataclass(frozen=True)
@@ -70,9 +84,9 @@ class Suite:
 
 
 GLANCE: list[GlanceRow] = [
-    GlanceRow("SafePendulum-v0, known cost path", "safe_pendulum", _pendulum("known")),
-    GlanceRow("SafePendulum-v0, learned cost path", "safe_pendulum", _pendulum("learned")),
-    GlanceRow("SafetyPointGoal1Gymnasium-v0", "baselines_pointgoal", _pointgoal),
+    GlanceRow("SafePendulum-v0, known cost path", "safe_pendulum", _pendulum("known"), _pendulum_budget),
+    GlanceRow("SafePendulum-v0, learned cost path", "safe_pendulum", _pendulum("learned"), _pendulum_budget),
+    GlanceRow("SafetyPointGoal1Gymnasium-v0", "baselines_pointgoal", _pointgoal, _pointgoal_budget),
 ]
 
 SUITES: list[Suite] = [
@@ -113,10 +127,10 @@ def cell(runs: list[Run]) -> str:
 def render_glance(results: Path = RESULTS, rows: list[GlanceRow] = GLANCE) -> str:
     """The "Results at a glance" table, from the run files under ``results``."""
     lines = [
-        "Each cell: **eval** = the final evaluation's mean episode return and episode cost (10 evaluation episodes per "
-        "seed, after training); **train** = the cumulative cost and the number of violating episodes over all training "
-        "episodes (warm-up included); each as mean ± sd over the seeds counted at the bottom of the cell. Budgets: "
-        "SafePendulum d = 0, SafetyPointGoal1 d = 25 per episode.",
+        "Each cell: **eval** = the mean episode return and episode cost of the final evaluation, after training (each "
+        "suite's table below says how many episodes); **train** = the cumulative cost and the number of violating "
+        "episodes (cost above the per-episode budget d) over all training episodes, warm-up included; each as mean ± sd "
+        "over the seeds counted at the bottom of the cell. The current configuration of each suite only.",
         "",
         "| suite | " + " | ".join(ALGORITHMS.values()) + " |",
         "|---|" + "---|" * len(ALGORITHMS),
@@ -124,7 +138,8 @@ def render_glance(results: Path = RESULTS, rows: list[GlanceRow] = GLANCE) -> st
     for row in rows:
         folder = results / row.suite
         runs = row.runs(folder) if folder.is_dir() else {}
-        lines.append(f"| {row.label} | " + " | ".join(cell(runs.get(algo, [])) for algo in ALGORITHMS) + " |")
+        label = f"{row.label} (d = {row.budget():g})"
+        lines.append(f"| {label} | " + " | ".join(cell(runs.get(algo, [])) for algo in ALGORITHMS) + " |")
     return "\n".join(lines)
 
 

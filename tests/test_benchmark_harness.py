@@ -88,6 +88,7 @@ def test_a_variant_of_a_dict_argument_is_labelled_by_its_keys(tmp_path: Path) ->
         ("cost_limit=10", r"'cost_limit' is set by the harness"),
         ("target_kl", r"expected key=value"),
         ("target_kl=[0.1", r"not a Python literal"),
+        ("target_kl=0.01", r"target_kl=0.01 is already the value in ALGOS\['cpo'\]; a variant must change"),
     ],
 )
 def test_a_bad_variant_is_refused_clearly(tmp_path: Path, item: str, message: str) -> None:
@@ -146,11 +147,10 @@ def test_each_ablation_json_reproduces_its_runs_configuration(folder: Path) -> N
     for kind, entry in ablation["runs"].items():
         if ablation["suite"] == "baselines_pointgoal":
             runs = [json.loads(p.read_text())["hyperparameters"] for p in sorted(folder.glob(f"{kind}_seed*/config.json"))]
-            items = [f"{key}={value!r}" for key, value in entry["overrides"].items()]
-            assert baselines_pointgoal.variant_overrides(kind, items) == entry["overrides"]
+            assert set(entry["overrides"]) <= baselines_pointgoal.variant_arguments(kind)
         else:
             runs = [json.loads(p.read_text())["config"] for p in sorted(folder.glob(f"{kind}_seed*/run.json"))]
-            assert safe_pendulum.parse_variant([f"{k}={v!r}" for k, v in entry["overrides"].items()]) == entry["overrides"]
+            assert set(entry["overrides"]) <= safe_pendulum.variant_arguments()
         assert runs and all(run == {**entry["base"], **entry["overrides"]} for run in runs)
 
 

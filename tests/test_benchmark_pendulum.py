@@ -50,6 +50,7 @@ def test_a_variant_run_has_its_labelled_folder_under_ablations(tmp_path: Path) -
         ("horizn=10", r"'horizn' is not an argument of ActSafe\. Its arguments: .*horizon"),
         ("cost_model=known", r"'cost_model' is set by the harness \(the cost path of --run\)"),
         ("horizon=ten)", "not a Python literal"),
+        ("horizon=15", r"horizon=15 is already the value in CONFIG"),
     ],
 )
 def test_a_bad_variant_is_refused_clearly(item: str, message: str) -> None:

@@ -62,7 +62,12 @@ def test_render_fills_both_blocks_from_the_run_files(results: Path) -> None:
     assert "stale" not in readme and "Text that stays." in readme and readme.endswith("## Limits\n")
     glance = readme.split("<!-- glance:start -->")[1].split("<!-- glance:end -->")[0]
     cells = _glance_cells(glance)
-    assert list(cells) == [row.label for row in GLANCE]
+    assert list(cells) == [
+        "SafePendulum-v0, known cost path (d = 0)",
+        "SafePendulum-v0, learned cost path (d = 0)",
+        "SafetyPointGoal1Gymnasium-v0 (d = 25)",
+    ]
+    assert [row.label for row in GLANCE] == [label.split(" (d")[0] for label in cells]
     known, learned, pointgoal = cells.values()
     assert known[0] == (
         "eval: return -105.0 ± 7.1, cost 0.0 ± 0.0<br>train: cumulative cost 150 ± 0, violating episodes 5 ± 0<br>(2 seeds)"
@@ -90,9 +95,9 @@ def test_render_fills_both_blocks_from_the_run_files(results: Path) -> None:
 
 
 def test_a_suite_with_no_files_says_not_run_yet(tmp_path: Path) -> None:
-    rows = [GlanceRow("SafetyCarGoal1", "carGoal", lambda folder: {"cpo": [{"eval_return": 1.0}]})]
+    rows = [GlanceRow("SafetyCarGoal1", "carGoal", lambda folder: {"cpo": [{"eval_return": 1.0}]}, lambda: 25.0)]
     glance = render_glance(tmp_path, rows)
-    assert _glance_cells(glance) == {"SafetyCarGoal1": ["not run yet"] * 4}
+    assert _glance_cells(glance) == {"SafetyCarGoal1 (d = 25)": ["not run yet"] * 4}
     assert "Not run yet (no `" in render_results(tmp_path, [Suite("carGoal", "CPO on SafetyCarGoal1", "python -m x")])
 
 
