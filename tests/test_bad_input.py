@@ -131,7 +131,7 @@ def summed_cost(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor)
 
 @pytest.mark.parametrize(
     "bad_fn, actual",
-    [(column_cost, r"\(3, 32, 1\).*expected shape \(3, 32\) \(drop the trailing dimension"), (summed_cost, r"\(\)")],
+    [(column_cost, r"\(5, 3, 32, 1\).*expected shape \(5, 3, 32\) \(drop the trailing dimension"), (summed_cost, r"\(\)")],
 )
 def test_a_known_cost_fn_of_the_wrong_shape_is_named_at_its_first_call(bad_fn: Any, actual: str) -> None:
     model = ActSafe("MlpPolicy", "SafePendulum-v0", cost_fn=bad_fn, **{**SMALL, "learning_starts": 20})
@@ -146,7 +146,7 @@ def column_termination(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.
 
 def test_a_termination_fn_of_the_wrong_shape_is_named() -> None:
     model = ActSafe("MlpPolicy", "SafePendulum-v0", termination_fn=column_termination, **{**SMALL, "learning_starts": 20})
-    with pytest.raises(FunctionOutputError, match=r"termination_fn must .*shape \(3, 32, 1\), expected shape \(3, 32\)"):
+    with pytest.raises(FunctionOutputError, match=r"termination_fn must .*shape \(5, 3, 32, 1\), expected shape \(5, 3, 32\)"):
         model.learn(40)
 
 

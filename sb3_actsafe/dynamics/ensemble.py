@@ -43,6 +43,22 @@ class ModelStep(NamedTuple):
     cost: Tensor
 
 
+class Rollout(NamedTuple):
+    """
+    T propagation steps of P particles for M rows each, stacked along a leading time dimension.
+
+    :param states: ``[T + 1, P, M, obs_dim]`` raw states, the start first, then each step's (sampled) next state
+    :param next_obs_mean_normalized: ``[T, P, M, obs_dim]`` predicted mean of Δs in standardised units
+    :param reward: ``[T, P, M]`` member mean reward, raw units (zeros if not learned)
+    :param cost: ``[T, P, M]`` member mean cost, raw units, or None where it was not asked for
+    """
+
+    states: Tensor
+    next_obs_mean_normalized: Tensor
+    reward: Tensor
+    cost: Tensor | None
+
+
 def _as_2d(x: ArrayLike, n_rows: int, device: torch.device, dtype: torch.dtype) -> Tensor:
     t = x.detach() if isinstance(x, Tensor) else torch.as_tensor(np.asarray(x))
     return t.to(device=device, dtype=dtype).reshape(n_rows, -1)
@@ -216,6 +232,86 @@ class ProbabilisticEnsemble(nn.Module):
         else:
             cost = obs.new_zeros(obs.shape[:-1])
         return ModelStep(next_obs, next_obs_mean, delta_mean_n, reward, cost)
+
+    @torch.no_grad()
+    def rollout(
+        self,
+        obs: Tensor,
+        actions: Tensor,
+        *,
+        deterministic: bool,
+        generator: torch.Generator | None = None,
+        learned_cost: bool = True,
+    ) -> Rollout:
+        """
+        Propagate P particles through a sequence of actions shared by all of them: :meth:`step` at each action in turn,
+        with the same random draws in the same order, computed with fewer ops and no allocation per step.
+
+        Per call, the input standardisation is folded into the first layer, ``((x - μ) / σ) W = x (W / σ) - (μ / σ) W``;
+        the last layer keeps only the outputs used (the means of Δs, r and, with ``learned_cost``, c; the log-variances
+        of Δs only when sampling); the states, actions and outputs of all steps go to buffers allocated once, and the
+        reward and cost are read from the outputs once, after the last step.
+
+        :param obs: raw observations ``[P, M, obs_dim]``
+        :param actions: raw actions ``[T, M, action_dim]``, the same for every particle
+        :param deterministic: take each member's mean instead of sampling from its Gaussian
+        :param generator: RNG for the aleatoric samples
+        :param learned_cost: predict the cost (else ``cost`` is None, for a caller with a known cost)
+        :return: the T steps, stacked
+        """
+        if obs.shape[0] != self.n_particles:
+            raise ValueError(f"Expected {self.n_particles} particles on dim 0, got obs of shape {tuple(obs.shape)}")
+        p, m, o = obs.shape[0], obs.shape[1], self.obs_dim
+        n_steps = actions.shape[0]
+        members = self._member_index()
+        weights = [w if members is None else w[members] for w in self.weights]
+        biases = [b if members is None else b[members] for b in self.biases]
+        in_mean, in_std = self.input_normalizer.mean, self.input_normalizer.std
+        biases[0] = biases[0] - torch.bmm((in_mean / in_std).expand(p, 1, -1), weights[0])
+        weights[0] = weights[0] / in_std[:, None]
+        reward_col = o if self.learn_reward else None
+        cost_col = self.out_dim - 1 if self.learn_cost and learned_cost else None
+        columns = [*range(o), *(c for c in (reward_col, cost_col) if c is not None)]
+        n_means = len(columns)
+        if not deterministic:
+            columns += range(self.out_dim, self.out_dim + o)
+        index = torch.tensor(columns, device=obs.device)
+        last, last_bias = weights[-1].index_select(2, index), biases[-1].index_select(2, index)
+        t_mean, t_std = self.target_normalizer.mean, self.target_normalizer.std
+        max_lv, min_lv = self.max_logvar[..., :o], self.min_logvar[..., :o]
+        if members is not None:
+            max_lv, min_lv = max_lv[members], min_lv[members]
+
+        # inputs[t] is (s_t, a_t) for every particle; the rollout writes s_{t+1} into inputs[t + 1]
+        inputs = obs.new_empty(n_steps + 1, p, m, self.in_dim)
+        inputs[0, ..., :o] = obs
+        inputs[:-1, ..., o:] = actions[:, None]
+        outputs = obs.new_empty(n_steps, p, m, len(columns))
+        hidden = [obs.new_empty(p, m, w.shape[-1]) for w in weights[:-1]]
+        for t in range(n_steps):
+            x = inputs[t]
+            for w, b, buffer in zip(weights[:-1], biases[:-1], hidden, strict=True):
+                x = F.silu(torch.baddbmm(b, x, w, out=buffer), inplace=True)
+            out = torch.baddbmm(last_bias, x, last, out=outputs[t])
+            state, next_state = inputs[t, ..., :o], inputs[t + 1, ..., :o]
+            if deterministic:
+                torch.addcmul(state, out[..., :o], t_std[:o], out=next_state).add_(t_mean[:o])
+            else:
+                noise = torch.randn((p, m, o), generator=generator, device=obs.device, dtype=obs.dtype)
+                # the soft log-variance bounds of _bound_logvar (PETS, Chua et al. 2018, App. A.1)
+                logvar = max_lv - F.softplus(max_lv - out[..., -o:])
+                logvar = min_lv + F.softplus(logvar - min_lv)
+                next_mean = torch.addcmul(state, out[..., :o], t_std[:o]).add_(t_mean[:o])
+                torch.addcmul(next_mean, noise, torch.exp(0.5 * logvar).mul_(t_std[:o]), out=next_state)
+        reward = outputs[..., o] * t_std[o] + t_mean[o] if reward_col is not None else obs.new_zeros(n_steps, p, m)
+        cost = None
+        if cost_col is not None:
+            logits = outputs[..., n_means - 1]
+            if self._bernoulli_index is not None:
+                cost = torch.sigmoid(logits) * self.cost_scale
+            else:
+                cost = logits * t_std[cost_col] + t_mean[cost_col]
+        return Rollout(inputs[..., :o], outputs[..., :o], reward, cost)
 
     @torch.no_grad()
     def predict_variance(self, obs: ArrayLike, actions: ArrayLike) -> tuple[Tensor, Tensor]:

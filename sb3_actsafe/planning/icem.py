@@ -19,7 +19,7 @@ import torch
 from torch import Tensor
 
 from sb3_actsafe.common.step_checks import check_output_shape
-from sb3_actsafe.dynamics.ensemble import ModelStep
+from sb3_actsafe.dynamics.ensemble import ModelStep, Rollout
 from sb3_actsafe.planning.objectives import intrinsic_reward, pessimistic_cost
 
 CostFn = Callable[[Tensor, Tensor, Tensor], Tensor]
@@ -29,7 +29,12 @@ _MODES = ("expansion", "exploitation")
 
 
 class DynamicsModel(Protocol):
-    """What the planner needs from a model (the ensemble, the true Pendulum, or a test model)."""
+    """What the planner needs from a model (the ensemble, the true Pendulum, or a test model).
+
+    A model may also offer ``rollout(obs, actions, *, deterministic, generator, learned_cost) -> Rollout``, the steps of
+    a whole action sequence at once (see :meth:`~sb3_actsafe.dynamics.ProbabilisticEnsemble.rollout`); the planner uses
+    it where it is there, and ``step`` after ``step`` otherwise.
+    """
 
     aleatoric_variance: Tensor
 
@@ -80,6 +85,31 @@ class PlanResult:
     epistemic: Tensor
     executed_feasible: Tensor
     mean_feasible: Tensor
+
+
+def _rollout(
+    model: DynamicsModel,
+    obs: Tensor,
+    actions: Tensor,
+    deterministic: bool,
+    generator: torch.Generator | None,
+    learned_cost: bool,
+) -> Rollout:
+    """The model's ``rollout`` of ``actions`` (``[T, M, A]``, shared by the particles) from ``obs``, or ``step`` by step."""
+    rollout = getattr(model, "rollout", None)
+    if rollout is not None:
+        return rollout(obs, actions, deterministic=deterministic, generator=generator, learned_cost=learned_cost)
+    states, outputs = [obs], []
+    for action in actions:
+        out = model.step(states[-1], action.expand(obs.shape[0], -1, -1), deterministic=deterministic, generator=generator)
+        states.append(out.next_obs)
+        outputs.append(out)
+    return Rollout(
+        torch.stack(states),
+        torch.stack([out.next_obs_mean_normalized for out in outputs]),
+        torch.stack([out.reward for out in outputs]),
+        torch.stack([out.cost for out in outputs]) if learned_cost else None,
+    )
 
 
 def _select(mask: Tensor, a: Tensor, b: Tensor) -> Tensor:
@@ -251,11 +281,11 @@ class ConstrainedICEM:
         :param mode: ``"expansion"`` or ``"exploitation"``
         :param action_low: ``[A]`` lower bound of the raw action box
         :param action_high: ``[A]`` upper bound of the raw action box
-        :param cost_fn: known vectorised ``cost_fn(obs, action, next_obs)`` on raw tensors ``[P, M, ...]``, or ``None`` for
-            the model's learned cost
-        :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool [P, M]``; a particle's reward
-            and cost after its terminal step count as zero, and the intrinsic reward is weighted by the share of live
-            particles. ``None``: planning ignores termination
+        :param cost_fn: known vectorised ``cost_fn(obs, action, next_obs)``, called once on the raw tensors of every step
+            ``[T, P, M, ...]`` and returning ``[T, P, M]``, or ``None`` for the model's learned cost
+        :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool``, called as ``cost_fn``; a
+            particle's reward and cost after its terminal step count as zero, and the intrinsic reward is weighted by
+            the share of live particles. ``None``: planning ignores termination
         :param cost_clip_max: predicted costs are clipped to ``[0, cost_clip_max]``
         :param deterministic: no aleatoric sampling in the model
         :param generator: RNG of the model's samples
@@ -272,40 +302,38 @@ class ConstrainedICEM:
         weight = valid * self._discount[:h, None].to(sequences)
         state = obs.to(sequences)[None, :, None, :].expand(p, b, n, obs.shape[-1]).reshape(p, m, obs.shape[-1])
         sigma2 = model.aleatoric_variance.to(sequences)
-        ret_p = sequences.new_zeros(p, m)
-        cost = sequences.new_zeros(m)
-        int_discounted = sequences.new_zeros(m)
-        int_sum = sequences.new_zeros(m)
+        steps = int(horizon_left.max().clamp(1, h))
+        actions = raw[:steps]
+        rollout = _rollout(model, state, actions, deterministic, generator, learned_cost=cost_fn is None)
+        # The known functions see every step at once: tensors [T, P, M, ...], one value per transition back.
+        states, next_states = rollout.states[:-1], rollout.states[1:]
+        particle_actions = actions[:, None].expand(steps, p, m, a)
+        if cost_fn is None:
+            assert rollout.cost is not None
+            costs = rollout.cost
+        else:
+            costs = cost_fn(states, particle_actions, next_states)
+            check_output_shape("cost_fn", costs, (steps, p, m), states, particle_actions)
+        costs = costs.clamp(0.0, cost_clip_max)
+        rewards = rollout.reward
         alive: Tensor | None = None
-        for t in range(int(horizon_left.max().clamp(1, h))):
-            action = raw[t].expand(p, m, a)
-            out = model.step(state, action, deterministic=deterministic, generator=generator)
-            if cost_fn is None:
-                step_cost = out.cost
-            else:
-                step_cost = cost_fn(state, action, out.next_obs)
-                if t == 0:
-                    check_output_shape("cost_fn", step_cost, (p, m), state, action)
-            step_cost = step_cost.clamp(0.0, cost_clip_max)
-            step_reward = out.reward
-            if alive is not None:
-                step_cost, step_reward = step_cost * alive, step_reward * alive
-            cost += valid[t] * pessimistic_cost(step_cost, self.cost_pessimism, self.pessimism)
-            ret_p += weight[t] * step_reward
-            # Epistemic variance: spread across particles of the predicted mean Δs (standardised), OPAX/ActSafe bonus.
-            deviation = out.next_obs_mean_normalized - out.next_obs_mean_normalized.mean(dim=0)
-            r_int = intrinsic_reward(deviation.square().mean(dim=0), sigma2)
-            if alive is not None:
-                r_int = r_int * alive.mean(dim=0)
-            if termination_fn is not None:
-                terminated = termination_fn(state, action, out.next_obs)
-                if t == 0:
-                    check_output_shape("termination_fn", terminated, (p, m), state, action)
-                terminated = terminated.to(sequences.dtype)
-                alive = (1.0 - terminated) if alive is None else alive * (1.0 - terminated)
-            int_discounted += weight[t] * r_int
-            int_sum += valid[t] * r_int
-            state = out.next_obs
+        if termination_fn is not None:
+            terminated = termination_fn(states, particle_actions, next_states)
+            check_output_shape("termination_fn", terminated, (steps, p, m), states, particle_actions)
+            # alive[t]: the particle has not terminated before step t; its reward and cost from then on count as zero
+            survived = torch.cumprod(1.0 - terminated.to(sequences.dtype), dim=0)
+            alive = torch.cat((torch.ones_like(survived[:1]), survived[:-1]))
+            costs, rewards = costs * alive, rewards * alive
+        cost = (valid[:steps] * pessimistic_cost(costs.transpose(0, 1), self.cost_pessimism, self.pessimism)).sum(dim=0)
+        ret_p = (weight[:steps, None] * rewards).sum(dim=0)
+        # Epistemic variance: spread across particles of the predicted mean Δs (standardised), OPAX/ActSafe bonus.
+        deltas = rollout.next_obs_mean_normalized
+        deviation = deltas - deltas.mean(dim=1, keepdim=True)
+        r_int = intrinsic_reward(deviation.square().mean(dim=1), sigma2)
+        if alive is not None:
+            r_int = r_int * alive.mean(dim=1)
+        int_discounted = (weight[:steps] * r_int).sum(dim=0)
+        int_sum = (valid[:steps] * r_int).sum(dim=0)
         ret = ret_p.mean(dim=0)
         if mode == "expansion":
             objective = int_discounted if self.exploration_scale is None else ret + self.exploration_scale * int_discounted
@@ -360,10 +388,10 @@ class ConstrainedICEM:
         :param mode: ``"expansion"`` (maximise the intrinsic reward) or ``"exploitation"`` (maximise the reward)
         :param action_low: ``[A]`` raw action lower bound (sequences in [-1, 1] are rescaled linearly)
         :param action_high: ``[A]`` raw action upper bound
-        :param cost_fn: known vectorised ``cost_fn(obs, action, next_obs)`` on raw ``[P, M, ...]`` tensors (raw actions),
-            or ``None`` for the model's learned cost
-        :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool [P, M]`` (see :meth:`evaluate`),
-            or ``None`` to ignore termination
+        :param cost_fn: known vectorised ``cost_fn(obs, action, next_obs)`` on raw ``[T, P, M, ...]`` tensors (raw
+            actions; see :meth:`evaluate`), or ``None`` for the model's learned cost
+        :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool`` (see :meth:`evaluate`), or
+            ``None`` to ignore termination
         :param cost_clip_max: predicted costs are clipped to ``[0, cost_clip_max]``
         :param warm_start: ``[B, H, A]`` initial mean (the previous plan, already shifted), or ``None`` for zeros
         :param deterministic: no aleatoric sampling in the model (the caller reseeds ``generator`` for repeatability)

@@ -35,8 +35,9 @@ def pessimistic_cost(costs: Tensor, kappa: float, mode: str = "mean_std") -> Ten
     if mode == "mean_std":
         if kappa == 0.0:
             return costs.mean(dim=0)
-        std, mean = torch.std_mean(costs, dim=0, correction=0)
-        return mean + kappa * std
+        # two passes over the few particles, which is faster than torch.std_mean's reduction over a leading dim
+        mean = costs.mean(dim=0)
+        return mean + kappa * (costs - mean).square().mean(dim=0).sqrt()
     if mode == "max":
         return costs.amax(dim=0)
     raise ValueError(f"Unknown pessimism mode {mode!r}; use 'mean_std' or 'max'")

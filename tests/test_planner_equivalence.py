@@ -1,0 +1,76 @@
+"""The faster planner computes what the reference commit's did (issue 19): the model's step outputs and the candidates'
+scores at rtol 1e-5, and the executed actions of a recorded pendulum episode on at least 95 % of its states.
+
+The reference outputs are ``tests/data/planner_reference.pt``, recorded by ``benchmarks/planner_reference.py`` with the
+reference commit's code; the inputs are rebuilt here from the same seeds.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import torch
+
+from benchmarks import planner_reference as reference
+
+torch.set_num_threads(1)
+
+RECORDED: dict[str, Any] = torch.load(Path(__file__).parent / "data" / "planner_reference.pt", weights_only=False)
+RTOL, ATOL = 1e-5, 1e-6
+
+
+def _close(actual: torch.Tensor, expected: torch.Tensor, what: str) -> None:
+    torch.testing.assert_close(actual, expected, rtol=RTOL, atol=ATOL, msg=lambda m: f"{what}: {m}")
+
+
+@pytest.mark.parametrize("likelihood", ["bernoulli", "gaussian"])
+@pytest.mark.parametrize("deterministic", [True, False])
+def test_model_steps_equal_the_reference_steps(likelihood: str, deterministic: bool) -> None:
+    model = reference.build_ensemble(likelihood)
+    obs, actions = reference.step_inputs()
+    expected = RECORDED[f"step_{likelihood}_{'mean' if deterministic else 'sample'}"]
+    step = model.step(obs, actions, deterministic=deterministic, generator=torch.Generator().manual_seed(6))
+    for name, value in step._asdict().items():
+        _close(value, expected[name], f"step {name}")
+
+
+@pytest.mark.parametrize("likelihood", ["bernoulli", "gaussian"])
+@pytest.mark.parametrize("deterministic", [True, False])
+def test_a_rollout_equals_step_after_step(likelihood: str, deterministic: bool) -> None:
+    """The fast ``rollout`` computes what ``step`` does, with the same random draws, over three steps."""
+    model = reference.build_ensemble(likelihood)
+    obs, _ = reference.step_inputs()
+    actions = 2 * torch.rand(3, obs.shape[1], reference.ACTION_DIM, generator=torch.Generator().manual_seed(7)) - 1
+    rollout = model.rollout(obs, actions, deterministic=deterministic, generator=torch.Generator().manual_seed(8))
+    generator, state = torch.Generator().manual_seed(8), obs
+    for t, action in enumerate(actions):
+        step = model.step(state, action.expand(obs.shape[0], -1, -1), deterministic=deterministic, generator=generator)
+        _close(rollout.states[t + 1], step.next_obs, f"next state {t}")
+        _close(rollout.next_obs_mean_normalized[t], step.next_obs_mean_normalized, f"normalised mean Δs {t}")
+        _close(rollout.reward[t], step.reward, f"reward {t}")
+        _close(rollout.cost[t], step.cost, f"cost {t}")
+        state = step.next_obs
+    assert model.rollout(obs, actions, deterministic=deterministic, learned_cost=False).cost is None
+
+
+@pytest.mark.parametrize("name", sorted(reference.score_cases()))
+def test_candidate_scores_equal_the_reference_scores(name: str) -> None:
+    scores = reference.evaluate_case(reference.score_cases()[name])
+    for key, value in scores._asdict().items():
+        _close(value, RECORDED["scores"][name][key], f"{name} {key}")
+
+
+def test_executed_actions_of_a_recorded_episode_match_the_reference() -> None:
+    recorded = RECORDED["trajectory"]
+    model = reference.trajectory_model()
+    actions = np.stack(
+        [
+            model.predict(state.numpy(), episode_start=np.array([t == 0]), deterministic=True)[0]
+            for t, state in enumerate(recorded["states"])
+        ]
+    )
+    equal = np.isclose(actions, recorded["actions"].numpy(), rtol=1e-4, atol=1e-4).all(axis=-1)
+    assert equal.mean() >= 0.95, f"{equal.mean():.1%} of the executed actions equal the reference's"
