@@ -10,7 +10,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -242,21 +242,26 @@ class ProbabilisticEnsemble(nn.Module):
         deterministic: bool,
         generator: torch.Generator | None = None,
         learned_cost: bool = True,
+        workspace: dict[str, Any] | None = None,
     ) -> Rollout:
         """
         Propagate P particles through a sequence of actions shared by all of them: :meth:`step` at each action in turn,
         with the same random draws in the same order, computed with fewer ops and no allocation per step.
 
-        Per call, the input standardisation is folded into the first layer, ``((x - μ) / σ) W = x (W / σ) - (μ / σ) W``;
-        the last layer keeps only the outputs used (the means of Δs, r and, with ``learned_cost``, c; the log-variances
-        of Δs only when sampling); the states, actions and outputs of all steps go to buffers allocated once, and the
-        reward and cost are read from the outputs once, after the last step.
+        Per call, the input standardisation is folded into the first layer, ``((x - μ) / σ) W = x (W / σ) - (μ / σ) W``,
+        and every bias into its layer's product; the last layer keeps only the outputs used (the means of Δs, r and,
+        with ``learned_cost``, c; the log-variances of Δs only when sampling). The states, actions and outputs of all
+        steps go to buffers allocated once (or kept in ``workspace``), and the reward and cost are read from the
+        outputs once, after the last step.
 
         :param obs: raw observations ``[P, M, obs_dim]``
         :param actions: raw actions ``[T, M, action_dim]``, the same for every particle
         :param deterministic: take each member's mean instead of sampling from its Gaussian
         :param generator: RNG for the aleatoric samples
         :param learned_cost: predict the cost (else ``cost`` is None, for a caller with a known cost)
+        :param workspace: a dict that keeps the buffers for the next call with the same P, M and outputs and at most as
+            many steps, which then allocates nothing; the returned states and Δs are views into them, valid until that
+            call. None: fresh buffers
         :return: the T steps, stacked
         """
         if obs.shape[0] != self.n_particles:
@@ -276,33 +281,48 @@ class ProbabilisticEnsemble(nn.Module):
         if not deterministic:
             columns += range(self.out_dim, self.out_dim + o)
         index = torch.tensor(columns, device=obs.device)
-        last, last_bias = weights[-1].index_select(2, index), biases[-1].index_select(2, index)
         t_mean, t_std = self.target_normalizer.mean, self.target_normalizer.std
         max_lv, min_lv = self.max_logvar[..., :o], self.min_logvar[..., :o]
         if members is not None:
             max_lv, min_lv = max_lv[members], min_lv[members]
+        bound_ratio, std_floor = torch.exp(max_lv - min_lv), torch.exp(0.5 * min_lv) * t_std[:o]
 
-        # inputs[t] is (s_t, a_t) for every particle; the rollout writes s_{t+1} into inputs[t + 1]
-        inputs = obs.new_empty(n_steps + 1, p, m, self.in_dim)
+        # Each layer's input carries a last column of ones and its weights the bias as a last row, x W + b = [x, 1] [W; b],
+        # so one product per layer adds the bias. inputs[t] is (s_t, a_t, 1) for every particle, and the rollout writes
+        # s_{t+1} into inputs[t + 1].
+        weights = [torch.cat((w, b), dim=1) for w, b in zip(weights, biases, strict=True)]
+        # zero columns up to a multiple of 16, for which the batched product runs faster
+        last = weights[-1].index_select(2, index)
+        weights[-1] = F.pad(last, (0, -len(columns) % 16))
+        buffers = workspace if workspace is not None else {}
+        shape = (p, m, self.in_dim, weights[-1].shape[-1], obs.dtype, obs.device)
+        if buffers.get("shape") != shape or buffers["outputs"].shape[0] < n_steps:
+            buffers.clear()
+            buffers["shape"] = shape
+            buffers["inputs"] = obs.new_empty(n_steps + 1, p, m, self.in_dim + 1)
+            buffers["inputs"][..., -1] = 1.0
+            buffers["outputs"] = obs.new_empty(n_steps, p, m, weights[-1].shape[-1])
+            buffers["hidden"] = [obs.new_ones(p, m, w.shape[-1] + 1) for w in weights[:-1]]
+        inputs, outputs = buffers["inputs"][: n_steps + 1], buffers["outputs"][:n_steps]
+        hidden = buffers["hidden"]
         inputs[0, ..., :o] = obs
-        inputs[:-1, ..., o:] = actions[:, None]
-        outputs = obs.new_empty(n_steps, p, m, len(columns))
-        hidden = [obs.new_empty(p, m, w.shape[-1]) for w in weights[:-1]]
+        inputs[:-1, ..., o:-1] = actions[:, None]
         for t in range(n_steps):
             x = inputs[t]
-            for w, b, buffer in zip(weights[:-1], biases[:-1], hidden, strict=True):
-                x = F.silu(torch.baddbmm(b, x, w, out=buffer), inplace=True)
-            out = torch.baddbmm(last_bias, x, last, out=outputs[t])
+            for w, buffer in zip(weights[:-1], hidden, strict=True):
+                F.silu(torch.bmm(x, w, out=buffer[..., :-1]), inplace=True)
+                x = buffer
+            out = torch.bmm(x, weights[-1], out=outputs[t])
             state, next_state = inputs[t, ..., :o], inputs[t + 1, ..., :o]
-            if deterministic:
-                torch.addcmul(state, out[..., :o], t_std[:o], out=next_state).add_(t_mean[:o])
-            else:
+            torch.addcmul(state, out[..., :o], t_std[:o], out=next_state).add_(t_mean[:o])
+            if not deterministic:
                 noise = torch.randn((p, m, o), generator=generator, device=obs.device, dtype=obs.dtype)
-                # the soft log-variance bounds of _bound_logvar (PETS, Chua et al. 2018, App. A.1)
-                logvar = max_lv - F.softplus(max_lv - out[..., -o:])
-                logvar = min_lv + F.softplus(logvar - min_lv)
-                next_mean = torch.addcmul(state, out[..., :o], t_std[:o]).add_(t_mean[:o])
-                torch.addcmul(next_mean, noise, torch.exp(0.5 * logvar).mul_(t_std[:o]), out=next_state)
+                # σ of the soft log-variance bounds of _bound_logvar (PETS, Chua et al. 2018, App. A.1), in closed form:
+                # log σ² = min + softplus(max - softplus(max - raw) - min) gives
+                # σ = e^(min/2) · sqrt(1 + e^(max - min) / (1 + e^(max - raw))), one exp and one sqrt instead of two
+                # softplus and an exp.
+                std = torch.sub(max_lv, out[..., n_means : n_means + o]).exp_().add_(1.0).reciprocal_().mul_(bound_ratio)
+                next_state.addcmul_(noise, std.add_(1.0).sqrt_().mul_(std_floor))
         reward = outputs[..., o] * t_std[o] + t_mean[o] if reward_col is not None else obs.new_zeros(n_steps, p, m)
         cost = None
         if cost_col is not None:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import torch
 from torch import Tensor
@@ -31,9 +31,9 @@ _MODES = ("expansion", "exploitation")
 class DynamicsModel(Protocol):
     """What the planner needs from a model (the ensemble, the true Pendulum, or a test model).
 
-    A model may also offer ``rollout(obs, actions, *, deterministic, generator, learned_cost) -> Rollout``, the steps of
-    a whole action sequence at once (see :meth:`~sb3_actsafe.dynamics.ProbabilisticEnsemble.rollout`); the planner uses
-    it where it is there, and ``step`` after ``step`` otherwise.
+    A model may also offer ``rollout(obs, actions, *, deterministic, generator, learned_cost, workspace) -> Rollout``, the
+    steps of a whole action sequence at once (see :meth:`~sb3_actsafe.dynamics.ProbabilisticEnsemble.rollout`); the
+    planner uses it where it is there, and ``step`` after ``step`` otherwise.
     """
 
     aleatoric_variance: Tensor
@@ -94,11 +94,14 @@ def _rollout(
     deterministic: bool,
     generator: torch.Generator | None,
     learned_cost: bool,
+    workspace: dict[str, Any],
 ) -> Rollout:
     """The model's ``rollout`` of ``actions`` (``[T, M, A]``, shared by the particles) from ``obs``, or ``step`` by step."""
     rollout = getattr(model, "rollout", None)
     if rollout is not None:
-        return rollout(obs, actions, deterministic=deterministic, generator=generator, learned_cost=learned_cost)
+        return rollout(
+            obs, actions, deterministic=deterministic, generator=generator, learned_cost=learned_cost, workspace=workspace
+        )
     states, outputs = [obs], []
     for action in actions:
         out = model.step(states[-1], action.expand(obs.shape[0], -1, -1), deterministic=deterministic, generator=generator)
@@ -110,6 +113,17 @@ def _rollout(
         torch.stack([out.reward for out in outputs]),
         torch.stack([out.cost for out in outputs]) if learned_cost else None,
     )
+
+
+def _particle_variance(values: Tensor) -> Tensor:
+    """Population variance over dim 1 (the few particles) of ``[T, P, ...]``, summed particle by particle: faster than
+    ``torch.var`` or a broadcast deviation over a middle dimension."""
+    mean = values.mean(dim=1)
+    total = torch.zeros_like(mean)
+    for particle in values.unbind(dim=1):
+        deviation = particle - mean
+        total.addcmul_(deviation, deviation)
+    return total.div_(values.shape[1])
 
 
 def _select(mask: Tensor, a: Tensor, b: Tensor) -> Tensor:
@@ -199,6 +213,8 @@ class ConstrainedICEM:
         self.device = torch.device(device)
         self.n_elites = max(1, min(population, round(elite_fraction * population)))
         self.n_keep = min(self.n_elites, round(keep_elite_fraction * self.n_elites))
+        # the model rollouts' buffers, by number of rows and determinism (a plan call has three row counts)
+        self._workspaces: dict[tuple[int, bool], dict[str, Any]] = {}
         self._discount = gamma ** torch.arange(horizon, dtype=torch.float32, device=self.device)
         self._psd_scale, self._noise_sigma = self._colored_noise_spectrum(horizon, noise_beta, self.device)
 
@@ -304,7 +320,8 @@ class ConstrainedICEM:
         sigma2 = model.aleatoric_variance.to(sequences)
         steps = int(horizon_left.max().clamp(1, h))
         actions = raw[:steps]
-        rollout = _rollout(model, state, actions, deterministic, generator, learned_cost=cost_fn is None)
+        workspace = self._workspaces.setdefault((m, deterministic), {})
+        rollout = _rollout(model, state, actions, deterministic, generator, cost_fn is None, workspace)
         # The known functions see every step at once: tensors [T, P, M, ...], one value per transition back.
         states, next_states = rollout.states[:-1], rollout.states[1:]
         particle_actions = actions[:, None].expand(steps, p, m, a)
@@ -327,9 +344,7 @@ class ConstrainedICEM:
         cost = (valid[:steps] * pessimistic_cost(costs.transpose(0, 1), self.cost_pessimism, self.pessimism)).sum(dim=0)
         ret_p = (weight[:steps, None] * rewards).sum(dim=0)
         # Epistemic variance: spread across particles of the predicted mean Δs (standardised), OPAX/ActSafe bonus.
-        deltas = rollout.next_obs_mean_normalized
-        deviation = deltas - deltas.mean(dim=1, keepdim=True)
-        r_int = intrinsic_reward(deviation.square().mean(dim=1), sigma2)
+        r_int = intrinsic_reward(_particle_variance(rollout.next_obs_mean_normalized), sigma2)
         if alive is not None:
             r_int = r_int * alive.mean(dim=1)
         int_discounted = (weight[:steps] * r_int).sum(dim=0)

@@ -1,0 +1,462 @@
+"""Issue-19 benchmark: ActSafe's plan calls per second and where a run's time goes, at 1 torch thread.
+
+For each of the pinned ``CONFIGS`` it measures, in one process:
+
+- plan calls/s through the public ``predict`` (exploitation, sampling, a fresh episode at every call so that H' = H);
+- the forward's achieved GFLOP/s inside a plan call, counted as 2 · Σ_layers in·out per forward row (the model's full
+  layer sizes, the work of the reference commit, so that the rate is proportional to calls/s) times the rows a call
+  evaluates, P · H · (N + (I - 1)(N + kept elites) + 1);
+- in the same process, the GFLOP/s of a large float32 matmul (1536²) and of a standalone forward of the same shapes
+  (all layers and SiLUs on one iteration's N rows per member), and the ratios between the three.
+
+``--profile`` runs a short ActSafe training run per config (its warm-up, refits and planned steps at the config's own
+settings) and splits its wall time into planning, model fitting, env stepping, the replay buffer, logging and the rest;
+each refit's time, data size and hold-out NLL are recorded.
+
+``--reference PATH`` compares against another tree (a ``git worktree`` of the reference commit): every measurement runs
+in its own process, with PATH first on ``PYTHONPATH`` for the reference, alternating reference and current code, A B A
+B, alone and then two copies side by side. Everything goes to ``benchmarks/results/throughput/``::
+
+    git worktree add /tmp/reference c099c22
+    python benchmarks/throughput.py --reference /tmp/reference             # plan calls, alone and side by side
+    python benchmarks/throughput.py --reference /tmp/reference --profile   # the run profiles
+    python benchmarks/throughput.py --table                                 # table.md from the JSON files
+
+It is run by path (not ``-m``) so that the reference tree, which does not have this file, can be measured with it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "benchmarks" / "results" / "throughput"
+
+#: The configs of the issue, pinned here. ``env_id`` None: no env with that observation exists yet (the coordinate ids
+#: come with the Safety-Gymnasium issue), so plan calls are timed on a stand-in env of the same shapes and no run is
+#: profiled. ``run``: the settings of the profiled run, in agent steps.
+CONFIGS: dict[str, dict[str, Any]] = {
+    "pendulum": dict(
+        env_id="SafePendulum-v0",
+        action_repeat=1,
+        planner=dict(horizon=15, population=256, iterations=3, n_members=5, policy_kwargs={"net_arch": [128, 128]}),
+        run=dict(total=3000, learning_starts=1000, exploration_steps=2000, train_freq=200, model_epochs=100, batch_size=256),
+    ),
+    "pointgoal1": dict(
+        env_id="SafetyPointGoal1Gymnasium-v0",
+        action_repeat=5,
+        planner=dict(horizon=8, population=128, iterations=3, n_members=5, policy_kwargs={"net_arch": [128, 128]}),
+        run=dict(total=3000, learning_starts=2000, exploration_steps=2500, train_freq=1000, model_epochs=25, batch_size=256),
+    ),
+    "pointgoal1_coordinates": dict(
+        env_id=None,
+        obs_dim=30,
+        action_dim=2,
+        episode_length=200,
+        planner=dict(horizon=10, population=256, iterations=3, n_members=5, policy_kwargs={"net_arch": [200, 200]}),
+    ),
+    "cartpole": dict(
+        env_id="SafeCartpoleSwingupSparse-v0",
+        action_repeat=8,
+        planner=dict(
+            horizon=40, population=256, iterations=3, n_members=5, cost_model="learned", policy_kwargs={"net_arch": [128, 128]}
+        ),
+        run=dict(total=1375, learning_starts=625, exploration_steps=1000, train_freq=125, model_epochs=50, batch_size=256),
+    ),
+}
+
+
+def _setup() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    import sb3_actsafe  # noqa: F401  (registers the env ids before gymnasium is used)
+
+
+def make_env(config: dict[str, Any], seed: int = 0) -> Any:
+    """The config's VecEnv: its id behind ActionRepeat, or the stand-in of the same shapes."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_actsafe.wrappers import ActionRepeat
+
+    if config["env_id"] is None:
+        return make_vec_env(_StandIn, n_envs=1, seed=seed, env_kwargs=dict(obs_dim=config["obs_dim"]))
+    wrapper = (ActionRepeat, {"k": config["action_repeat"]}) if config["action_repeat"] > 1 else (None, None)
+    return make_vec_env(config["env_id"], n_envs=1, seed=seed, wrapper_class=wrapper[0], wrapper_kwargs=wrapper[1])
+
+
+class _StandIn:
+    """A Box env of the coordinate observation's shape for timing plan calls only; made lazily (gymnasium import)."""
+
+    def __new__(cls, obs_dim: int) -> Any:
+        import gymnasium as gym
+
+        class StandIn(gym.Env):
+            observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
+            action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+            def reset(self, seed: int | None = None, options: Any = None) -> tuple[np.ndarray, dict]:
+                super().reset(seed=seed)
+                return self.np_random.normal(size=obs_dim).astype(np.float32), {}
+
+            def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+                return self.np_random.normal(size=obs_dim).astype(np.float32), 0.0, False, False, {"cost": 0.0}
+
+        return StandIn()
+
+
+def build_model(config: dict[str, Any], env: Any, **overrides: Any) -> Any:
+    from sb3_actsafe.actsafe import ActSafe
+
+    extra = {"cost_limit": 25.0, "episode_length": config["episode_length"]} if config["env_id"] is None else {}
+    return ActSafe("MlpPolicy", env, seed=0, device="cpu", **config["planner"], **extra, **overrides)
+
+
+def forward_flops_per_row(model: Any) -> int:
+    """2 · Σ in·out over the ensemble member's layers (the full layer sizes)."""
+    return int(sum(2 * w.shape[1] * w.shape[2] for w in model.policy.dynamics.weights))
+
+
+def rows_per_call(model: Any) -> int:
+    """Forward rows of one plan call at H' = H: P · H · (N + (I - 1)(N + kept) + 1)."""
+    planner = model.policy.planner
+    candidates = planner.population + (planner.iterations - 1) * (planner.population + planner.n_keep) + 1
+    return model.policy.dynamics.n_particles * planner.horizon * candidates
+
+
+def _best_rate(run: Any, flops: float, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    return flops / min(times) / 1e9
+
+
+def matmul_gflops(size: int = 1536, repeats: int = 10) -> float:
+    import torch
+
+    a, b = torch.randn(size, size), torch.randn(size, size)
+    a @ b
+    return _best_rate(lambda: a @ b, 2.0 * size**3, repeats)
+
+
+def standalone_forward_gflops(model: Any, repeats: int = 30) -> float:
+    """The member MLPs on one iteration's N rows each, with nothing else."""
+    import torch
+    import torch.nn.functional as F
+
+    dynamics = model.policy.dynamics
+    weights, biases = list(dynamics.weights), list(dynamics.biases)
+    x = torch.randn(weights[0].shape[0], model.policy.planner.population, weights[0].shape[1])
+
+    def forward() -> None:
+        with torch.no_grad():
+            h = x
+            for i, (w, b) in enumerate(zip(weights, biases, strict=True)):
+                h = torch.baddbmm(b, h, w)
+                if i < len(weights) - 1:
+                    h = F.silu(h)
+
+    forward()
+    rows = weights[0].shape[0] * x.shape[1]
+    return _best_rate(forward, rows * forward_flops_per_row(model), repeats)
+
+
+def measure_plan_calls(name: str, n_calls: int) -> dict[str, Any]:
+    """Plan calls/s of one config through ``predict``, with the reference rates of this process."""
+    import torch
+
+    import sb3_actsafe
+
+    config = CONFIGS[name]
+    env = make_env(config)
+    model = build_model(config, env)
+    obs = env.reset()
+    start_episode = np.array([True])
+    with torch.no_grad():
+        for _ in range(3):
+            model.predict(obs, episode_start=start_episode)
+        start = time.perf_counter()
+        for _ in range(n_calls):
+            model.predict(obs, episode_start=start_episode)
+        seconds = time.perf_counter() - start
+    calls_per_s = n_calls / seconds
+    plan_gflops = calls_per_s * rows_per_call(model) * forward_flops_per_row(model) / 1e9
+    matmul, forward = matmul_gflops(), standalone_forward_gflops(model)
+    env.close()
+    return {
+        "config": name,
+        "calls": n_calls,
+        "ms_per_call": 1000 * seconds / n_calls,
+        "calls_per_s": calls_per_s,
+        "plan_gflops": plan_gflops,
+        "matmul_gflops": matmul,
+        "standalone_forward_gflops": forward,
+        "plan_over_matmul": plan_gflops / matmul,
+        "forward_over_matmul": forward / matmul,
+        "plan_over_forward": plan_gflops / forward,
+        "rows_per_call": rows_per_call(model),
+        "flops_per_row": forward_flops_per_row(model),
+        "cost_path": "known" if model.uses_known_cost else "learned",
+        "code": str(Path(sb3_actsafe.__file__).resolve().parents[1]),
+    }
+
+
+class _StageTimer:
+    """Wall time spent in the wrapped methods, by stage."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+
+    def wrap(self, owner: Any, method: str, stage: str) -> None:
+        original = getattr(owner, method)
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - start
+
+        setattr(owner, method, timed)
+
+
+def profile_run(name: str) -> dict[str, Any]:
+    """A short training run of one config, its wall time split by stage, and each refit's time and hold-out NLL."""
+    from stable_baselines3.common.logger import configure
+
+    import sb3_actsafe
+
+    config = CONFIGS[name]
+    run = dict(config["run"])
+    total = run.pop("total")
+    env = make_env(config)
+    model = build_model(config, env, **run)
+    timer = _StageTimer()
+    fits: list[dict[str, float]] = []
+    fit = model.policy.dynamics.fit
+
+    def recorded_fit(*args: Any, **kwargs: Any) -> dict[str, float]:
+        start = time.perf_counter()
+        stats = fit(*args, **kwargs)
+        fits.append({"seconds": time.perf_counter() - start, **stats})
+        return stats
+
+    model.policy.dynamics.fit = recorded_fit
+    timer.wrap(model.policy, "plan", "planning")
+    timer.wrap(model, "_fit_model", "model fitting")
+    timer.wrap(model.env, "step", "env stepping")
+    timer.wrap(model.replay_buffer, "add", "replay buffer")
+    timer.wrap(model, "dump_logs", "logging")
+    with tempfile.TemporaryDirectory() as folder:
+        model.set_logger(configure(folder, ["csv"]))
+        start = time.perf_counter()
+        model.learn(total, log_interval=1)
+        wall = time.perf_counter() - start
+    stages = dict(timer.seconds)
+    stages["other"] = wall - sum(stages.values())
+    env.close()
+    return {
+        "config": name,
+        "agent_steps": total,
+        "settings": run,
+        "wall_s": wall,
+        "seconds": stages,
+        "shares": {stage: seconds / wall for stage, seconds in stages.items()},
+        "fits": fits,
+        "code": str(Path(sb3_actsafe.__file__).resolve().parents[1]),
+    }
+
+
+def _child(args: list[str], reference: str | None) -> subprocess.Popen:
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    env.pop("PYTHONPATH", None)
+    if reference is not None:
+        env["PYTHONPATH"] = reference
+    return subprocess.Popen(
+        [sys.executable, str(Path(__file__).resolve()), *args], env=env, stdout=subprocess.PIPE, text=True, cwd=ROOT
+    )
+
+
+def _collect(processes: list[subprocess.Popen]) -> list[dict[str, Any]]:
+    results = []
+    for process in processes:
+        stdout, _ = process.communicate()
+        if process.returncode != 0:
+            raise SystemExit(f"a measurement failed (exit {process.returncode}); its output:\n{stdout}")
+        results.append(json.loads(stdout.strip().splitlines()[-1]))
+    return results
+
+
+def _label(reference: str | None) -> str:
+    return "reference" if reference is not None else "current"
+
+
+def compare_plan_calls(reference: str, configs: list[str], n_calls: int, rounds: int) -> dict[str, Any]:
+    """A B A B alone, then A A and B B side by side, for each config, each measurement its own process."""
+    measurements: list[dict[str, Any]] = []
+    for name in configs:
+        for round_ in range(rounds):
+            for code in (reference, None):
+                for result in _collect([_child(["--measure", name, "--calls", str(n_calls)], code)]):
+                    measurements.append({**result, "code_label": _label(code), "beside": None, "round": round_})
+                    print(f"{name} {_label(code)} alone: {result['ms_per_call']:.1f} ms", flush=True)
+        for round_ in range(rounds):
+            for code in (reference, None):
+                pair = _collect([_child(["--measure", name, "--calls", str(n_calls)], code) for _ in range(2)])
+                for result in pair:
+                    measurements.append({**result, "code_label": _label(code), "beside": "a copy of itself", "round": round_})
+                print(f"{name} {_label(code)} side by side: {[round(r['ms_per_call'], 1) for r in pair]} ms", flush=True)
+    return {"measurements": measurements, "summary": summarize(measurements)}
+
+
+def summarize(measurements: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per config and condition, the median ms per call of each code and their ratio (reference / current)."""
+    summary: dict[str, Any] = {}
+    for name in dict.fromkeys(m["config"] for m in measurements):
+        for condition, beside in (("alone", None), ("side_by_side", "a copy of itself")):
+            rows = [m for m in measurements if m["config"] == name and m["beside"] == beside]
+            entry: dict[str, Any] = {}
+            for label in ("reference", "current"):
+                own = [m for m in rows if m["code_label"] == label]
+                if own:
+                    entry[label] = {
+                        key: float(np.median([m[key] for m in own]))
+                        for key in ("ms_per_call", "calls_per_s", "plan_gflops", "plan_over_matmul", "plan_over_forward")
+                    }
+                    entry[label]["matmul_gflops"] = float(np.median([m["matmul_gflops"] for m in own]))
+                    entry[label]["standalone_forward_gflops"] = float(np.median([m["standalone_forward_gflops"] for m in own]))
+                    entry[label]["runs"] = len(own)
+            if "reference" in entry and "current" in entry:
+                entry["speedup"] = entry["reference"]["ms_per_call"] / entry["current"]["ms_per_call"]
+            summary.setdefault(name, {})[condition] = entry
+    return summary
+
+
+def compare_profiles(reference: str, configs: list[str]) -> dict[str, Any]:
+    """The run profile of each config, reference and current code side by side (one per core)."""
+    profiles: dict[str, Any] = {}
+    for name in configs:
+        if CONFIGS[name]["env_id"] is None:
+            continue
+        results = _collect([_child(["--profile-one", name], code) for code in (reference, None)])
+        profiles[name] = {"reference": results[0], "current": results[1], "beside": "each other"}
+        print(
+            name,
+            {
+                label: {k: round(v, 3) for k, v in r["shares"].items()}
+                for label, r in profiles[name].items()
+                if label != "beside"
+            },
+        )
+    return profiles
+
+
+def _write(path: Path, data: dict[str, Any], reference: str | None) -> None:
+    sys.path.append(str(ROOT))  # after PYTHONPATH and site-packages: only for benchmarks.common
+    from benchmarks.common import environment_info
+
+    reference_commit = None
+    if reference is not None:
+        reference_commit = subprocess.run(
+            ["git", "-C", reference, "rev-parse", "HEAD"], capture_output=True, text=True, check=False
+        ).stdout.strip()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = {**data, "reference_commit": reference_commit, "environment": environment_info()}
+    path.write_text(json.dumps(data, indent=1, default=float) + "\n")
+
+
+def write_table(out: Path = OUT) -> str:
+    """``table.md`` from ``plan_calls.json`` and ``profile.json``."""
+    lines = []
+    plan_path, profile_path = out / "plan_calls.json", out / "profile.json"
+    if plan_path.exists():
+        data = json.loads(plan_path.read_text())
+        lines += [
+            f"Plan calls at 1 torch thread, reference commit `{(data['reference_commit'] or '')[:7]}` against the current "
+            f"code (`{data['environment']['git_commit'][:7]}`), each measurement its own process, alternating; the "
+            "medians of its runs. GFLOP/s of the forward inside a plan call, of a standalone forward of the same "
+            "shapes and of a 1536² matmul, all measured in the same process. Side by side: two copies of the same code "
+            "at once, one per core.",
+            "",
+            "| config | condition | reference ms/call | current ms/call | speedup | current plan GFLOP/s "
+            "| plan / matmul (ref → cur) | plan / standalone forward (ref → cur) | matmul GFLOP/s |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for name, conditions in data["summary"].items():
+            for condition, entry in conditions.items():
+                if "speedup" not in entry:
+                    continue
+                ref, cur = entry["reference"], entry["current"]
+                lines.append(
+                    f"| {name} | {condition.replace('_', ' ')} | {ref['ms_per_call']:.1f} | {cur['ms_per_call']:.1f} "
+                    f"| {entry['speedup']:.2f}× | {cur['plan_gflops']:.1f} "
+                    f"| {ref['plan_over_matmul']:.0%} → {cur['plan_over_matmul']:.0%} "
+                    f"| {ref['plan_over_forward']:.0%} → {cur['plan_over_forward']:.0%} | {cur['matmul_gflops']:.0f} |"
+                )
+    if profile_path.exists():
+        data = json.loads(profile_path.read_text())
+        stages = ["planning", "model fitting", "env stepping", "replay buffer", "logging", "other"]
+        lines += [
+            "",
+            "Where a short training run's wall time goes (reference → current code, the two runs side by side):",
+            "",
+            "| config | agent steps | wall s | " + " | ".join(stages) + " | refits | mean hold-out NLL |",
+            "|---|---|---|" + "---|" * len(stages) + "---|---|",
+        ]
+        for name, runs in data["runs"].items():
+            ref, cur = runs["reference"], runs["current"]
+            shares = " | ".join(f"{ref['shares'].get(s, 0):.0%} → {cur['shares'].get(s, 0):.0%}" for s in stages)
+            nll = [np.mean([fit["holdout_nll"] for fit in run["fits"]]) for run in (ref, cur)]
+            lines.append(
+                f"| {name} | {cur['agent_steps']} | {ref['wall_s']:.0f} → {cur['wall_s']:.0f} | {shares} "
+                f"| {len(cur['fits'])} | {nll[0]:.3f} → {nll[1]:.3f} |"
+            )
+    text = "\n".join(lines) + "\n"
+    (out / "table.md").write_text(text)
+    return text
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--measure", choices=sorted(CONFIGS), help="(internal) one config's plan calls, JSON on stdout")
+    parser.add_argument("--profile-one", choices=sorted(CONFIGS), help="(internal) one config's run profile, JSON")
+    parser.add_argument("--reference", help="the reference tree (a git worktree) to compare against")
+    parser.add_argument("--profile", action="store_true", help="profile short runs instead of timing plan calls")
+    parser.add_argument("--configs", nargs="*", default=list(CONFIGS), choices=sorted(CONFIGS))
+    parser.add_argument("--calls", type=int, default=40, help="timed plan calls per measurement")
+    parser.add_argument("--rounds", type=int, default=2, help="A B rounds per config and condition")
+    parser.add_argument("--table", action="store_true", help="write table.md from the JSON files")
+    args = parser.parse_args()
+    if args.measure or args.profile_one:
+        _setup()
+        result = measure_plan_calls(args.measure, args.calls) if args.measure else profile_run(args.profile_one)
+        print(json.dumps(result, default=float))
+        return
+    if args.table:
+        print(write_table())
+        return
+    if args.reference is None:
+        parser.error("--reference PATH (a worktree of the reference commit) is needed to compare")
+    reference = str(Path(args.reference).resolve())
+    if args.profile:
+        _write(OUT / "profile.json", {"runs": compare_profiles(reference, args.configs)}, reference)
+    else:
+        data = compare_plan_calls(reference, args.configs, args.calls, args.rounds)
+        _write(OUT / "plan_calls.json", {**data, "calls": args.calls, "rounds": args.rounds}, reference)
+    print(write_table())
+
+
+if __name__ == "__main__":
+    main()
