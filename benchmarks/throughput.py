@@ -232,8 +232,9 @@ class _StageTimer:
         setattr(owner, method, timed)
 
 
-def profile_run(name: str) -> dict[str, Any]:
-    """A short training run of one config, its wall time split by stage, and each refit's time and hold-out NLL."""
+def profile_run(name: str, agent_steps: int | None = None) -> dict[str, Any]:
+    """A short training run of one config (``agent_steps`` instead of the config's own length, if given), its wall time
+    split by stage, and each refit's time and hold-out NLL."""
     from stable_baselines3.common.logger import configure
 
     import sb3_actsafe
@@ -241,6 +242,8 @@ def profile_run(name: str) -> dict[str, Any]:
     config = CONFIGS[name]
     run = dict(config["run"])
     total = run.pop("total")
+    if agent_steps is not None:
+        total = agent_steps
     env = make_env(config)
     model = build_model(config, env, **run)
     timer = _StageTimer()
@@ -378,7 +381,8 @@ def _write(path: Path, data: dict[str, Any], reference: str | None) -> None:
 
 
 def write_table(out: Path = OUT) -> str:
-    """``table.md`` from ``plan_calls.json`` and ``profile.json``."""
+    """``headline.md`` (the plan calls) and ``table.md`` (with the run profiles) from ``plan_calls.json`` and
+    ``profile.json``."""
     lines = []
     plan_path, profile_path = out / "plan_calls.json", out / "profile.json"
     if plan_path.exists():
@@ -405,6 +409,7 @@ def write_table(out: Path = OUT) -> str:
                     f"| {ref['plan_over_matmul']:.0%} → {cur['plan_over_matmul']:.0%} "
                     f"| {ref['plan_over_forward']:.0%} → {cur['plan_over_forward']:.0%} | {cur['matmul_gflops']:.0f} |"
                 )
+    (out / "headline.md").write_text("\n".join(lines) + "\n")
     if profile_path.exists():
         data = json.loads(profile_path.read_text())
         stages = ["planning", "model fitting", "env stepping", "replay buffer", "logging", "other"]
@@ -412,17 +417,25 @@ def write_table(out: Path = OUT) -> str:
             "",
             "Where a short training run's wall time goes (reference → current code, the two runs side by side):",
             "",
-            "| config | agent steps | wall s | " + " | ".join(stages) + " | refits | mean hold-out NLL |",
+            "| config | agent steps | wall s | " + " | ".join(stages) + " | refits | median hold-out NLL of the refits |",
             "|---|---|---|" + "---|" * len(stages) + "---|---|",
         ]
         for name, runs in data["runs"].items():
             ref, cur = runs["reference"], runs["current"]
             shares = " | ".join(f"{ref['shares'].get(s, 0):.0%} → {cur['shares'].get(s, 0):.0%}" for s in stages)
-            nll = [np.mean([fit["holdout_nll"] for fit in run["fits"]]) for run in (ref, cur)]
+            nll = [np.median([fit["holdout_nll"] for fit in run["fits"]]) for run in (ref, cur)]
             lines.append(
                 f"| {name} | {cur['agent_steps']} | {ref['wall_s']:.0f} → {cur['wall_s']:.0f} | {shares} "
-                f"| {len(cur['fits'])} | {nll[0]:.3f} → {nll[1]:.3f} |"
+                f"| {len(ref['fits'])} → {len(cur['fits'])} | {nll[0]:.2f} → {nll[1]:.2f} |"
             )
+    for path in sorted(out.glob("profile_*.json")):
+        run = json.loads(path.read_text())["run"]
+        shares = ", ".join(f"{stage} {run['shares'].get(stage, 0):.0%}" for stage in stages)
+        lines += [
+            "",
+            f"`{path.name}`: one {run['agent_steps']}-step {run['config']} run of the current code alone, "
+            f"{run['wall_s']:.0f} s: {shares}; {len(run['fits'])} refits.",
+        ]
     text = "\n".join(lines) + "\n"
     (out / "table.md").write_text(text)
     return text
@@ -438,10 +451,17 @@ def main() -> None:
     parser.add_argument("--calls", type=int, default=40, help="timed plan calls per measurement")
     parser.add_argument("--rounds", type=int, default=2, help="A B rounds per config and condition")
     parser.add_argument("--table", action="store_true", help="write table.md from the JSON files")
+    parser.add_argument("--agent-steps", type=int, help="with --profile-one: the run's length instead of the config's")
+    parser.add_argument("--json-out", help="with --profile-one: also write the result (and the environment) to this file")
     args = parser.parse_args()
     if args.measure or args.profile_one:
         _setup()
-        result = measure_plan_calls(args.measure, args.calls) if args.measure else profile_run(args.profile_one)
+        if args.measure:
+            result = measure_plan_calls(args.measure, args.calls)
+        else:
+            result = profile_run(args.profile_one, args.agent_steps)
+        if args.json_out:
+            _write(Path(args.json_out), {"run": result, "command": " ".join(sys.argv)}, None)
         print(json.dumps(result, default=float))
         return
     if args.table:

@@ -97,6 +97,11 @@ SUITES: list[Suite] = [
         "python -m benchmarks.baselines_pointgoal --algo <algo> --seed <seed>` per run, then "
         "`python -m benchmarks.baselines_report",
     ),
+    Suite(
+        "throughput",
+        "ActSafe plan calls per second, against the commit before the throughput changes",
+        "python benchmarks/throughput.py --reference <worktree of c099c22>` (and `--profile` for where a run's time goes",
+    ),
 ]
 
 MARKERS = {

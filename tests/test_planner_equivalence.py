@@ -74,3 +74,49 @@ def test_executed_actions_of_a_recorded_episode_match_the_reference() -> None:
     )
     equal = np.isclose(actions, recorded["actions"].numpy(), rtol=1e-4, atol=1e-4).all(axis=-1)
     assert equal.mean() >= 0.95, f"{equal.mean():.1%} of the executed actions equal the reference's"
+
+
+def test_a_workspace_is_reused_only_for_the_same_shapes() -> None:
+    model = reference.build_ensemble("bernoulli")
+    obs, _ = reference.step_inputs()
+    generator = torch.Generator().manual_seed(9)
+    actions = 2 * torch.rand(4, obs.shape[1], reference.ACTION_DIM, generator=generator) - 1
+    workspace: dict[str, Any] = {}
+
+    def states(steps: int, rows: int = obs.shape[1]) -> torch.Tensor:
+        rollout = model.rollout(
+            obs[:, :rows],
+            actions[:steps, :rows],
+            deterministic=False,
+            generator=torch.Generator().manual_seed(1),
+            workspace=workspace,
+        )
+        return rollout.states.clone()
+
+    first = states(4)
+    buffer = workspace["inputs"]
+    assert torch.equal(states(2), first[:3]), "fewer steps reuse the buffers"
+    assert workspace["inputs"] is buffer
+    states(4, rows=3)  # other rows: new buffers
+    assert workspace["inputs"] is not buffer
+    assert torch.equal(states(4), first)
+    fresh = model.rollout(obs, actions, deterministic=False, generator=torch.Generator().manual_seed(1))
+    assert torch.equal(fresh.states, first)
+
+
+def test_the_particle_variance_is_the_population_variance() -> None:
+    from sb3_actsafe.planning.icem import _particle_variance
+
+    values = torch.randn(3, 5, 7, 4, generator=torch.Generator().manual_seed(0))
+    torch.testing.assert_close(_particle_variance(values), values.var(dim=1, correction=0))
+
+
+def test_the_throughput_benchmark_counts_the_rows_and_flops_of_a_plan_call() -> None:
+    from benchmarks import throughput
+    from sb3_actsafe.actsafe import ActSafe
+
+    model = ActSafe("MlpPolicy", "SafePendulum-v0", horizon=4, population=10, iterations=3, policy_kwargs={"net_arch": [8]})
+    # 5 particles x 4 steps x (10 + 2 x (10 + 0 kept) + 1 re-scored mean); layers (3 + 1) -> 8 -> 2 x (3 + 2)
+    assert model.policy.planner.n_keep == 0
+    assert throughput.rows_per_call(model) == 5 * 4 * 31
+    assert throughput.forward_flops_per_row(model) == 2 * (4 * 8 + 8 * 10)
