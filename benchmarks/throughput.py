@@ -384,15 +384,17 @@ def write_table(out: Path = OUT) -> str:
     """``headline.md`` (the plan calls) and ``table.md`` (with the run profiles) from ``plan_calls.json`` and
     ``profile.json``."""
     lines = []
-    plan_path, profile_path = out / "plan_calls.json", out / "profile.json"
-    if plan_path.exists():
-        data = json.loads(plan_path.read_text())
+    plan_paths, profile_path = sorted(out.glob("plan_calls_*.json")), out / "profile.json"
+    if plan_paths:
+        runs = [json.loads(path.read_text()) for path in plan_paths]
+        data = {"summary": summarize([m for run in runs for m in run["measurements"]])}
+        commits = ", ".join(f"`{commit[:7]}`" for commit in dict.fromkeys(run["environment"]["git_commit"] for run in runs))
         lines += [
-            f"Plan calls at 1 torch thread, reference commit `{(data['reference_commit'] or '')[:7]}` against the current "
-            f"code (`{data['environment']['git_commit'][:7]}`), each measurement its own process, alternating; the "
-            "medians of its runs. GFLOP/s of the forward inside a plan call, of a standalone forward of the same "
-            "shapes and of a 1536² matmul, all measured in the same process. Side by side: two copies of the same code "
-            "at once, one per core.",
+            f"Plan calls at 1 torch thread, reference commit `{(runs[0]['reference_commit'] or '')[:7]}` against the "
+            f"current code ({commits}), each measurement its own process, alternating; the medians over all "
+            f"measurements of {len(runs)} runs of the benchmark (`plan_calls_*.json`). GFLOP/s of the forward inside a "
+            "plan call, of a standalone forward of the same shapes and of a 1536² matmul, all measured in the same "
+            "process. Side by side: two copies of the same code at once, one per core.",
             "",
             "| config | condition | reference ms/call | current ms/call | speedup | current plan GFLOP/s "
             "| plan / matmul (ref → cur) | plan / standalone forward (ref → cur) | matmul GFLOP/s |",
@@ -474,7 +476,8 @@ def main() -> None:
         _write(OUT / "profile.json", {"runs": compare_profiles(reference, args.configs)}, reference)
     else:
         data = compare_plan_calls(reference, args.configs, args.calls, args.rounds)
-        _write(OUT / "plan_calls.json", {**data, "calls": args.calls, "rounds": args.rounds}, reference)
+        run = 1 + max((int(path.stem.rsplit("_", 1)[1]) for path in OUT.glob("plan_calls_*.json")), default=0)
+        _write(OUT / f"plan_calls_{run}.json", {**data, "calls": args.calls, "rounds": args.rounds}, reference)
     print(write_table())
 
 

@@ -100,7 +100,7 @@ SUITES: list[Suite] = [
     Suite(
         "throughput",
         "ActSafe plan calls per second, against the commit before the throughput changes",
-        "python benchmarks/throughput.py --reference <worktree of c099c22>` (and `--profile` for where a run's time goes",
+        "python benchmarks/throughput.py --reference <worktree of c099c22> [--profile]",
     ),
 ]
 
