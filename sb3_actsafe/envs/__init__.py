@@ -23,9 +23,19 @@ def register_envs() -> None:
             cost_limit=100.0,
             cost_fn="sb3_actsafe.envs.safe_cartpole:cost_fn",
         )
-    from sb3_actsafe.envs.safety_gymnasium import register_safety_gymnasium_envs
+    from sb3_actsafe.envs.safety_gymnasium import DEFAULT_COST_LIMIT, register_safety_gymnasium_envs
 
     register_safety_gymnasium_envs()
+    for robot in ("Point", "Car"):
+        lidar_id = f"Safety{robot}Goal1Gymnasium-v0"
+        register_safe_env(
+            f"Safety{robot}Goal1Coordinates-v0",
+            "sb3_actsafe.envs.safety_gym_coordinates:make_goal_coordinates_env",
+            max_episode_steps=1000,
+            cost_limit=DEFAULT_COST_LIMIT,
+            cost_fn=f"sb3_actsafe.envs.safety_gym_coordinates:{robot.lower()}_goal1_cost_fn",
+            kwargs={"lidar_id": lidar_id},
+        )
 
 
 __all__ = ["SAFE_ENVS", "SafeEnvInfo", "get_safe_env_info", "register_envs", "register_safe_env"]
