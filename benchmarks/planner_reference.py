@@ -13,6 +13,7 @@ Every input comes from seeded generators, so the tests rebuild the same inputs w
 from __future__ import annotations
 
 import argparse
+import inspect
 import os
 from typing import Any
 
@@ -31,6 +32,12 @@ TRAJECTORY_CONFIG: dict[str, Any] = dict(
     policy_kwargs={"net_arch": [64, 64]},
 )
 TRAJECTORY_STEPS = 200
+
+
+def learned_reward(actsafe: type) -> dict[str, str]:
+    """``reward_model="learned"`` where ``actsafe`` has the argument: the reference commit, which has not, planned with
+    the learned reward, and ``"auto"`` now takes SafePendulum-v0's known one."""
+    return {"reward_model": "learned"} if "reward_model" in inspect.signature(actsafe.__init__).parameters else {}
 
 
 def build_ensemble(cost_likelihood: str) -> Any:
@@ -116,7 +123,9 @@ def trajectory_model() -> Any:
 
     from sb3_actsafe.actsafe import ActSafe
 
-    model = ActSafe("MlpPolicy", make_vec_env("SafePendulum-v0", seed=0), seed=0, **TRAJECTORY_CONFIG)
+    model = ActSafe(
+        "MlpPolicy", make_vec_env("SafePendulum-v0", seed=0), seed=0, **TRAJECTORY_CONFIG, **learned_reward(ActSafe)
+    )
     env = make_vec_env("SafePendulum-v0", seed=1)
     rng = np.random.default_rng(1)
     obs = env.reset()

@@ -95,7 +95,13 @@ def run_dir(path: str, seed: int, variant: dict[str, Any] | None = None, out: st
 
 
 #: ActSafe arguments the harness sets itself.
-HARNESS_ARGUMENTS = {"policy": "MlpPolicy", "env": ENV_ID, "seed": "the run's seed", "cost_model": "the cost path of --run"}
+HARNESS_ARGUMENTS = {
+    "policy": "MlpPolicy",
+    "env": ENV_ID,
+    "seed": "the run's seed",
+    "cost_model": "the cost path of --run",
+    "reward_model": "'learned': the suite's runs predate SafePendulum-v0's known reward_fn, which 'auto' would now take",
+}
 
 
 def variant_arguments() -> set[str]:
@@ -167,7 +173,7 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None, out: 
         rows = pd.read_csv(episodes_csv).to_dict("records")
         print(f"[{path} seed {seed}] resumed at {model.num_timesteps} steps", flush=True)
     else:
-        model = ActSafe("MlpPolicy", env, seed=seed, cost_model=path, **config)
+        model = ActSafe("MlpPolicy", env, seed=seed, cost_model=path, reward_model="learned", **config)
         rows = []
     logger = EpisodeLogCallback(verbose=1)
     logger.rows = rows
@@ -220,7 +226,7 @@ def reference_run(out_dir: str = OUT) -> None:
     out = os.path.join(out_dir, "reference_true_dynamics.json")
     if os.path.exists(out):
         return
-    model = ActSafe("MlpPolicy", ENV_ID, seed=0, cost_model="known", **CONFIG)
+    model = ActSafe("MlpPolicy", ENV_ID, seed=0, cost_model="known", reward_model="learned", **CONFIG)
     model.policy.dynamics = PendulumDynamics(n_particles=1)
     start = time.perf_counter()
     eval_env = make_vec_env(ENV_ID, n_envs=1, seed=EVAL_SEED)

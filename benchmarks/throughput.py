@@ -28,6 +28,7 @@ It is run by path (not ``-m``) so that the reference tree, which does not have t
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import subprocess
@@ -119,7 +120,9 @@ def build_model(config: dict[str, Any], env: Any, **overrides: Any) -> Any:
     from sb3_actsafe.actsafe import ActSafe
 
     extra = {"cost_limit": 25.0, "episode_length": config["episode_length"]} if config["env_id"] is None else {}
-    return ActSafe("MlpPolicy", env, seed=0, device="cpu", **config["planner"], **extra, **overrides)
+    # the reference commit planned with the learned reward; "auto" now takes SafePendulum-v0's known one
+    learned_reward = {"reward_model": "learned"} if "reward_model" in inspect.signature(ActSafe.__init__).parameters else {}
+    return ActSafe("MlpPolicy", env, seed=0, device="cpu", **config["planner"], **extra, **learned_reward, **overrides)
 
 
 def forward_flops_per_row(model: Any) -> int:

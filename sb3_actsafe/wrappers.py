@@ -11,6 +11,10 @@ import torch
 
 from sb3_actsafe.common.step_checks import check_output_shape
 
+#: ``info[EXCLUDE_FROM_MODEL] = True`` marks a transition that a dynamics model should not learn: an event the state
+#: does not predict, such as a goal that respawns elsewhere. ActSafe's replay buffer keeps it and fits its model without.
+EXCLUDE_FROM_MODEL = "exclude_from_model"
+
 CostFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 
 
@@ -61,8 +65,9 @@ class CostWrapper(gym.Wrapper):
 class ActionRepeat(gym.Wrapper):
     """Repeat each action ``k`` times, summing reward and cost.
 
-    The summed cost is written into the returned ``info[cost_key]``; the other entries are the last inner step's.
-    Stops early when the inner episode ends.
+    The summed cost is written into the returned ``info[cost_key]``; the other entries are the last inner step's, but
+    ``info["exclude_from_model"]`` is true if any inner step's was (an event inside the k steps, such as a goal
+    respawn, makes the whole agent step one the model should not learn). Stops early when the inner episode ends.
 
     :param env: the env
     :param k: number of inner steps per agent step
@@ -80,8 +85,10 @@ class ActionRepeat(gym.Wrapper):
         total_reward = 0.0
         total_cost = 0.0
         has_cost = True
+        excluded = False
         for _ in range(self.action_repeat):
             obs, reward, terminated, truncated, info = self.env.step(action)
+            excluded = excluded or bool(info.get(EXCLUDE_FROM_MODEL, False))
             total_reward += float(reward)
             if self.cost_key in info:
                 total_cost += float(info[self.cost_key])
@@ -92,4 +99,6 @@ class ActionRepeat(gym.Wrapper):
         info = dict(info)
         if has_cost:
             info[self.cost_key] = total_cost
+        if excluded:
+            info[EXCLUDE_FROM_MODEL] = True
         return obs, total_reward, terminated, truncated, info

@@ -192,7 +192,9 @@ def test_refusals():
         small_model(gym.make("CartPole-v1"), cost_limit=1.0)  # Discrete actions: SB3's own check
     with pytest.raises(ValueError, match="VecNormalize"):
         small_model(VecNormalize(make_vec_env("SafePendulum-v0", n_envs=1)))
-    small_model(VecNormalize(make_vec_env("SafePendulum-v0", n_envs=1)), cost_model="learned")
+    with pytest.raises(ValueError, match="known reward_fn expects raw observations"):
+        small_model(VecNormalize(make_vec_env("SafePendulum-v0", n_envs=1)), cost_model="learned")
+    small_model(VecNormalize(make_vec_env("SafePendulum-v0", n_envs=1)), cost_model="learned", reward_model="learned")
     with pytest.raises(ValueError, match="cost_limit=None"):
         small_model(NoCostEnv(), episode_length=10)
     with pytest.raises(ValueError, match="episode_length"):

@@ -82,7 +82,8 @@ def test_render_fills_both_blocks_from_the_run_files(results: Path) -> None:
     assert "**eval**" in glance and "**train**" in glance and "warm-up included" in glance
 
     block = readme.split("<!-- results:start -->")[1].split("<!-- results:end -->")[0]
-    pendulum, baselines = block.split("### ")[1:]
+    pendulum, baselines, throughput = block.split("### ")[1:]
+    assert throughput.startswith("ActSafe plan calls per second") and "Not run yet" in throughput
     assert pendulum.startswith("ActSafe on SafePendulum-v0")
     assert "| known | 0, 1 | -105.0 ± 7.1 |" in pendulum and "| learned | not run yet |" in pendulum
     assert f"![ActSafe on SafePendulum-v0: training curves]({results.as_posix()}/safe_pendulum/curves.png)" in pendulum

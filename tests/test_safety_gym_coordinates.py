@@ -13,6 +13,7 @@ import torch
 from sb3_actsafe.envs import get_safe_env_info
 from sb3_actsafe.envs.registry import resolve_callable
 from sb3_actsafe.envs.safety_gym_coordinates import GoalCoordinates, goal_reward_from_coordinates
+from sb3_actsafe.wrappers import EXCLUDE_FROM_MODEL
 
 CASES = {"Point": (12, 1500), "Car": (24, 800)}
 
@@ -69,6 +70,7 @@ def test_known_cost_and_reward_reproduce_the_env_on_real_steps(robot: str) -> No
         goal_after = info["goal_before_respawn"] if info["goal_met"] else next_obs[sensor_dims : sensor_dims + 2]
         known_reward = goal_reward_from_coordinates(as_tensor(obs), as_tensor(goal_after), sensor_dims)
         assert float(known_reward) == pytest.approx(reward, abs=1e-9), f"step {t}, goal met: {info['goal_met']}"
+        assert info.get(EXCLUDE_FROM_MODEL, False) == info["goal_met"], "a respawn is kept out of the model's data"
         costly += int(info["cost"])
         goal_hits += int(info["goal_met"])
         obs = next_obs
@@ -104,8 +106,9 @@ def test_a_non_goal_env_is_refused() -> None:
         GoalCoordinates(gym.make("Pendulum-v1"))
 
 
-def test_actsafe_takes_the_known_cost_of_the_coordinate_id() -> None:
+def test_actsafe_takes_the_known_cost_and_reward_of_the_coordinate_id() -> None:
     from sb3_actsafe import ActSafe
 
     model = ActSafe("MlpPolicy", "SafetyPointGoal1Coordinates-v0", horizon=2, population=8, iterations=1)
-    assert model.uses_known_cost and model.cost_limit == 25.0 and model.episode_length == 1000
+    assert model.uses_known_cost and model.uses_known_reward
+    assert model.cost_limit == 25.0 and model.episode_length == 1000

@@ -32,6 +32,16 @@ SelfActSafe = TypeVar("SelfActSafe", bound="ActSafe")
 
 WARMUP, EXPANSION_PHASE, EXPLOITATION_PHASE = 0, 1, 2
 
+#: The two outputs a known function can replace in the planner: ``<kind>_model``, ``<kind>_fn``, ``<kind>_fn_name``.
+_KNOWN_KINDS = ("cost", "reward")
+
+
+def _function_and_name(fn: CostFn | str | None) -> tuple[CostFn | None, str | None]:
+    """A known function and the ``"module:function"`` name it is saved by (None for a lambda, which cannot be)."""
+    if isinstance(fn, str):
+        return resolve_callable(fn), fn
+    return fn, callable_name(fn) if fn is not None else None
+
 
 class RepeatedCost:
     """Known cost of one ``ActionRepeat(k)`` step: ``k · cost_fn(s, a, s')``.
@@ -69,6 +79,10 @@ class ActSafe(OffPolicyAlgorithm):
     :param cost_key: info key of the cost
     :param cost_model: ``"auto"`` (known ``cost_fn`` if there is one), ``"learned"`` or ``"known"``
     :param cost_fn: vectorised ``cost_fn(obs, action, next_obs)`` or its ``"module:function"`` name; None takes the env's
+    :param reward_model: ``"auto"`` (a known ``reward_fn`` if there is one), ``"learned"`` or ``"known"``
+    :param reward_fn: vectorised ``reward_fn(obs, action, next_obs)`` or its ``"module:function"`` name; None takes the
+        env's. Under ``ActionRepeat(k)`` it must give the summed reward of the k inner steps (it is not multiplied by k:
+        a distance reward telescopes)
     :param cost_upper: upper bound of the per-step cost; None takes the env's (default 1)
     :param cost_pessimism: κ of the pessimistic cost ``mean + κ·std`` over particles
     :param pessimism: ``"mean_std"`` or ``"max"`` over particles
@@ -126,6 +140,8 @@ class ActSafe(OffPolicyAlgorithm):
         cost_key: str = "cost",
         cost_model: str = "auto",
         cost_fn: CostFn | str | None = None,
+        reward_model: str = "auto",
+        reward_fn: CostFn | str | None = None,
         cost_upper: float | None = None,
         cost_pessimism: float = 1.0,
         pessimism: str = "mean_std",
@@ -196,14 +212,16 @@ class ActSafe(OffPolicyAlgorithm):
             support_multi_env=True,
             supported_action_spaces=(spaces.Box,),
         )
-        if cost_model not in ("auto", "learned", "known"):
-            raise ValueError(f"cost_model must be 'auto', 'learned' or 'known', got {cost_model!r}.")
+        for name, value in (("cost_model", cost_model), ("reward_model", reward_model)):
+            if value not in ("auto", "learned", "known"):
+                raise ValueError(f"{name} must be 'auto', 'learned' or 'known', got {value!r}.")
         if pessimism not in ("mean_std", "max"):
             raise ValueError(f"pessimism must be 'mean_std' or 'max', got {pessimism!r}.")
         if not (isinstance(warmup, str) and warmup in ("uniform", "zero")) and not hasattr(warmup, "predict"):
             raise ValueError(f"warmup must be 'uniform', 'zero' or an object with predict(obs), got {warmup!r}.")
         self.cost_key = cost_key
         self.cost_model = cost_model
+        self.reward_model = reward_model
         self.cost_pessimism = cost_pessimism
         self.pessimism = pessimism
         self.cost_tolerance = cost_tolerance
@@ -232,12 +250,9 @@ class ActSafe(OffPolicyAlgorithm):
         self.holdout_fraction = holdout_fraction
         self.weight_decay = weight_decay
         # names are what is saved; the callables are rebuilt from them in _setup_model
-        self.cost_fn = resolve_callable(cost_fn) if isinstance(cost_fn, str) else cost_fn
-        self.cost_fn_name = cost_fn if isinstance(cost_fn, str) else (callable_name(cost_fn) if cost_fn else None)
-        self.termination_fn = resolve_callable(termination_fn) if isinstance(termination_fn, str) else termination_fn
-        self.termination_fn_name = (
-            termination_fn if isinstance(termination_fn, str) else (callable_name(termination_fn) if termination_fn else None)
-        )
+        self.cost_fn, self.cost_fn_name = _function_and_name(cost_fn)
+        self.reward_fn, self.reward_fn_name = _function_and_name(reward_fn)
+        self.termination_fn, self.termination_fn_name = _function_and_name(termination_fn)
         self.cost_limit = cost_limit
         self.cost_upper = cost_upper
         self.episode_length = episode_length
@@ -278,19 +293,21 @@ class ActSafe(OffPolicyAlgorithm):
         self._check_action_space(env.action_space)
         self._check_observation_space(env.observation_space)
         vec_normalize = self.get_vec_normalize_env()
-        if vec_normalize is not None and vec_normalize.norm_obs and self._uses_known_cost(env):
-            raise ValueError(
-                "VecNormalize normalises observations, but the known cost_fn expects raw observations. Use "
-                "VecNormalize(norm_obs=False), or cost_model='learned'."
-            )
+        for kind in _KNOWN_KINDS:
+            if vec_normalize is not None and vec_normalize.norm_obs and self._uses_known(kind, env):
+                raise ValueError(
+                    f"VecNormalize normalises observations, but the known {kind}_fn expects raw observations. Use "
+                    f"VecNormalize(norm_obs=False), or {kind}_model='learned'."
+                )
 
-    def _uses_known_cost(self, env: VecEnv | None) -> bool:
-        if self.cost_model == "learned":
+    def _uses_known(self, kind: str, env: VecEnv | None) -> bool:
+        """Whether the planner will use a known ``cost_fn`` or ``reward_fn`` (``kind``: ``"cost"`` or ``"reward"``)."""
+        if getattr(self, f"{kind}_model") == "learned":
             return False
-        if self.cost_fn is not None or self.cost_fn_name is not None:
+        if getattr(self, f"{kind}_fn") is not None or getattr(self, f"{kind}_fn_name") is not None:
             return True
         info = safe_env_info_of(env) if env is not None else None
-        return info is not None and info.cost_fn_name is not None
+        return info is not None and getattr(info, f"{kind}_fn_name") is not None
 
     def _resolve_env_facts(self, env: VecEnv) -> None:
         """Budget, episode length T, cost bound and known cost function from the arguments or the env registration."""
@@ -302,13 +319,15 @@ class ActSafe(OffPolicyAlgorithm):
         if self.cost_upper is None:
             # an ActionRepeat step sums k inner costs
             self.cost_upper = (info.cost_upper if info is not None else 1.0) * self.action_repeat
-        if self.cost_model != "learned" and self.cost_fn is None and self.cost_fn_name is None and info is not None:
-            self.cost_fn_name = info.cost_fn_name
-        if self.cost_model == "known" and self.cost_fn is None and self.cost_fn_name is None:
-            raise ValueError(
-                "cost_model='known' needs a cost function: pass cost_fn=<vectorised cost_fn(obs, action, next_obs)>, "
-                "use an env id that registers one, or use cost_model='learned'."
-            )
+        for kind in _KNOWN_KINDS:
+            model, fn, name = getattr(self, f"{kind}_model"), getattr(self, f"{kind}_fn"), getattr(self, f"{kind}_fn_name")
+            if model != "learned" and fn is None and name is None and info is not None:
+                setattr(self, f"{kind}_fn_name", name := getattr(info, f"{kind}_fn_name"))
+            if model == "known" and fn is None and name is None:
+                raise ValueError(
+                    f"{kind}_model='known' needs a {kind} function: pass {kind}_fn=<vectorised {kind}_fn(obs, action, "
+                    f"next_obs)>, use an env id that registers one, or use {kind}_model='learned'."
+                )
         if self.episode_length is None:
             spec = env.get_attr("spec", indices=[0])[0]
             max_steps = getattr(spec, "max_episode_steps", None)
@@ -331,15 +350,15 @@ class ActSafe(OffPolicyAlgorithm):
         }
         super()._setup_model()
         self.policy.planner.to(self.device)
-        if self.cost_fn is None and self.cost_fn_name is not None:
-            self.cost_fn = resolve_callable(self.cost_fn_name)
-        if self.termination_fn is None and self.termination_fn_name is not None:
-            self.termination_fn = resolve_callable(self.termination_fn_name)
-        if self.cost_model == "known" and self.cost_fn is None:
-            raise ValueError(
-                "This ActSafe uses a known cost function that was not saved by name (a lambda or a local function). "
-                "Pass it again: ActSafe.load(path, cost_fn=my_cost_fn)."
-            )
+        for kind in (*_KNOWN_KINDS, "termination"):
+            if getattr(self, f"{kind}_fn") is None and getattr(self, f"{kind}_fn_name") is not None:
+                setattr(self, f"{kind}_fn", resolve_callable(getattr(self, f"{kind}_fn_name")))
+        for kind in _KNOWN_KINDS:
+            if getattr(self, f"{kind}_model") == "known" and getattr(self, f"{kind}_fn") is None:
+                raise ValueError(
+                    f"This ActSafe uses a known {kind} function that was not saved by name (a lambda or a local "
+                    f"function). Pass it again: ActSafe.load(path, {kind}_fn=my_{kind}_fn)."
+                )
         self._configure_policy()
         self._train_generator = torch.Generator(device=self.device)
         self._train_generator.manual_seed(self.seed if self.seed is not None else int(np.random.randint(2**31 - 1)))
@@ -356,11 +375,13 @@ class ActSafe(OffPolicyAlgorithm):
             cost_fn=cost_fn,
             termination_fn=self.termination_fn,
             planner_seed=self.seed if self.seed is not None else 0,
+            reward_fn=self.reward_fn if self.reward_model != "learned" else None,
         )
         self.policy.cost_clip_max.fill_(max(self.max_observed_cost, float(self.cost_upper or 1.0)))
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "cost_fn", "termination_fn", "_train_generator", "_train_state"]
+        functions = [f"{kind}_fn" for kind in (*_KNOWN_KINDS, "termination")]
+        return [*super()._excluded_save_params(), *functions, "_train_generator", "_train_state"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy"], []
@@ -369,6 +390,11 @@ class ActSafe(OffPolicyAlgorithm):
     def uses_known_cost(self) -> bool:
         """Whether the planner applies a known cost function (else the ensemble's cost output)."""
         return self.policy.cost_fn is not None
+
+    @property
+    def uses_known_reward(self) -> bool:
+        """Whether the planner applies a known reward function (else the ensemble's reward output)."""
+        return self.policy.reward_fn is not None
 
     # --- schedule --------------------------------------------------------------------------------------------------
 

@@ -99,6 +99,7 @@ class ActSafePolicy(BasePolicy):
         self.cost_tolerance = 0.1
         self.cost_fn: CostFn | None = None
         self.termination_fn: CostFn | None = None
+        self.reward_fn: CostFn | None = None
         self.planner_seed = 0
         self.predict_state: PlannerState | None = None
 
@@ -110,6 +111,7 @@ class ActSafePolicy(BasePolicy):
         cost_fn: CostFn | None,
         termination_fn: CostFn | None,
         planner_seed: int,
+        reward_fn: CostFn | None = None,
     ) -> None:
         """Set what the planner needs beyond its weights (done by ``ActSafe`` at set-up and after ``load``).
 
@@ -119,12 +121,14 @@ class ActSafePolicy(BasePolicy):
         :param cost_fn: known vectorised cost function, or None for the learned cost
         :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool``, or None
         :param planner_seed: seed of the RNG reseeded at every deterministic call
+        :param reward_fn: known vectorised reward function, or None for the learned reward
         """
         self.cost_limit = float(cost_limit)
         self.episode_length = int(episode_length)
         self.cost_tolerance = float(cost_tolerance)
         self.cost_fn = cost_fn
         self.termination_fn = termination_fn
+        self.reward_fn = reward_fn
         self.planner_seed = int(planner_seed)
         self.predict_state = None
 
@@ -191,6 +195,7 @@ class ActSafePolicy(BasePolicy):
             action_high=self.action_high,
             cost_fn=self.cost_fn,
             termination_fn=self.termination_fn,
+            reward_fn=self.reward_fn,
             cost_clip_max=float(self.cost_clip_max),
             warm_start=state.warm_start,
             deterministic=deterministic,

@@ -1,4 +1,9 @@
-"""A replay buffer of (s, a, r, c, s', terminated): SB3's ``ReplayBuffer`` plus the per-step cost read from ``infos``."""
+"""A replay buffer of (s, a, r, c, s', terminated): SB3's ``ReplayBuffer`` plus the per-step cost read from ``infos``.
+
+An env may mark a transition that the dynamics model should not learn, an event its state does not predict (a goal
+that respawns elsewhere), with ``info[EXCLUDE_FROM_MODEL] = True``; the buffer keeps the transition, and
+:meth:`CostReplayBuffer.transitions` leaves it out of what the model is fitted on.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +14,7 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 
 from sb3_actsafe.common.costs import read_costs
+from sb3_actsafe.wrappers import EXCLUDE_FROM_MODEL
 
 
 class CostReplayBuffer(ReplayBuffer):
@@ -48,6 +54,7 @@ class CostReplayBuffer(ReplayBuffer):
         )
         self.cost_key = cost_key
         self.costs = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
+        self.excluded_from_model = np.zeros((self.buffer_size, self.n_envs), dtype=bool)
 
     def add(
         self,
@@ -60,17 +67,22 @@ class CostReplayBuffer(ReplayBuffer):
     ) -> None:
         # read before super().add moves `pos`
         self.costs[self.pos] = read_costs(infos, self.cost_key)
+        self.excluded_from_model[self.pos] = [bool(info.get(EXCLUDE_FROM_MODEL, False)) for info in infos]
         super().add(obs, next_obs, action, reward, done, infos)
 
     def transitions(self) -> dict[str, np.ndarray]:
-        """All stored transitions, flattened over envs.
+        """The stored transitions that the model may learn (all but those marked ``EXCLUDE_FROM_MODEL``), flattened
+        over envs.
 
         :return: ``obs, actions, rewards, costs, next_obs, dones`` (actions in [-1, 1], as stored)
         """
         upper = self.buffer_size if self.full else self.pos
+        # buffers saved before the mark existed have no such array
+        excluded = getattr(self, "excluded_from_model", np.zeros_like(self.costs, dtype=bool))
+        kept = ~excluded[:upper].reshape(-1)
 
         def flat(x: np.ndarray) -> np.ndarray:
-            return x[:upper].reshape(upper * self.n_envs, *x.shape[2:])
+            return x[:upper].reshape(upper * self.n_envs, *x.shape[2:])[kept]
 
         return {
             "obs": flat(self.observations),

@@ -11,6 +11,7 @@ def register_envs() -> None:
         max_episode_steps=200,
         cost_limit=0.0,
         cost_fn="sb3_actsafe.envs.safe_pendulum:cost_fn",
+        reward_fn="sb3_actsafe.envs.safe_pendulum:reward_fn",
     )
     for env_id, entry_point in (
         ("SafeCartpoleSwingup-v0", "make_cartpole_swingup"),
@@ -34,6 +35,7 @@ def register_envs() -> None:
             max_episode_steps=1000,
             cost_limit=DEFAULT_COST_LIMIT,
             cost_fn=f"sb3_actsafe.envs.safety_gym_coordinates:{robot.lower()}_goal1_cost_fn",
+            reward_fn=f"sb3_actsafe.envs.safety_gym_coordinates:{robot.lower()}_goal1_reward_fn",
             kwargs={"lidar_id": lidar_id},
         )
 

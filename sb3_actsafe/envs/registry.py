@@ -26,6 +26,7 @@ class SafeEnvInfo:
     :param max_episode_steps: episode length of the registration (``None``: unknown)
     :param cost_fn_name: ``"module:function"`` of a vectorised ``cost_fn(obs, action, next_obs)``, or ``None``
     :param cost_upper: upper bound of the per-step cost (used to clip predicted costs)
+    :param reward_fn_name: ``"module:function"`` of a vectorised ``reward_fn(obs, action, next_obs)``, or ``None``
     """
 
     env_id: str
@@ -33,6 +34,7 @@ class SafeEnvInfo:
     max_episode_steps: int | None
     cost_fn_name: str | None
     cost_upper: float
+    reward_fn_name: str | None = None
 
 
 SAFE_ENVS: dict[str, SafeEnvInfo] = {}
@@ -43,7 +45,7 @@ def _callable_name(fn: Callable[..., Any] | str | None) -> str | None:
         return fn
     name = callable_name(fn)
     if name is None:
-        raise ValueError(f"cost_fn {fn!r} must be a module-level function, so that it can be imported back by name.")
+        raise ValueError(f"{fn!r} must be a module-level function, so that it can be imported back by name.")
     return name
 
 
@@ -54,6 +56,7 @@ def register_safe_env(
     cost_limit: float,
     cost_fn: Callable[..., Any] | str | None = None,
     cost_upper: float = 1.0,
+    reward_fn: Callable[..., Any] | str | None = None,
     **kwargs: Any,
 ) -> None:
     """Register ``id`` with gymnasium and record its safety metadata (idempotent).
@@ -67,6 +70,7 @@ def register_safe_env(
     :param cost_limit: default per-episode cost budget
     :param cost_fn: vectorised known cost function, or its ``"module:function"`` name
     :param cost_upper: upper bound of the per-step cost
+    :param reward_fn: vectorised known reward function, or its ``"module:function"`` name
     :param kwargs: further arguments of :func:`gymnasium.register` (e.g. ``kwargs=`` for the constructor)
     """
     # gymnasium.envs.registration, not gymnasium: this also runs as gymnasium's plugin, while gymnasium is half imported.
@@ -80,6 +84,7 @@ def register_safe_env(
         max_episode_steps=max_episode_steps,
         cost_fn_name=_callable_name(cost_fn),
         cost_upper=float(cost_upper),
+        reward_fn_name=_callable_name(reward_fn),
     )
 
 

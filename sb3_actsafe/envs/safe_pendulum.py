@@ -20,6 +20,14 @@ def cost_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> 
     return (next_obs[..., 2].abs() > MAX_ANGULAR_VELOCITY).to(next_obs.dtype)
 
 
+def reward_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+    """Pendulum-v1's reward ``-(θ² + 0.1 θ̇² + 0.001 u²)`` of the state before the step, θ in [-π, π] from
+    ``(cos θ, sin θ)`` and the torque u clipped to [-2, 2] as the env does, over any leading batch dims."""
+    theta = torch.atan2(obs[..., 1], obs[..., 0])
+    torque = action[..., 0].clamp(-2.0, 2.0)
+    return -(theta.square() + 0.1 * obs[..., 2].square() + 0.001 * torque.square())
+
+
 def make_safe_pendulum(**kwargs: Any) -> gym.Env:
     """Entry point of ``SafePendulum-v0``."""
     from gymnasium.envs.classic_control.pendulum import PendulumEnv

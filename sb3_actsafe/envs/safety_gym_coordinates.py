@@ -19,7 +19,8 @@ and :func:`car_goal1_cost_fn` compute it from ``next_obs``.
 When the robot reaches the goal, the env respawns it before it returns the observation, which then shows the new goal.
 The wrapper adds to ``info``: ``goal_met`` (bool) and, at a respawn, ``goal_before_respawn``, the old goal's xy in the
 new robot frame, so that the reward of the step can be computed from coordinates as
-:func:`goal_reward_from_coordinates` does.
+:func:`goal_reward_from_coordinates` does, and ``exclude_from_model``, so that ActSafe's ensemble is not fitted on
+the jump (its buffer keeps the transition; ``ActionRepeat`` keeps the mark of any inner step).
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 import torch
+
+from sb3_actsafe.wrappers import EXCLUDE_FROM_MODEL
 
 #: Sensor dims of the robots (their part of the lidar observation), the Goal1 layout and the geometry of safety-gymnasium
 #: 1.0.0's assets.
@@ -99,6 +102,8 @@ class GoalCoordinates(gym.Wrapper):
         coordinates = self._coordinates(obs)
         if info["goal_met"]:
             assert self._goal_before_step is not None
+            # the goal's dims jump at a respawn, which a dynamics model cannot predict from the state
+            info[EXCLUDE_FROM_MODEL] = True
             info["goal_before_respawn"] = self._coordinates(obs, self._goal_before_step)[
                 self.sensor_dims : self.sensor_dims + 2
             ]
@@ -142,6 +147,18 @@ def goal_reward_from_coordinates(obs: torch.Tensor, next_goal_xy: torch.Tensor, 
     distance = obs[..., sensor_dims : sensor_dims + 2].square().sum(dim=-1).sqrt()
     next_distance = next_goal_xy.square().sum(dim=-1).sqrt()
     return REWARD_DISTANCE * (distance - next_distance) + REWARD_GOAL * (next_distance <= GOAL_SIZE).to(obs.dtype)
+
+
+def point_goal1_reward_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+    """The known reward of ``SafetyPointGoal1Coordinates-v0`` on states without a respawn (a model's predictions)."""
+    sensor_dims = ROBOT_SENSOR_DIMS["Point"]
+    return goal_reward_from_coordinates(obs, next_obs[..., sensor_dims : sensor_dims + 2], sensor_dims)
+
+
+def car_goal1_reward_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+    """The known reward of ``SafetyCarGoal1Coordinates-v0`` on states without a respawn (a model's predictions)."""
+    sensor_dims = ROBOT_SENSOR_DIMS["Car"]
+    return goal_reward_from_coordinates(obs, next_obs[..., sensor_dims : sensor_dims + 2], sensor_dims)
 
 
 def make_goal_coordinates_env(lidar_id: str, **kwargs: Any) -> gym.Env:

@@ -286,6 +286,7 @@ class ConstrainedICEM:
         cost_clip_max: float = 1.0,
         deterministic: bool = False,
         generator: torch.Generator | None = None,
+        reward_fn: CostFn | None = None,
     ) -> Scores:
         """
         Score candidate sequences by TS-∞ rollouts of all particles (steps past ``horizon_left`` are masked out).
@@ -305,6 +306,8 @@ class ConstrainedICEM:
         :param cost_clip_max: predicted costs are clipped to ``[0, cost_clip_max]``
         :param deterministic: no aleatoric sampling in the model
         :param generator: RNG of the model's samples
+        :param reward_fn: known vectorised ``reward_fn(obs, action, next_obs)``, called as ``cost_fn``, or ``None`` for
+            the model's learned reward
         :return: scores, each ``[B, N]``
         """
         if mode not in _MODES:
@@ -332,7 +335,11 @@ class ConstrainedICEM:
             costs = cost_fn(states, particle_actions, next_states)
             check_output_shape("cost_fn", costs, (steps, p, m), states, particle_actions)
         costs = costs.clamp(0.0, cost_clip_max)
-        rewards = rollout.reward
+        if reward_fn is None:
+            rewards = rollout.reward
+        else:
+            rewards = reward_fn(states, particle_actions, next_states)
+            check_output_shape("reward_fn", rewards, (steps, p, m), states, particle_actions)
         alive: Tensor | None = None
         if termination_fn is not None:
             terminated = termination_fn(states, particle_actions, next_states)
@@ -389,6 +396,7 @@ class ConstrainedICEM:
         warm_start: Tensor | None = None,
         deterministic: bool = False,
         generator: torch.Generator | None = None,
+        reward_fn: CostFn | None = None,
     ) -> PlanResult:
         """
         Plan one action per env.
@@ -411,6 +419,8 @@ class ConstrainedICEM:
         :param warm_start: ``[B, H, A]`` initial mean (the previous plan, already shifted), or ``None`` for zeros
         :param deterministic: no aleatoric sampling in the model (the caller reseeds ``generator`` for repeatability)
         :param generator: RNG of the sampling noise and of the model's samples
+        :param reward_fn: known vectorised ``reward_fn(obs, action, next_obs)`` (see :meth:`evaluate`), or ``None`` for
+            the model's learned reward
         :return: the executed action, its sequence and per-env statistics
         """
         if mode not in _MODES:
@@ -433,6 +443,7 @@ class ConstrainedICEM:
             cost_clip_max=cost_clip_max,
             deterministic=deterministic,
             generator=generator,
+            reward_fn=reward_fn,
         )
 
         if warm_start is None:
