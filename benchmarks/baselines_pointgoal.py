@@ -178,9 +178,9 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
-def make_env(seed: int, n_envs: int = 1) -> VecEnv:
+def make_env(seed: int, n_envs: int = 1, env_id: str = ENV_ID) -> VecEnv:
     """The training env: Monitor-wrapped, observations normalised (rewards and costs not)."""
-    return VecNormalize(make_vec_env(ENV_ID, n_envs=n_envs, seed=seed), norm_obs=True, norm_reward=False)
+    return VecNormalize(make_vec_env(env_id, n_envs=n_envs, seed=seed), norm_obs=True, norm_reward=False)
 
 
 def load_with_fresh_rollout(folder: Path, algo_class: type, seed: int, n_steps: int | None = None) -> Any:
@@ -311,9 +311,9 @@ def training_statistics(episodes: Path, total_steps: int, last_fraction: float =
     return statistics
 
 
-def evaluate(model: Any, train_env: VecNormalize | None, n_episodes: int) -> dict[str, Any]:
+def evaluate(model: Any, train_env: VecNormalize | None, n_episodes: int, env_id: str = ENV_ID) -> dict[str, Any]:
     """Deterministic cost-aware evaluation on fixed seeds, observations normalised with the training statistics."""
-    env = make_vec_env(ENV_ID, n_envs=1, seed=EVAL_SEED)
+    env = make_vec_env(env_id, n_envs=1, seed=EVAL_SEED)
     if train_env is not None:
         eval_env = VecNormalize(env, training=False, norm_obs=True, norm_reward=False)
         eval_env.obs_rms = train_env.obs_rms
@@ -339,7 +339,8 @@ def evaluate(model: Any, train_env: VecNormalize | None, n_episodes: int) -> dic
 def _command(args: argparse.Namespace) -> str:
     """The harness command of a run, without the smoke-test options."""
     variant = "".join(f" --variant {item}" for item in args.variant)
-    return f"python -m benchmarks.baselines_pointgoal --algo {args.algo} --seed <seed>{variant}"
+    env = f" --env {args.env}" if args.env != ENV_ID else ""
+    return f"python -m benchmarks.baselines_pointgoal --algo {args.algo}{env} --seed <seed>{variant}"
 
 
 def train(args: argparse.Namespace) -> dict[str, Any]:
@@ -366,6 +367,9 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         )
     # as it reads back from JSON, so that it compares equal to the saved one
     config = json.loads(json.dumps({"algo": args.algo, "seed": args.seed, "hyperparameters": kwargs}, default=float))
+    if args.env != ENV_ID:
+        # the suite's own runs, written before --env existed, have no env_id in config.json
+        config["env_id"] = args.env
     if run.config.exists():
         saved = json.loads(run.config.read_text())
         if saved != config:
@@ -380,7 +384,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     run.root.mkdir(parents=True, exist_ok=True)
     if not run.config.exists():
         _write_json(run.config, config)
-    env = make_env(args.seed)
+    env = make_env(args.seed, env_id=args.env)
 
     wall_before, resumes = 0.0, 0
     if run.state.exists():
@@ -409,13 +413,14 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     tracker = model.cost_tracker
     summary = {
         "benchmark": "baselines_pointgoal",
-        "env_id": ENV_ID,
+        "env_id": args.env,
         "cost_limit": COST_LIMIT,
+        "warmup_env_steps": 0,
         "algo": args.algo,
         "seed": args.seed,
         "total_steps": int(model.num_timesteps),
         "hyperparameters": {k: v for k, v in kwargs.items()},
-        "final_evaluation": evaluate(model, model.get_vec_normalize_env(), args.eval_episodes),
+        "final_evaluation": evaluate(model, model.get_vec_normalize_env(), args.eval_episodes, args.env),
         "training": training_statistics(run.episodes, args.total_steps),
         "safety": {
             "cumulative_cost": tracker.cumulative_cost if tracker else None,
@@ -455,9 +460,9 @@ class _ConstantPolicy:
 
 def reference(args: argparse.Namespace) -> dict[str, Any]:
     """Random-policy and zero-action return and cost, with the cost-aware evaluation."""
-    results: dict[str, Any] = {"env_id": ENV_ID, "cost_limit": COST_LIMIT}
+    results: dict[str, Any] = {"env_id": args.env, "cost_limit": COST_LIMIT}
     for kind in ("random", "zero"):
-        env = make_vec_env(ENV_ID, n_envs=1, seed=EVAL_SEED)
+        env = make_vec_env(args.env, n_envs=1, seed=EVAL_SEED)
         returns, lengths, costs = evaluate_policy_with_cost(
             _ConstantPolicy(env, kind, args.seed), env, n_eval_episodes=args.eval_episodes, return_episode_rewards=True
         )
@@ -483,6 +488,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", choices=sorted(ALGOS))
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--env", default=ENV_ID, help="the env id (the Safety-Gymnasium suite runs these baselines on others)")
     parser.add_argument("--total-steps", type=int, default=1_000_000)
     parser.add_argument("--out", default=DEFAULT_OUT)
     parser.add_argument("--checkpoint-every", type=int, default=20_000, help="env steps between checkpoints")
