@@ -20,6 +20,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_actsafe.actsafe.diagnostics import EpisodeDiagnostics
 from sb3_actsafe.actsafe.policies import EXPANSION, EXPLOITATION, ActSafePolicy, CostFn, PlannerState
 from sb3_actsafe.common.costs import read_costs, resolve_cost_limit, safe_env_info_of
 from sb3_actsafe.common.monitor import EpisodeCostTracker
@@ -262,6 +263,8 @@ class ActSafe(OffPolicyAlgorithm):
         self.max_observed_cost = 0.0
         self.cost_tracker: EpisodeCostTracker | None = None
         self.infeasible_steps = 0
+        #: per-episode diagnostics of the planned steps (:class:`EpisodeDiagnostics`); not saved
+        self.diagnostics: EpisodeDiagnostics | None = None
         self._termination_warned = False
         if self.env is not None and _init_setup_model:
             self._check_env(self.env)
@@ -381,7 +384,7 @@ class ActSafe(OffPolicyAlgorithm):
 
     def _excluded_save_params(self) -> list[str]:
         functions = [f"{kind}_fn" for kind in (*_KNOWN_KINDS, "termination")]
-        return [*super()._excluded_save_params(), *functions, "_train_generator", "_train_state"]
+        return [*super()._excluded_save_params(), *functions, "_train_generator", "_train_state", "diagnostics"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy"], []
@@ -419,9 +422,12 @@ class ActSafe(OffPolicyAlgorithm):
         check_finite_observation(self._last_obs, "the first observation, from env.reset()")
         if self.cost_tracker is None or reset_num_timesteps:
             self.cost_tracker = EpisodeCostTracker(self.n_envs, float(self.cost_limit))
+        if self.diagnostics is None or reset_num_timesteps:
+            self.diagnostics = EpisodeDiagnostics(self.n_envs)
         if resets_env or self._train_state is None:
             self._train_state = self.policy.new_state(self.n_envs, track_spent=True)
             self.cost_tracker.reset_envs()
+            self.diagnostics.reset_envs()
         return result
 
     def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
@@ -455,9 +461,12 @@ class ActSafe(OffPolicyAlgorithm):
         assert self._train_state is not None
         obs = torch.as_tensor(self._last_obs, device=self.device)
         mode = EXPANSION if self.phase == EXPANSION_PHASE else EXPLOITATION
+        horizon_left = np.minimum(self.policy.planner.horizon, np.maximum(self.policy.episode_length - self._train_state.t, 1))
         with torch.no_grad():
             result = self.policy.plan(obs, self._train_state, mode, deterministic=False, generator=self._train_generator)
         self._record_plan(result)
+        assert self.diagnostics is not None
+        self.diagnostics.planned(result.predicted_cost.cpu().numpy(), result.executed_feasible.cpu().numpy(), horizon_left)
         buffer_action = result.action.cpu().numpy()
         return self.policy.unscale_action(buffer_action), buffer_action
 
@@ -486,6 +495,7 @@ class ActSafe(OffPolicyAlgorithm):
         self._train_state.spent += costs
         self._train_state.t += 1
         self._train_state.reset(np.asarray(dones, dtype=bool))
+        self._record_episode_diagnostics(buffer_action, new_obs, costs, dones, infos)
         if self.termination_fn is None and not self._termination_warned:
             if any(done and not info.get("TimeLimit.truncated", False) for done, info in zip(dones, infos)):
                 self._termination_warned = True
@@ -496,6 +506,35 @@ class ActSafe(OffPolicyAlgorithm):
                 )
                 self.logger.record("plan/termination_warning", 1)
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+
+    def _record_episode_diagnostics(
+        self, buffer_action: np.ndarray, new_obs: Any, costs: np.ndarray, dones: np.ndarray, infos: list[dict[str, Any]]
+    ) -> None:
+        """Add the step to :attr:`diagnostics`, with the model's one-step error where it was planned, and log the
+        episodes it ended as ``diagnostics/*``."""
+        assert self.diagnostics is not None
+        squared_errors = None
+        if self.step_phase != WARMUP:
+            real = np.array(new_obs, dtype=np.float32)
+            for i in np.flatnonzero(dones):
+                if infos[i].get("terminal_observation") is not None:
+                    real[i] = infos[i]["terminal_observation"]
+            dynamics = self.policy.dynamics
+            p, o = dynamics.n_particles, dynamics.obs_dim
+            obs = torch.as_tensor(self._last_obs, dtype=torch.float32, device=self.device)
+            action = torch.as_tensor(self.policy.unscale_action(buffer_action), dtype=torch.float32, device=self.device)
+            with torch.no_grad():
+                step = dynamics.step(obs.expand(p, -1, -1), action.expand(p, -1, -1), deterministic=True)
+                error = (step.next_obs_mean.mean(dim=0) - torch.as_tensor(real, device=self.device)) / (
+                    dynamics.target_normalizer.std[:o]
+                )
+            squared_errors = error.square().cpu().numpy()
+        finished_before = len(self.diagnostics.finished)
+        self.diagnostics.stepped(costs, squared_errors, np.asarray(dones, dtype=bool), self.num_timesteps)
+        for episode in self.diagnostics.finished[finished_before:]:
+            for key in ("predicted_horizon_cost", "realised_horizon_cost", "no_feasible_share", "one_step_error"):
+                if episode[key] is not None:
+                    self.logger.record_mean(f"diagnostics/{key}", episode[key])
 
     def dump_logs(self) -> None:
         self.logger.record("train/phase", self.phase)
