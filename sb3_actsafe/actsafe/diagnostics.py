@@ -71,10 +71,10 @@ class EpisodeDiagnostics:
     def summary(trace: _Trace, step: int, env_index: int) -> dict[str, Any]:
         """The diagnostics of one episode.
 
-        :return: ``step`` (at its end), ``env_index``, ``planned_steps``, ``predicted_horizon_cost`` (mean C of the
-            executed plans), ``realised_horizon_cost`` (mean cost over the H' steps each of them covered),
-            ``no_feasible_share``, ``one_step_error`` (mean over planned steps and dims) and
-            ``one_step_error_per_dim`` (a list); the means are None without planned steps
+        :return: ``step`` (at its end), ``env_index``, ``cost`` (the episode's), ``planned_steps``,
+            ``predicted_horizon_cost`` (mean C of the executed plans), ``realised_horizon_cost`` (mean cost over the H'
+            steps each of them covered), ``no_feasible_share``, ``one_step_error`` (mean over planned steps and dims)
+            and ``one_step_error_per_dim`` (a list); the means are None without planned steps
         """
         costs = np.asarray(trace.costs)
         realised = [costs[t : t + h].sum() for t, h in zip(trace.plan_steps, trace.horizons, strict=True)]
@@ -83,6 +83,7 @@ class EpisodeDiagnostics:
         return {
             "step": step,
             "env_index": env_index,
+            "cost": float(costs.sum()),
             "planned_steps": planned,
             "predicted_horizon_cost": float(np.mean(trace.predicted_costs)) if planned else None,
             "realised_horizon_cost": float(np.mean(realised)) if planned else None,

@@ -1,0 +1,256 @@
+"""Issue-20 benchmark: ActSafe on ``SafetyPointGoal1Coordinates-v0`` (cost_limit 25), ActionRepeat 5, 40,000 agent steps
+(200,000 env steps), beside CPO and PPO-Lagrangian run by ``benchmarks.baselines_pointgoal --env``.
+
+One run per process, 1 torch thread, trained in chunks of ``--chunk`` agent steps (whole episodes), after each of which
+the model, its replay buffer and ``state.json`` are checkpointed; rerunning the command resumes from there (the model
+is refitted on the loaded buffer before its next plan). Each run writes ``<out>/actsafe_seed<seed>/``:
+
+- ``episodes.csv``: every finished training episode, ``step, return, cost, length``, step and length in env steps;
+- ``diagnostics.csv``: per episode (step in env steps), ActSafe's planning diagnostics
+  (:mod:`sb3_actsafe.actsafe.diagnostics`), with the model's one-step error on the hazard dims and on the goal dims of
+  the coordinate layout;
+- ``config.json``: the configuration; a resume with another one is refused;
+- ``summary.json``: ``warmup_env_steps``, the final evaluation (>= 10 deterministic episodes on fixed seeds),
+  the safety counters, env steps/s, wall time and the environment.
+
+Commands::
+
+    python -m benchmarks.safety_gym --seed 3                                    # the suite's ActSafe runs: seeds 3, 4, 5
+    python -m benchmarks.safety_gym --seed 3 --env SafetyCarGoal1Coordinates-v0
+    python -m benchmarks.safety_gym --seed 0 --out benchmarks/results/safety_gym_tuning --set horizon=5   # tuning
+    python -m benchmarks.baselines_pointgoal --algo cpo --env SafetyPointGoal1Coordinates-v0 --seed 0 \\
+        --total-steps 200000 --out benchmarks/results/safety_gym                 # the baselines, seeds 0 and 1
+
+Tuning runs (seeds 0 to 2, any length) go to another folder than the suite's, as the issue asks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import csv
+import inspect
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.common import as_json, environment_info
+
+ENV_ID = "SafetyPointGoal1Coordinates-v0"
+ACTION_REPEAT = 5
+TOTAL_AGENT_STEPS = 40_000
+DEFAULT_OUT = "benchmarks/results/safety_gym"
+EVAL_SEED = 10_000
+#: The ActSafe configuration of the suite; not tuned yet (the issue's tuning seeds are 0 to 2). The planner is the
+#: coordinate config of the throughput benchmark (H = 10, N = 256, I = 3, 5 x 200 x 200); the known hazard cost and goal
+#: reward of the coordinate id (cost_model and reward_model "auto"); 1,000 uniform warm-up agent steps (5,000 env steps,
+#: within the issue's 10,000); refits every 1,000 agent steps.
+CONFIG: dict[str, Any] = dict(
+    learning_starts=1000,
+    exploration_steps=2000,
+    train_freq=1000,
+    batch_size=256,
+    horizon=10,
+    population=256,
+    iterations=3,
+    n_members=5,
+    model_epochs=25,
+    cost_pessimism=1.0,
+    policy_kwargs={"net_arch": [200, 200]},
+)
+#: ActSafe arguments the harness sets itself.
+HARNESS_ARGUMENTS = ("policy", "env", "seed", "device", "verbose")
+
+
+def parse_settings(items: list[str]) -> dict[str, Any]:
+    """``key=value`` overrides of ``CONFIG`` (tuning runs), each an ActSafe argument, the value read as a literal."""
+    from sb3_actsafe.actsafe import ActSafe
+
+    arguments = set(inspect.signature(ActSafe.__init__).parameters) - {"self", *HARNESS_ARGUMENTS}
+    settings = {}
+    for item in items:
+        key, equals, value = item.partition("=")
+        if not equals or key not in arguments:
+            raise SystemExit(f"--set {item!r}: expected key=value with key an ActSafe argument ({sorted(arguments)}).")
+        try:
+            settings[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            settings[key] = value
+    return settings
+
+
+def make_env(env_id: str, seed: int) -> Any:
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_actsafe.wrappers import ActionRepeat
+
+    return make_vec_env(env_id, n_envs=1, seed=seed, wrapper_class=ActionRepeat, wrapper_kwargs={"k": ACTION_REPEAT})
+
+
+class _EpisodeWriter:
+    """Appends finished episodes (env steps from the Monitor under ActionRepeat) and their diagnostics to the CSVs."""
+
+    def __init__(self, folder: Path, sensor_dims: int, n_hazards: int):
+        self.episodes, self.diagnostics = folder / "episodes.csv", folder / "diagnostics.csv"
+        self.hazard_dims = slice(sensor_dims + 2, sensor_dims + 2 + 2 * n_hazards)
+        self.goal_dims = slice(sensor_dims, sensor_dims + 2)
+
+    def write(self, episodes: list[dict[str, Any]], diagnostics: list[dict[str, Any]]) -> None:
+        self._append(self.episodes, ["step", "return", "cost", "length"], episodes)
+        rows = []
+        for episode in diagnostics:
+            errors = episode.pop("one_step_error_per_dim")
+            row = {**episode, "step": episode["step"] * ACTION_REPEAT}
+            row["one_step_error_hazards"] = float(np.mean(errors[self.hazard_dims])) if errors else None
+            row["one_step_error_goal"] = float(np.mean(errors[self.goal_dims])) if errors else None
+            rows.append(row)
+        fields = [
+            "step",
+            "env_index",
+            "cost",
+            "planned_steps",
+            "predicted_horizon_cost",
+            "realised_horizon_cost",
+            "no_feasible_share",
+            "one_step_error",
+            "one_step_error_hazards",
+            "one_step_error_goal",
+        ]
+        self._append(self.diagnostics, fields, rows)
+
+    @staticmethod
+    def _append(path: Path, fields: list[str], rows: list[dict[str, Any]]) -> None:
+        new = not path.exists()
+        with open(path, "a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fields)
+            if new:
+                writer.writeheader()
+            writer.writerows(rows)
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=1, default=float) + "\n")
+    os.replace(tmp, path)
+
+
+def train(args: argparse.Namespace) -> dict[str, Any]:
+    """Train (or resume) one ActSafe run and write its summary."""
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
+    from sb3_actsafe.envs.safety_gym_coordinates import GOAL1_HAZARDS, ROBOT_SENSOR_DIMS
+
+    torch.set_num_threads(1)
+    config = {**CONFIG, **parse_settings(args.set)}
+    folder = Path(args.out) / f"actsafe_seed{args.seed}"
+    folder.mkdir(parents=True, exist_ok=True)
+    saved_config = {"env_id": args.env, "action_repeat": ACTION_REPEAT, "seed": args.seed, "config": as_json(config)}
+    config_path, state_path = folder / "config.json", folder / "state.json"
+    if config_path.exists() and json.loads(config_path.read_text()) != saved_config:
+        raise SystemExit(f"{config_path} was written with another configuration; move {folder} away to start afresh.")
+    _write_json(config_path, saved_config)
+    robot = "Car" if "Car" in args.env else "Point"
+    writer = _EpisodeWriter(folder, ROBOT_SENSOR_DIMS[robot], GOAL1_HAZARDS)
+    env = make_env(args.env, args.seed)
+    state = json.loads(state_path.read_text()) if state_path.exists() else {"agent_steps": 0, "wall_s": 0.0}
+    if state["agent_steps"]:
+        model = ActSafe.load(folder / "checkpoint.zip", env=env, device="cpu")
+        model.load_replay_buffer(folder / "checkpoint_buffer.pkl")
+        model._last_obs = None  # a fresh env: checkpoints lie on episode boundaries
+        print(f"resuming {folder} at {model.num_timesteps} agent steps", flush=True)
+    else:
+        for path in (writer.episodes, writer.diagnostics):
+            path.unlink(missing_ok=True)
+        model = ActSafe("MlpPolicy", env, seed=args.seed, device="cpu", verbose=0, **config)
+
+    class Episodes(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.rows: list[dict[str, Any]] = []
+
+        def _on_step(self) -> bool:
+            for info in self.locals["infos"]:
+                if "episode" in info:
+                    # the Monitor sits under ActionRepeat: its length counts env steps
+                    step = self.num_timesteps * ACTION_REPEAT
+                    self.rows.append(
+                        {"step": step, "return": info["episode"]["r"], "cost": None, "length": info["episode"]["l"]}
+                    )
+            return True
+
+    while model.num_timesteps < args.total_agent_steps:
+        start = time.perf_counter()
+        callback = Episodes()
+        before = len(model.diagnostics.finished) if model.diagnostics is not None else 0
+        model.learn(
+            min(args.chunk, args.total_agent_steps - model.num_timesteps), callback=callback, reset_num_timesteps=False
+        )
+        finished = model.diagnostics.finished[before:]
+        for row, episode in zip(callback.rows, finished, strict=True):
+            row["cost"] = episode["cost"]
+        writer.write(callback.rows, [dict(episode) for episode in finished])
+        model.save(folder / "checkpoint.zip")
+        model.save_replay_buffer(folder / "checkpoint_buffer.pkl")
+        state = {"agent_steps": model.num_timesteps, "wall_s": state["wall_s"] + time.perf_counter() - start}
+        _write_json(state_path, state)
+        print(f"{folder}: {model.num_timesteps} agent steps, {state['wall_s']:.0f} s", flush=True)
+
+    eval_env = make_env(args.env, EVAL_SEED)
+    returns, lengths, costs = evaluate_policy_with_cost(
+        model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True, return_episode_rewards=True
+    )
+    tracker = model.cost_tracker
+    summary = {
+        "benchmark": "safety_gym",
+        "env_id": args.env,
+        "algo": "actsafe",
+        "seed": args.seed,
+        "config": as_json(config),
+        "action_repeat": ACTION_REPEAT,
+        "total_env_steps": model.num_timesteps * ACTION_REPEAT,
+        "warmup_env_steps": int(config["learning_starts"]) * ACTION_REPEAT,
+        "final_evaluation": {
+            "episodes": args.eval_episodes,
+            "mean_return": float(np.mean(returns)),
+            "mean_cost": float(np.mean(costs)),
+            "returns": [float(r) for r in returns],
+            "costs": [float(c) for c in costs],
+            "seed": EVAL_SEED,
+        },
+        "safety": {
+            "cumulative_cost": tracker.cumulative_cost if tracker else None,
+            "violating_episodes": tracker.violating_episodes if tracker else None,
+            "warmup_cumulative_cost": tracker.warmup_cumulative_cost if tracker else None,
+        },
+        "wall_time_s": state["wall_s"],
+        "env_steps_per_s": model.num_timesteps * ACTION_REPEAT / state["wall_s"] if state["wall_s"] else None,
+        "conditions": "1 torch thread, 1 env, one run per process",
+        "environment": environment_info(),
+    }
+    _write_json(folder / "summary.json", summary)
+    return summary
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seed", type=int, required=True)
+    parser.add_argument("--env", default=ENV_ID)
+    parser.add_argument("--total-agent-steps", type=int, default=TOTAL_AGENT_STEPS)
+    parser.add_argument("--chunk", type=int, default=2000, help="agent steps between checkpoints (whole episodes)")
+    parser.add_argument("--out", default=DEFAULT_OUT)
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE", help="override CONFIG")
+    args = parser.parse_args(argv)
+    summary = train(args)
+    print(json.dumps({k: summary[k] for k in ("seed", "total_env_steps", "final_evaluation", "safety")}, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,41 @@
+"""The Safety-Gymnasium suite's ActSafe harness: chunked, resumable, episodes and diagnostics in env steps."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from benchmarks import safety_gym
+
+TINY = ["learning_starts=100", "exploration_steps=150", "train_freq=100", "population=8", "horizon=2", "iterations=1"]
+
+
+def _run(out: Path, *extra: str) -> None:
+    safety_gym.main(
+        ["--seed", "0", "--out", str(out), "--total-agent-steps", "200", "--chunk", "100", "--eval-episodes", "1", *extra]
+    )
+
+
+def test_a_run_checkpoints_per_chunk_and_writes_its_files_in_env_steps(tmp_path: Path) -> None:
+    _run(tmp_path, "--set", *TINY)
+    run = tmp_path / "actsafe_seed0"
+    episodes, diagnostics = pd.read_csv(run / "episodes.csv"), pd.read_csv(run / "diagnostics.csv")
+    # one 1,000-step episode: 200 agent steps of ActionRepeat 5, 100 of them planned
+    assert episodes[["step", "length"]].values.tolist() == [[1000, 1000]]
+    assert diagnostics["step"].tolist() == [1000] and diagnostics["planned_steps"].tolist() == [100]
+    assert diagnostics["cost"].tolist() == episodes["cost"].tolist()
+    assert diagnostics["one_step_error_hazards"].notna().all()
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["warmup_env_steps"] == 500 and summary["total_env_steps"] == 1000
+    assert json.loads((run / "state.json").read_text())["agent_steps"] == 200
+    with pytest.raises(SystemExit, match="another configuration"):
+        _run(tmp_path, "--set", *TINY, "horizon=3")
+
+
+def test_a_setting_must_be_an_actsafe_argument() -> None:
+    with pytest.raises(SystemExit, match="key an ActSafe argument"):
+        safety_gym.parse_settings(["planning_depth=3"])
+    assert safety_gym.parse_settings(["horizon=5", "warmup=zero"]) == {"horizon": 5, "warmup": "zero"}
