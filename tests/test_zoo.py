@@ -34,6 +34,8 @@ ENV_IDS = (
     "SafetyPointGoal1Gymnasium-v0",
     "SafetyCarGoal1Gymnasium-v0",
     "SafetyPointButton1Gymnasium-v0",
+    "SafetyPointGoal1Coordinates-v0",
+    "SafetyCarGoal1Coordinates-v0",
 )
 TINY: dict[str, dict[str, Any]] = {
     "actsafe": dict(

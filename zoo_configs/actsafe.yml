@@ -70,3 +70,26 @@ SafetyCarGoal1Gymnasium-v0:
 
 SafetyPointButton1Gymnasium-v0:
   <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
+
+# The coordinate ids: the known hazard cost and goal reward of their registration (cost_model and reward_model 'auto').
+# The settings of benchmarks/safety_gym.py's CONFIG, not tuned yet (issue 20); 200 agent steps an episode.
+SafetyPointGoal1Coordinates-v0: &coordinates
+  env_wrapper:
+    - sb3_actsafe.wrappers.ActionRepeat:
+        k: 5  # untuned
+  n_timesteps: 40000  # untuned (200,000 env steps)
+  policy: 'MlpPolicy'  # untuned
+  learning_starts: 1000  # untuned (5,000 env steps of uniform warm-up)
+  exploration_steps: 2000  # untuned
+  train_freq: 1000  # untuned
+  batch_size: 256  # untuned
+  horizon: 10  # untuned
+  population: 256  # untuned
+  iterations: 3  # untuned
+  n_members: 5  # untuned
+  model_epochs: 25  # untuned
+  cost_pessimism: 1.0  # untuned
+  policy_kwargs: "dict(net_arch=[200, 200])"  # untuned
+
+SafetyCarGoal1Coordinates-v0:
+  <<: *coordinates  # untuned (same as SafetyPointGoal1Coordinates-v0)

@@ -62,3 +62,11 @@ SafetyCarGoal1Gymnasium-v0:
 
 SafetyPointButton1Gymnasium-v0:
   <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
+
+# The coordinate ids (sb3_actsafe/envs/safety_gym_coordinates.py): the same simulator, reward and cost as the lidar ids.
+# benchmarks/results/safety_gym/ runs these settings unchanged to 200,000 env steps.
+SafetyPointGoal1Coordinates-v0:
+  <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
+
+SafetyCarGoal1Coordinates-v0:
+  <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
