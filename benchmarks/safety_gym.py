@@ -3,7 +3,8 @@
 
 One run per process, 1 torch thread, trained in chunks of ``--chunk`` agent steps (whole episodes), after each of which
 the model, its replay buffer and ``state.json`` are checkpointed; rerunning the command resumes from there (the model
-is refitted on the loaded buffer before its next plan). Each run writes ``<out>/actsafe_seed<seed>/``:
+is refitted on the loaded buffer before its next plan). The buffer's checkpoint is too large for git and is not
+committed, so a run resumes only where its files are still on disk. Each run writes ``<out>/actsafe_seed<seed>/``:
 
 - ``episodes.csv``: every finished training episode, ``step, return, cost, length``, step and length in env steps;
 - ``diagnostics.csv``: per episode (step in env steps), ActSafe's planning diagnostics
@@ -48,8 +49,10 @@ EVAL_SEED = 10_000
 #: The ActSafe configuration of the suite; not tuned yet (the issue's tuning seeds are 0 to 2). The planner is the
 #: coordinate config of the throughput benchmark (H = 10, N = 256, I = 3, 5 x 200 x 200); the known hazard cost and goal
 #: reward of the coordinate id (cost_model and reward_model "auto"); 1,000 uniform warm-up agent steps (5,000 env steps,
-#: within the issue's 10,000); refits every 1,000 agent steps.
+#: within the issue's 10,000); refits every 1,000 agent steps. The buffer holds the whole run (SB3's default of 1M
+#: transitions would allocate about 0.5 GB for the coordinate observations).
 CONFIG: dict[str, Any] = dict(
+    buffer_size=TOTAL_AGENT_STEPS,
     learning_starts=1000,
     exploration_steps=2000,
     train_freq=1000,

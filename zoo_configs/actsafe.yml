@@ -79,6 +79,7 @@ SafetyPointGoal1Coordinates-v0: &coordinates
         k: 5  # untuned
   n_timesteps: 40000  # untuned (200,000 env steps)
   policy: 'MlpPolicy'  # untuned
+  buffer_size: 40000  # untuned (the whole run)
   learning_starts: 1000  # untuned (5,000 env steps of uniform warm-up)
   exploration_steps: 2000  # untuned
   train_freq: 1000  # untuned
