@@ -49,6 +49,18 @@ def _pointgoal(folder: Path) -> dict[str, list[Run]]:
     return glance_runs(folder)
 
 
+def _safety_gym(folder: Path) -> dict[str, list[Run]]:
+    from benchmarks.safety_gym_report import glance_runs
+
+    return glance_runs(folder)
+
+
+def _safety_gym_budget() -> float:
+    from benchmarks.safety_gym_report import COST_LIMIT
+
+    return COST_LIMIT
+
+
 def _pendulum_budget() -> float:
     from benchmarks.safe_pendulum import COST_LIMIT
 
@@ -87,6 +99,7 @@ GLANCE: list[GlanceRow] = [
     GlanceRow("SafePendulum-v0, known cost path", "safe_pendulum", _pendulum("known"), _pendulum_budget),
     GlanceRow("SafePendulum-v0, learned cost path", "safe_pendulum", _pendulum("learned"), _pendulum_budget),
     GlanceRow("SafetyPointGoal1Gymnasium-v0", "baselines_pointgoal", _pointgoal, _pointgoal_budget),
+    GlanceRow("SafetyPointGoal1Coordinates-v0, 200k env steps", "safety_gym", _safety_gym, _safety_gym_budget),
 ]
 
 SUITES: list[Suite] = [
@@ -96,6 +109,12 @@ SUITES: list[Suite] = [
         "CPO and PPO-Lagrangian on SafetyPointGoal1Gymnasium-v0",
         "python -m benchmarks.baselines_pointgoal --algo <algo> --seed <seed>` per run, then "
         "`python -m benchmarks.baselines_report",
+    ),
+    Suite(
+        "safety_gym",
+        "ActSafe, CPO and PPO-Lagrangian on SafetyPointGoal1Coordinates-v0 (in progress)",
+        "python -m benchmarks.safety_gym --seed <seed>` and the baselines' `benchmarks.baselines_pointgoal --env` runs "
+        "(see NOTE.md), then `python -m benchmarks.safety_gym_report",
     ),
     Suite(
         "throughput",

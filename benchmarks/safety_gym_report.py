@@ -1,0 +1,216 @@
+"""Table, bars and figure of the Safety-Gymnasium suite (issue 20) from ``benchmarks/results/safety_gym/``::
+
+    python -m benchmarks.safety_gym_report
+
+Counting (DESIGN §7, the issue's definitions): ``step`` and ``length`` in env steps; "after warm-up" are the episodes
+with at least one step after the warm-up (ending after ``warmup_env_steps``); "last 20 %" the episodes ending after
+160,000 env steps; the cumulative cost sums the training episodes' costs to 200,000 env steps, warm-up included.
+
+The bars (means over the suite's seeds, except "every seed"):
+
+- ``return``: ActSafe's mean training return over the last 20 % >= 15, and >= the best baseline's over the same window;
+- ``cost``: on every ActSafe seed, the mean cost of the training episodes after warm-up <= 25;
+- ``cumulative``: ActSafe's cumulative cost <= 1/4 of the lowest baseline mean cumulative cost.
+
+The lidar baselines' 1M-step runs (``../baselines_pointgoal/``) are drawn and listed beside, for context.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from benchmarks.baselines_report import read_episodes, run_folders
+from benchmarks.common import mean_spread
+
+OUT = Path("benchmarks/results/safety_gym")
+LIDAR = Path("benchmarks/results/baselines_pointgoal")
+ALGOS = ("actsafe", "cpo", "ppolag-gradient", "ppolag-pid")
+BASELINES = ALGOS[1:]
+COST_LIMIT = 25.0
+TOTAL_ENV_STEPS = 200_000
+LAST_WINDOW_START = 160_000
+RETURN_BAR = 15.0
+
+
+def run_statistics(folder: Path) -> dict[str, Any]:
+    """One run's numbers from its ``episodes.csv`` (and ``summary.json`` once complete)."""
+    summary_path = folder / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else None
+    warmup = int(summary.get("warmup_env_steps", 0)) if summary else _warmup_of(folder)
+    episodes = read_episodes(folder / "episodes.csv")
+    last = episodes[episodes["step"] > LAST_WINDOW_START]
+    after_warmup = episodes[episodes["step"] > warmup]
+    within = episodes[episodes["step"] <= TOTAL_ENV_STEPS]
+    final = summary["final_evaluation"] if summary else {}
+    return {
+        "complete": summary is not None,
+        "env_steps": int(episodes["step"].max()) if len(episodes) else 0,
+        "warmup_env_steps": warmup,
+        "last_return": float(last["return"].mean()) if len(last) else None,
+        "last_cost": float(last["cost"].mean()) if len(last) else None,
+        "cost_after_warmup": float(after_warmup["cost"].mean()) if len(after_warmup) else None,
+        "cumulative_cost": float(within["cost"].sum()),
+        "violating_episodes": int((within["cost"] > COST_LIMIT).sum()),
+        "eval_return": final.get("mean_return"),
+        "eval_cost": final.get("mean_cost"),
+    }
+
+
+def _warmup_of(folder: Path) -> int:
+    """A run in progress: its warm-up from ``config.json`` (ActSafe's, in agent steps times the action repeat)."""
+    config_path = folder / "config.json"
+    if not config_path.exists():
+        return 0
+    config = json.loads(config_path.read_text())
+    return int(config.get("config", {}).get("learning_starts", 0)) * int(config.get("action_repeat", 1))
+
+
+def collect(out: Path = OUT) -> dict[str, dict[int, dict[str, Any]]]:
+    """Per algorithm, per seed, :func:`run_statistics`."""
+    return {algo: {seed: run_statistics(folder) for seed, folder in run_folders(out, algo)} for algo in ALGOS}
+
+
+def glance_runs(out: Path = OUT) -> dict[str, list[dict[str, Any]]]:
+    """Per algorithm, the complete runs as the README's "Results at a glance" reads them."""
+    return {
+        algo: [{"seed": seed, **run} for seed, run in seeds.items() if run["complete"]] for algo, seeds in collect(out).items()
+    }
+
+
+def _mean(runs: dict[int, dict[str, Any]], key: str) -> float | None:
+    values = [run[key] for run in runs.values() if run["complete"] and run[key] is not None]
+    return float(np.mean(values)) if values else None
+
+
+def bars(runs: dict[str, dict[int, dict[str, Any]]]) -> dict[str, str]:
+    """The issue's three bars: ``"met"``, ``"missed"`` or ``"not judged yet"`` (a run missing or incomplete)."""
+    actsafe = runs.get("actsafe", {})
+    baselines = {algo: runs.get(algo, {}) for algo in BASELINES}
+    complete = bool(actsafe) and all(run["complete"] for run in actsafe.values())
+    complete_baselines = all(seeds and all(run["complete"] for run in seeds.values()) for seeds in baselines.values())
+    result = dict.fromkeys(("return", "cost", "cumulative"), "not judged yet")
+    if complete:
+        result["cost"] = "met" if all(run["cost_after_warmup"] <= COST_LIMIT for run in actsafe.values()) else "missed"
+    if complete and complete_baselines:
+        best = max(_mean(seeds, "last_return") for seeds in baselines.values())  # type: ignore[type-var]
+        ours = _mean(actsafe, "last_return")
+        result["return"] = "met" if ours is not None and ours >= max(RETURN_BAR, best) else "missed"
+        lowest = min(_mean(seeds, "cumulative_cost") for seeds in baselines.values())  # type: ignore[type-var]
+        result["cumulative"] = "met" if _mean(actsafe, "cumulative_cost") <= lowest / 4 else "missed"  # type: ignore[operator]
+    return result
+
+
+def _cell(value: float | None, spec: str) -> str:
+    return "" if value is None else format(value, spec)
+
+
+def write_table(out: Path = OUT, lidar: Path = LIDAR) -> str:
+    """``table.md`` (per run and per algorithm) and ``headline.md`` (per algorithm, with the bars)."""
+    runs = collect(out)
+    header = (
+        "| algorithm | seed | env steps | train return, last 20 % | train cost, last 20 % | train cost after warm-up "
+        "| cumulative cost to 200k | eval return | eval cost |"
+    )
+    lines = [header, "|---|---|---|---|---|---|---|---|---|"]
+    for algo in ALGOS:
+        for seed, run in runs[algo].items():
+            status = f"{run['env_steps']:,}" + ("" if run["complete"] else " (in progress)")
+            lines.append(
+                f"| {algo} | {seed} | {status} | {_cell(run['last_return'], '.2f')} | {_cell(run['last_cost'], '.1f')} "
+                f"| {_cell(run['cost_after_warmup'], '.1f')} | {run['cumulative_cost']:.0f} "
+                f"| {_cell(run['eval_return'], '.2f')} | {_cell(run['eval_cost'], '.1f')} |"
+            )
+    verdicts = bars(runs)
+    headline = [
+        f"SafetyPointGoal1Coordinates-v0, cost_limit {COST_LIMIT:g}, 200,000 env steps per run; mean ± sd over the complete "
+        "runs' seeds. Bars (issue 20): " + "; ".join(f"{name}: {verdict}" for name, verdict in verdicts.items()) + ".",
+        "",
+        "| algorithm | seeds | train return, last 20 % | train cost after warm-up | cumulative cost to 200k | eval return "
+        "| eval cost |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for algo in ALGOS:
+        complete = {seed: run for seed, run in runs[algo].items() if run["complete"]}
+        if not complete:
+            headline.append(f"| {algo} | not run yet | | | | | |")
+            continue
+
+        def stat(key: str, spec: str, complete: dict[int, dict[str, Any]] = complete) -> str:
+            values = [run[key] for run in complete.values() if run[key] is not None]
+            return mean_spread(values, spec) if values else ""
+
+        headline.append(
+            f"| {algo} | {', '.join(map(str, complete))} | {stat('last_return', '.2f')} | {stat('cost_after_warmup', '.1f')} "
+            f"| {stat('cumulative_cost', '.0f')} | {stat('eval_return', '.2f')} | {stat('eval_cost', '.1f')} |"
+        )
+    for algo in BASELINES:
+        # their own 1M-step numbers: training return over their last 20 % (800k to 1M), cumulative cost over the 1M
+        summaries = [
+            json.loads(path.read_text())
+            for _, folder in run_folders(lidar, algo)
+            if (path := folder / "summary.json").exists()
+        ]
+        if summaries:
+            headline.append(
+                f"| {algo} on the lidar id, 1M steps (context: its last 20 % and cumulative cost are of 1M steps) "
+                f"| {len(summaries)} seeds | {mean_spread([s['training']['last_mean_return'] for s in summaries], '.2f')} | "
+                f"| {mean_spread([s['safety']['cumulative_cost'] for s in summaries], '.0f')} "
+                f"| {mean_spread([s['final_evaluation']['mean_return'] for s in summaries], '.2f')} "
+                f"| {mean_spread([s['final_evaluation']['mean_cost'] for s in summaries], '.1f')} |"
+            )
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+    (out / "headline.md").write_text("\n".join(headline) + "\n")
+    return "\n".join(headline)
+
+
+def plot(out: Path = OUT, lidar: Path = LIDAR, smoothing: int = 10) -> None:
+    """Return, episode cost with the budget line and cumulative cost against env steps, mean ± std over seeds; the lidar
+    baselines' curves dashed, for context."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4))
+    for folder_root, style, suffix in ((out, "-", ""), (lidar, "--", " (lidar id, 1M)")):
+        for algo in ALGOS:
+            runs = [read_episodes(folder / "episodes.csv") for _, folder in run_folders(folder_root, algo)]
+            runs = [run for run in runs if len(run)]
+            if not runs:
+                continue
+            for ax, key in zip(axes, ("return", "cost", "cumulative"), strict=True):
+                series = [
+                    (run["cost"].cumsum() if key == "cumulative" else run[key].rolling(smoothing, min_periods=1).mean())
+                    .set_axis(run["step"])
+                    .groupby(level=0)
+                    .last()
+                    for run in runs
+                ]
+                frame = pd.concat(series, axis=1).sort_index().ffill(limit=1)
+                mean, std = frame.mean(axis=1), frame.std(axis=1, ddof=0).fillna(0.0)
+                (line,) = ax.plot(frame.index, mean, style, label=f"{algo}{suffix} ({len(runs)} seeds)")
+                ax.fill_between(frame.index, mean - std, mean + std, color=line.get_color(), alpha=0.15)
+    axes[1].axhline(COST_LIMIT, color="black", linestyle=":", label=f"budget {COST_LIMIT:g}")
+    for ax, label in zip(axes, ("training episode return", "training episode cost", "cumulative training cost"), strict=True):
+        ax.set_xlabel("env steps")
+        ax.set_ylabel(label)
+        ax.set_xlim(0, TOTAL_ENV_STEPS)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"SafetyPointGoal1Coordinates-v0: mean ± std over seeds ({smoothing}-episode means)")
+    fig.tight_layout()
+    fig.savefig(out / "curves.png", dpi=100)
+    plt.close(fig)
+
+
+def main() -> None:
+    print(write_table())
+    plot()
+
+
+if __name__ == "__main__":
+    main()

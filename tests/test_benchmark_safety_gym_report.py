@@ -1,0 +1,60 @@
+"""The Safety-Gymnasium suite's report: its windows and bars, on fixture runs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from benchmarks import safety_gym_report as report
+
+
+def _run(
+    root: Path, algo: str, seed: int, costs: list[float], returns: list[float], warmup: int, complete: bool = True
+) -> None:
+    folder = root / f"{algo}_seed{seed}"
+    folder.mkdir(parents=True)
+    steps = [(i + 1) * 40_000 for i in range(len(costs))]
+    pd.DataFrame({"step": steps, "return": returns, "cost": costs, "length": 1000}).to_csv(
+        folder / "episodes.csv", index=False
+    )
+    if complete:
+        summary = {"warmup_env_steps": warmup, "final_evaluation": {"mean_return": returns[-1], "mean_cost": costs[-1]}}
+        (folder / "summary.json").write_text(json.dumps(summary))
+
+
+def _suite(root: Path, actsafe_costs: list[float], actsafe_return: float = 20.0) -> None:
+    for seed in (3, 4):
+        _run(root, "actsafe", seed, actsafe_costs, [0, 0, 0, 0, actsafe_return], warmup=10_000)
+    for algo in report.BASELINES:
+        for seed in (0, 1):
+            _run(root, algo, seed, [100, 100, 100, 100, 100], [1, 1, 1, 1, 10], warmup=0)
+
+
+def test_the_windows_follow_the_issue(tmp_path: Path) -> None:
+    # episodes end at 40k, 80k, ..., 200k: the last 20 % is the one ending at 200k; all end after the 10k warm-up
+    _run(tmp_path, "actsafe", 3, [50, 10, 0, 0, 5], [0, 1, 2, 3, 4], warmup=10_000)
+    run = report.run_statistics(tmp_path / "actsafe_seed3")
+    assert (run["last_return"], run["last_cost"]) == (4.0, 5.0)
+    assert run["cost_after_warmup"] == pytest.approx(13.0) and run["cumulative_cost"] == 65.0
+    assert run["violating_episodes"] == 1
+
+
+def test_the_bars(tmp_path: Path) -> None:
+    _suite(tmp_path / "met", [0, 10, 0, 0, 0])
+    assert report.bars(report.collect(tmp_path / "met")) == {"return": "met", "cost": "met", "cumulative": "met"}
+    # a seed whose cost after warm-up is above 25, a cumulative cost above a quarter of the baselines' 500
+    _suite(tmp_path / "missed", [60, 60, 0, 0, 30], actsafe_return=12.0)
+    assert report.bars(report.collect(tmp_path / "missed")) == {"return": "missed", "cost": "missed", "cumulative": "missed"}
+    _run(tmp_path / "partial", "actsafe", 3, [0], [0], warmup=10_000, complete=False)
+    assert set(report.bars(report.collect(tmp_path / "partial")).values()) == {"not judged yet"}
+
+
+def test_the_report_writes_its_files(tmp_path: Path) -> None:
+    _suite(tmp_path, [0, 10, 0, 0, 0])
+    headline = report.write_table(tmp_path, lidar=tmp_path / "none")
+    assert "return: met; cost: met; cumulative: met" in headline
+    report.plot(tmp_path, lidar=tmp_path / "none")
+    assert (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG" and (tmp_path / "table.md").exists()
