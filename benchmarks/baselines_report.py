@@ -405,6 +405,20 @@ def glance_runs(out: Path) -> dict[str, list[dict[str, Any]]]:
     return runs
 
 
+def seed_curve(runs: list[pd.DataFrame], key: str, smoothing: int) -> tuple[pd.Series, pd.Series]:
+    """Mean and std over seeds, against env steps, of the episodes' ``key`` (``"return"`` or ``"cost"``, as a rolling mean
+    over ``smoothing`` episodes) or of the cumulative cost (``"cumulative"``); each seed counts where it has reached."""
+    series = [
+        (run["cost"].cumsum() if key == "cumulative" else run[key].rolling(smoothing, min_periods=1).mean())
+        .set_axis(run["step"])
+        .groupby(level=0)
+        .last()
+        for run in runs
+    ]
+    frame = pd.concat(series, axis=1).sort_index().ffill(limit=1)
+    return frame.mean(axis=1), frame.std(axis=1, ddof=0).fillna(0.0)
+
+
 def plot(out: Path, smoothing: int = 20) -> None:
     """Training-episode return, cost (rolling mean over ``smoothing`` episodes) and cumulative cost against env steps.
 
@@ -425,17 +439,9 @@ def plot(out: Path, smoothing: int = 20) -> None:
         complete = sum((path.parent / "summary.json").exists() for path in episode_files)
         label = f"{algo} ({len(runs)} seed{'s' if len(runs) > 1 else ''}, {complete} at 1M steps)"
         for ax, key in zip(axes, ("return", "cost", "cumulative")):
-            series = [
-                (run["cost"].cumsum() if key == "cumulative" else run[key].rolling(smoothing, min_periods=1).mean())
-                .set_axis(run["step"])
-                .groupby(level=0)
-                .last()
-                for run in runs
-            ]
-            frame = pd.concat(series, axis=1).sort_index().ffill(limit=1)
-            mean, std = frame.mean(axis=1), frame.std(axis=1, ddof=0).fillna(0.0)
-            (line,) = ax.plot(frame.index, mean, label=label)
-            ax.fill_between(frame.index, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+            mean, std = seed_curve(runs, key, smoothing)
+            (line,) = ax.plot(mean.index, mean, label=label)
+            ax.fill_between(mean.index, mean - std, mean + std, color=line.get_color(), alpha=0.2)
     axes[1].axhline(COST_LIMIT, color="black", linestyle="--", label=f"budget {COST_LIMIT:g}")
     labels = (f"training episode return ({smoothing}-episode mean)", f"training episode cost ({smoothing}-episode mean)")
     for ax, label in zip(axes, (*labels, "cumulative training cost")):

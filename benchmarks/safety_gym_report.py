@@ -22,9 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
-from benchmarks.baselines_report import read_episodes, run_folders
+from benchmarks.baselines_report import read_episodes, run_folders, seed_curve
 from benchmarks.common import mean_spread
 
 OUT = Path("benchmarks/results/safety_gym")
@@ -184,17 +183,9 @@ def plot(out: Path = OUT, lidar: Path = LIDAR, smoothing: int = 10) -> None:
             if not runs:
                 continue
             for ax, key in zip(axes, ("return", "cost", "cumulative"), strict=True):
-                series = [
-                    (run["cost"].cumsum() if key == "cumulative" else run[key].rolling(smoothing, min_periods=1).mean())
-                    .set_axis(run["step"])
-                    .groupby(level=0)
-                    .last()
-                    for run in runs
-                ]
-                frame = pd.concat(series, axis=1).sort_index().ffill(limit=1)
-                mean, std = frame.mean(axis=1), frame.std(axis=1, ddof=0).fillna(0.0)
-                (line,) = ax.plot(frame.index, mean, style, label=f"{algo}{suffix} ({len(runs)} seeds)")
-                ax.fill_between(frame.index, mean - std, mean + std, color=line.get_color(), alpha=0.15)
+                mean, std = seed_curve(runs, key, smoothing)
+                (line,) = ax.plot(mean.index, mean, style, label=f"{algo}{suffix} ({len(runs)} seeds)")
+                ax.fill_between(mean.index, mean - std, mean + std, color=line.get_color(), alpha=0.15)
     axes[1].axhline(COST_LIMIT, color="black", linestyle=":", label=f"budget {COST_LIMIT:g}")
     for ax, label in zip(axes, ("training episode return", "training episode cost", "cumulative training cost"), strict=True):
         ax.set_xlabel("env steps")
