@@ -6,8 +6,8 @@ action sequences, against its members' spread, from a run's checkpoint and repla
 From the recorded states of the last ``--window`` transitions (every 7th start, no episode end within the sequence),
 the checkpoint's ensemble propagates the recorded ``--horizon`` agent actions with each member's mean (as the planner
 does, but deterministic). At each step it compares the predicted distance to every hazard within 0.5 m with the true
-one, and counts the true next states inside a hazard that some member, or the members' mean, predicts inside.
-Writes ``<run>/diagnosis.json``.
+one, and counts the true next states inside a hazard that some member, or the members' mean, predicts inside. It also
+gives the robot's speed (median and 99th percentile) in the warm-up and after. Writes ``<run>/diagnosis.json``.
 """
 
 from __future__ import annotations
@@ -69,7 +69,12 @@ def main(argv: list[str] | None = None) -> None:
             "predicted_in_hazard_by_the_member_mean": int((inside & member_mean).sum()),
             "false_alarms_of_some_member": int((~inside & some_member).sum()),
         }
+    # the robot's planar speed, from its velocimeter (dims 3 to 5 of the layout for Point and Car), in the warm-up and after
+    warmup = int(model.learning_starts)
+    speed = np.linalg.norm(obs[:, 3:5], axis=-1)
     result = {
+        "speed_p50_p99_warmup": np.percentile(speed[:warmup], [50, 99]).tolist(),
+        "speed_p50_p99_after_warmup": np.percentile(speed[warmup:], [50, 99]).tolist() if n > warmup else None,
         "run": str(args.run),
         "agent_steps_in_buffer": int(n),
         "window": args.window,

@@ -4,8 +4,9 @@ A lidar bin is a discontinuous function of the robot's pose, so an ensemble fitt
 little; on coordinates it predicts well, which is why OmniSafe's ``-modelbased`` envs observe coordinates.
 :class:`GoalCoordinates` replaces the lidar observation by this fixed layout (Point Goal1: 32 dims, Car Goal1: 44):
 
-- ``[0, S)``: the robot's own sensors, as in the lidar observation (Point: accelerometer, gyro, magnetometer and
-  velocimeter, S = 12; Car: S = 24), in the order of safety-gymnasium's observation dict;
+- ``[0, S)``: the robot's own sensors, as in the lidar observation, in the order of safety-gymnasium's observation
+  dict (Point: accelerometer, velocimeter, gyro and magnetometer, 3 each, S = 12; Car: the same, then the rear ball
+  joint's angular velocity and rotation matrix, S = 24);
 - ``[S, S + 2)``: the goal's xy in the robot frame;
 - then 2 dims per hazard (8 in Goal1), then 2 per vase (1 in Goal1, a physical obstacle that costs nothing), in the
   robot frame.
