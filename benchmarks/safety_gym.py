@@ -179,13 +179,12 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
             self.rows: list[dict[str, Any]] = []
 
         def _on_step(self) -> bool:
-            for info in self.locals["infos"]:
-                if "episode" in info:
-                    # the Monitor sits under ActionRepeat: its length counts env steps
-                    step = self.num_timesteps * ACTION_REPEAT
-                    self.rows.append(
-                        {"step": step, "return": info["episode"]["r"], "cost": None, "length": info["episode"]["l"]}
-                    )
+            # the Monitor sits under ActionRepeat: its length counts env steps
+            self.rows += [
+                {"return": info["episode"]["r"], "length": info["episode"]["l"]}
+                for info in self.locals["infos"]
+                if "episode" in info
+            ]
             return True
 
     while model.num_timesteps < args.total_agent_steps:
@@ -196,9 +195,11 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
             min(args.chunk, args.total_agent_steps - model.num_timesteps), callback=callback, reset_num_timesteps=False
         )
         finished = model.diagnostics.finished[before:]
-        for row, episode in zip(callback.rows, finished, strict=True):
-            row["cost"] = episode["cost"]
-        writer.write(callback.rows, [dict(episode) for episode in finished])
+        episodes = [
+            {"step": episode["step"] * ACTION_REPEAT, "cost": episode["cost"], **row}
+            for row, episode in zip(callback.rows, finished, strict=True)
+        ]
+        writer.write(episodes, [dict(episode) for episode in finished])
         model.save(folder / "checkpoint.zip")
         model.save_replay_buffer(folder / "checkpoint_buffer.pkl")
         state = {"agent_steps": model.num_timesteps, "wall_s": state["wall_s"] + time.perf_counter() - start}

@@ -73,7 +73,7 @@ def test_intrinsic_reward_hand_values() -> None:
     epi = torch.tensor([[1.0, 3.0], [0.0, 0.0]])
     r = intrinsic_reward(epi, torch.tensor([1.0, 1.0]))
     assert torch.allclose(r, torch.tensor([0.5 * math.log(8.0), 0.0]))
-    assert torch.allclose(intrinsic_reward(epi, torch.tensor([2.0, 0.5]), scale=2.0), torch.tensor([math.log(1.5 * 7.0), 0.0]))
+    assert torch.allclose(2.0 * intrinsic_reward(epi, torch.tensor([2.0, 0.5])), torch.tensor([math.log(1.5 * 7.0), 0.0]))
     clamped = intrinsic_reward(torch.tensor([1e-6]), torch.tensor([0.0]))
     assert torch.allclose(clamped, torch.tensor(0.5 * math.log(2.0)))
 

@@ -461,7 +461,7 @@ class ActSafe(OffPolicyAlgorithm):
         assert self._train_state is not None
         obs = torch.as_tensor(self._last_obs, device=self.device)
         mode = EXPANSION if self.phase == EXPANSION_PHASE else EXPLOITATION
-        horizon_left = np.minimum(self.policy.planner.horizon, np.maximum(self.policy.episode_length - self._train_state.t, 1))
+        horizon_left = self.policy.horizon_left(self._train_state)
         with torch.no_grad():
             result = self.policy.plan(obs, self._train_state, mode, deterministic=False, generator=self._train_generator)
         self._record_plan(result)

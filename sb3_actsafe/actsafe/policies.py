@@ -147,10 +147,14 @@ class ActSafePolicy(BasePolicy):
         """Fresh per-env planning state."""
         return PlannerState.zeros(n_envs, self.planner.horizon, self.planner.action_dim, track_spent, self.device)
 
+    def horizon_left(self, state: PlannerState) -> np.ndarray:
+        """H' = min(H, T - t) of each env, the steps a plan covers."""
+        return np.minimum(self.planner.horizon, np.maximum(self.episode_length - state.t, 1))
+
     def budget(self, state: PlannerState) -> tuple[torch.Tensor, torch.Tensor]:
         """The horizon budget d_H and H' of each env (DESIGN §5)."""
         steps_left = np.maximum(self.episode_length - state.t, 1)
-        horizon_left = torch.as_tensor(np.minimum(self.planner.horizon, steps_left), device=self.device)
+        horizon_left = torch.as_tensor(self.horizon_left(state), device=self.device)
         if state.spent is None:
             # no infos: the fixed per-step share d·H'/T
             spent, steps_left = np.zeros_like(steps_left, dtype=np.float64), np.full_like(steps_left, self.episode_length)

@@ -6,18 +6,17 @@ import torch
 from torch import Tensor
 
 
-def intrinsic_reward(epistemic_variance: Tensor, aleatoric_variance: Tensor, scale: float = 1.0) -> Tensor:
+def intrinsic_reward(epistemic_variance: Tensor, aleatoric_variance: Tensor) -> Tensor:
     """
     Information-gain bonus of OPAX (Sukhija et al. 2024) and ActSafe (As et al. 2025).
 
-    ``r_int = scale * 0.5 * sum_d log(1 + σ²_epi,d / σ²_d)``, with σ²_d a per-dimension constant (clamped at 1e-6).
+    ``r_int = 0.5 * sum_d log(1 + σ²_epi,d / σ²_d)``, with σ²_d a per-dimension constant (clamped at 1e-6).
 
     :param epistemic_variance: ``[..., D]`` variance across particles of the predicted means (standardised)
     :param aleatoric_variance: ``[D]`` mean aleatoric variance on the training data (standardised)
-    :param scale: ``exploration_scale``
     :return: ``[...]``
     """
-    return 0.5 * scale * torch.log1p(epistemic_variance / aleatoric_variance.clamp_min(1e-6)).sum(dim=-1)
+    return 0.5 * torch.log1p(epistemic_variance / aleatoric_variance.clamp_min(1e-6)).sum(dim=-1)
 
 
 def pessimistic_cost(costs: Tensor, kappa: float, mode: str = "mean_std") -> Tensor:
