@@ -34,10 +34,12 @@ TRAJECTORY_CONFIG: dict[str, Any] = dict(
 TRAJECTORY_STEPS = 200
 
 
-def learned_reward(actsafe: type) -> dict[str, str]:
-    """``reward_model="learned"`` where ``actsafe`` has the argument: the reference commit, which has not, planned with
-    the learned reward, and ``"auto"`` now takes SafePendulum-v0's known one."""
-    return {"reward_model": "learned"} if "reward_model" in inspect.signature(actsafe.__init__).parameters else {}
+def reference_behaviour(actsafe: type) -> dict[str, Any]:
+    """The reference commit's behaviour, for the arguments ``actsafe`` has: it planned with the learned reward
+    (``"auto"`` now takes SafePendulum-v0's known one) and with β = 1 (no calibrated pessimism)."""
+    parameters = inspect.signature(actsafe.__init__).parameters
+    pinned = {"reward_model": "learned", "calibrate_pessimism": False}
+    return {key: value for key, value in pinned.items() if key in parameters}
 
 
 def build_ensemble(cost_likelihood: str) -> Any:
@@ -124,7 +126,7 @@ def trajectory_model() -> Any:
     from sb3_actsafe.actsafe import ActSafe
 
     model = ActSafe(
-        "MlpPolicy", make_vec_env("SafePendulum-v0", seed=0), seed=0, **TRAJECTORY_CONFIG, **learned_reward(ActSafe)
+        "MlpPolicy", make_vec_env("SafePendulum-v0", seed=0), seed=0, **TRAJECTORY_CONFIG, **reference_behaviour(ActSafe)
     )
     env = make_vec_env("SafePendulum-v0", seed=1)
     rng = np.random.default_rng(1)

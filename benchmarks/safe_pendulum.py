@@ -101,6 +101,7 @@ HARNESS_ARGUMENTS = {
     "seed": "the run's seed",
     "cost_model": "the cost path of --run",
     "reward_model": "'learned': the suite's runs predate SafePendulum-v0's known reward_fn, which 'auto' would now take",
+    "calibrate_pessimism": "False: the suite's runs predate the calibrated pessimism, which is on by default",
 }
 
 
@@ -173,7 +174,9 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None, out: 
         rows = pd.read_csv(episodes_csv).to_dict("records")
         print(f"[{path} seed {seed}] resumed at {model.num_timesteps} steps", flush=True)
     else:
-        model = ActSafe("MlpPolicy", env, seed=seed, cost_model=path, reward_model="learned", **config)
+        model = ActSafe(
+            "MlpPolicy", env, seed=seed, cost_model=path, reward_model="learned", calibrate_pessimism=False, **config
+        )
         rows = []
     logger = EpisodeLogCallback(verbose=1)
     logger.rows = rows
@@ -226,7 +229,9 @@ def reference_run(out_dir: str = OUT) -> None:
     out = os.path.join(out_dir, "reference_true_dynamics.json")
     if os.path.exists(out):
         return
-    model = ActSafe("MlpPolicy", ENV_ID, seed=0, cost_model="known", reward_model="learned", **CONFIG)
+    model = ActSafe(
+        "MlpPolicy", ENV_ID, seed=0, cost_model="known", reward_model="learned", calibrate_pessimism=False, **CONFIG
+    )
     model.policy.dynamics = PendulumDynamics(n_particles=1)
     start = time.perf_counter()
     eval_env = make_vec_env(ENV_ID, n_envs=1, seed=EVAL_SEED)

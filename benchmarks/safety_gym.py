@@ -49,8 +49,9 @@ EVAL_SEED = 10_000
 #: The ActSafe configuration of the suite; not tuned yet (the issue's tuning seeds are 0 to 2). The planner is the
 #: coordinate config of the throughput benchmark (H = 10, N = 256, I = 3, 5 x 200 x 200); the known hazard cost and goal
 #: reward of the coordinate id (cost_model and reward_model "auto"); 1,000 uniform warm-up agent steps (5,000 env steps,
-#: within the issue's 10,000); refits every 1,000 agent steps. The buffer holds the whole run (SB3's default of 1M
-#: transitions would allocate about 0.5 GB for the coordinate observations).
+#: within the issue's 10,000); refits every 1,000 agent steps, each after the hazard cost's pessimism is calibrated on
+#: the 1,000 transitions the last model has not seen (``calibrate_pessimism``). The buffer holds the whole run (SB3's
+#: default of 1M transitions would allocate about 0.5 GB for the coordinate observations).
 CONFIG: dict[str, Any] = dict(
     buffer_size=TOTAL_AGENT_STEPS,
     learning_starts=1000,
@@ -63,6 +64,7 @@ CONFIG: dict[str, Any] = dict(
     n_members=5,
     model_epochs=25,
     cost_pessimism=1.0,
+    calibrate_pessimism=True,
     policy_kwargs={"net_arch": [200, 200]},
 )
 #: ActSafe arguments the harness sets itself.
@@ -107,9 +109,11 @@ class _EpisodeWriter:
         rows = []
         for episode in diagnostics:
             errors = episode.pop("one_step_error_per_dim")
+            scale = episode.pop("pessimism_scale")
             row = {**episode, "step": episode["step"] * ACTION_REPEAT}
             row["one_step_error_hazards"] = float(np.mean(errors[self.hazard_dims])) if errors else None
             row["one_step_error_goal"] = float(np.mean(errors[self.goal_dims])) if errors else None
+            row["pessimism_scale_hazards"] = float(np.mean(scale[self.hazard_dims]))
             rows.append(row)
         fields = [
             "step",
@@ -122,6 +126,7 @@ class _EpisodeWriter:
             "one_step_error",
             "one_step_error_hazards",
             "one_step_error_goal",
+            "pessimism_scale_hazards",
         ]
         self._append(self.diagnostics, fields, rows)
 
@@ -177,6 +182,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         def __init__(self) -> None:
             super().__init__()
             self.rows: list[dict[str, Any]] = []
+            #: the calibrated pessimism's β (state dims, then the learned cost) at the end of each episode
+            self.scales: list[list[float]] = []
 
         def _on_step(self) -> bool:
             # the Monitor sits under ActionRepeat: its length counts env steps
@@ -185,6 +192,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
                 for info in self.locals["infos"]
                 if "episode" in info
             ]
+            self.scales += [self.model.policy.pessimism_scale.tolist() for info in self.locals["infos"] if "episode" in info]
             return True
 
     while model.num_timesteps < args.total_agent_steps:
@@ -199,7 +207,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
             {"step": episode["step"] * ACTION_REPEAT, "cost": episode["cost"], **row}
             for row, episode in zip(callback.rows, finished, strict=True)
         ]
-        writer.write(episodes, [dict(episode) for episode in finished])
+        writer.write(episodes, [{**episode, "pessimism_scale": scale} for episode, scale in zip(finished, callback.scales)])
         model.save(folder / "checkpoint.zip")
         model.save_replay_buffer(folder / "checkpoint_buffer.pkl")
         state = {"agent_steps": model.num_timesteps, "wall_s": state["wall_s"] + time.perf_counter() - start}

@@ -120,9 +120,11 @@ def build_model(config: dict[str, Any], env: Any, **overrides: Any) -> Any:
     from sb3_actsafe.actsafe import ActSafe
 
     extra = {"cost_limit": 25.0, "episode_length": config["episode_length"]} if config["env_id"] is None else {}
-    # the reference commit planned with the learned reward; "auto" now takes SafePendulum-v0's known one
-    learned_reward = {"reward_model": "learned"} if "reward_model" in inspect.signature(ActSafe.__init__).parameters else {}
-    return ActSafe("MlpPolicy", env, seed=0, device="cpu", **config["planner"], **extra, **learned_reward, **overrides)
+    # the reference commit planned with the learned reward ("auto" now takes SafePendulum-v0's known one) and β = 1
+    pinned = {"reward_model": "learned", "calibrate_pessimism": False}
+    parameters = inspect.signature(ActSafe.__init__).parameters
+    reference = {key: value for key, value in pinned.items() if key in parameters}
+    return ActSafe("MlpPolicy", env, seed=0, device="cpu", **config["planner"], **extra, **reference, **overrides)
 
 
 def forward_flops_per_row(model: Any) -> int:

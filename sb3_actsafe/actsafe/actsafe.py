@@ -35,6 +35,8 @@ WARMUP, EXPANSION_PHASE, EXPLOITATION_PHASE = 0, 1, 2
 
 #: The two outputs a known function can replace in the planner: ``<kind>_model``, ``<kind>_fn``, ``<kind>_fn_name``.
 _KNOWN_KINDS = ("cost", "reward")
+#: fewer new transitions than this leave β as it was: too few to measure a ratio of variances per dim
+_MIN_CALIBRATION_TRANSITIONS = 100
 
 
 def _function_and_name(fn: CostFn | str | None) -> tuple[CostFn | None, str | None]:
@@ -87,6 +89,10 @@ class ActSafe(OffPolicyAlgorithm):
     :param cost_upper: upper bound of the per-step cost; None takes the env's (default 1)
     :param cost_pessimism: κ of the pessimistic cost ``mean + κ·std`` over particles
     :param pessimism: ``"mean_std"`` or ``"max"`` over particles
+    :param calibrate_pessimism: before each refit, score the model on the transitions gathered since the last one,
+        which it was not fitted on, and widen the particles where the cost is scored by the measured β >= 1 of
+        :meth:`~sb3_actsafe.dynamics.ProbabilisticEnsemble.spread_calibration` (ActSafe's calibrated-model assumption);
+        False keeps β = 1
     :param cost_tolerance: absolute per-horizon allowance added to the budget d_H
     :param exploration_steps: end of the expansion phase (absolute env steps)
     :param warmup: ``"uniform"``, ``"zero"`` or an object with ``predict(obs)`` used until ``learning_starts``
@@ -146,6 +152,7 @@ class ActSafe(OffPolicyAlgorithm):
         cost_upper: float | None = None,
         cost_pessimism: float = 1.0,
         pessimism: str = "mean_std",
+        calibrate_pessimism: bool = True,
         cost_tolerance: float = 0.1,
         exploration_steps: int = 10_000,
         warmup: str | Any = "uniform",
@@ -225,6 +232,7 @@ class ActSafe(OffPolicyAlgorithm):
         self.reward_model = reward_model
         self.cost_pessimism = cost_pessimism
         self.pessimism = pessimism
+        self.calibrate_pessimism = calibrate_pessimism
         self.cost_tolerance = cost_tolerance
         self.exploration_steps = exploration_steps
         self.warmup = warmup
@@ -260,6 +268,8 @@ class ActSafe(OffPolicyAlgorithm):
         self.action_repeat = 1
         self.step_phase = WARMUP
         self.model_fitted = False
+        #: ``num_timesteps`` at the last refit: the transitions since are the ones the model has not seen
+        self.timesteps_at_fit = 0
         self.max_observed_cost = 0.0
         self.cost_tracker: EpisodeCostTracker | None = None
         self.infeasible_steps = 0
@@ -554,6 +564,8 @@ class ActSafe(OffPolicyAlgorithm):
         vec_normalize = self.get_vec_normalize_env()
         if vec_normalize is not None and vec_normalize.norm_obs:
             obs, next_obs = vec_normalize.normalize_obs(obs), vec_normalize.normalize_obs(next_obs)
+        if self.calibrate_pessimism and self.model_fitted:
+            self._calibrate_pessimism()
         self.policy.set_training_mode(True)
         stats = self.policy.dynamics.fit(
             obs,
@@ -572,10 +584,34 @@ class ActSafe(OffPolicyAlgorithm):
         self.policy.set_training_mode(False)
         self.policy.cost_clip_max.fill_(max(self.max_observed_cost, float(self.cost_upper or 1.0)))
         self.model_fitted = True
+        self.timesteps_at_fit = self.num_timesteps
         self._n_updates += 1
         for key, value in stats.items():
             self.logger.record(f"train/model_{key}", value)
         self.logger.record("train/n_updates", self._n_updates)
+
+    def _calibrate_pessimism(self) -> None:
+        new_steps = (self.num_timesteps - self.timesteps_at_fit) // self.n_envs
+        if new_steps < 1:
+            return
+        data = self.replay_buffer.transitions(last=new_steps)
+        if len(data["obs"]) < _MIN_CALIBRATION_TRANSITIONS:
+            return
+        obs, next_obs = data["obs"], data["next_obs"]
+        vec_normalize = self.get_vec_normalize_env()
+        if vec_normalize is not None and vec_normalize.norm_obs:
+            obs, next_obs = vec_normalize.normalize_obs(obs), vec_normalize.normalize_obs(next_obs)
+        dynamics = self.policy.dynamics
+        scale = dynamics.spread_calibration(
+            obs, self.policy.unscale_action(data["actions"]), data["rewards"], data["costs"], next_obs
+        )
+        obs_dim = dynamics.obs_dim
+        self.policy.pessimism_scale[:obs_dim] = scale[:obs_dim]
+        self.policy.pessimism_scale[obs_dim] = scale[-1] if dynamics.learn_cost else 1.0
+        self.logger.record("train/pessimism_scale_mean", float(scale[:obs_dim].mean()))
+        self.logger.record("train/pessimism_scale_max", float(scale[:obs_dim].max()))
+        if dynamics.learn_cost:
+            self.logger.record("train/pessimism_scale_cost", float(scale[-1]))
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         """Refit the ensemble on the whole replay buffer (called every ``train_freq`` steps past ``learning_starts``)."""

@@ -94,6 +94,8 @@ class ActSafePolicy(BasePolicy):
         self.register_buffer("action_high", torch.as_tensor(action_space.high, dtype=torch.float32))
         # upper end of the clip of predicted costs: max(observed max, cost_upper), refit by the algorithm
         self.register_buffer("cost_clip_max", torch.tensor(1.0))
+        # β of the calibrated pessimism per state dim, then the learned cost's; refit by the algorithm (1: uncalibrated)
+        self.register_buffer("pessimism_scale", torch.ones(obs_dim + 1))
         self.cost_limit = 0.0
         self.episode_length = 1
         self.cost_tolerance = 0.1
@@ -200,6 +202,7 @@ class ActSafePolicy(BasePolicy):
             cost_fn=self.cost_fn,
             termination_fn=self.termination_fn,
             reward_fn=self.reward_fn,
+            pessimism_scale=self.pessimism_scale,
             cost_clip_max=float(self.cost_clip_max),
             warm_start=state.warm_start,
             deterministic=deterministic,

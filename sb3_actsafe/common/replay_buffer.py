@@ -70,19 +70,22 @@ class CostReplayBuffer(ReplayBuffer):
         self.excluded_from_model[self.pos] = [bool(info.get(EXCLUDE_FROM_MODEL, False)) for info in infos]
         super().add(obs, next_obs, action, reward, done, infos)
 
-    def transitions(self) -> dict[str, np.ndarray]:
+    def transitions(self, last: int | None = None) -> dict[str, np.ndarray]:
         """The stored transitions that the model may learn (all but those marked ``EXCLUDE_FROM_MODEL``), flattened
         over envs.
 
+        :param last: only the transitions of the ``last`` most recent :meth:`add` calls (all envs' of each); None: all
+            stored ones
         :return: ``obs, actions, rewards, costs, next_obs, dones`` (actions in [-1, 1], as stored)
         """
         upper = self.buffer_size if self.full else self.pos
+        rows = np.arange(upper) if last is None else np.arange(self.pos - min(last, upper), self.pos) % self.buffer_size
         # buffers saved before the mark existed have no such array
         excluded = getattr(self, "excluded_from_model", np.zeros_like(self.costs, dtype=bool))
-        kept = ~excluded[:upper].reshape(-1)
+        kept = ~excluded[rows].reshape(-1)
 
         def flat(x: np.ndarray) -> np.ndarray:
-            return x[:upper].reshape(upper * self.n_envs, *x.shape[2:])[kept]
+            return x[rows].reshape(len(rows) * self.n_envs, *x.shape[2:])[kept]
 
         return {
             "obs": flat(self.observations),

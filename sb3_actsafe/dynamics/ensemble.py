@@ -355,6 +355,79 @@ class ProbabilisticEnsemble(nn.Module):
             mean, var = torch.cat((mean[..., :c], p), dim=-1), torch.cat((var[..., :c], p * (1 - p)), dim=-1)
         return mean.var(dim=0, correction=0), var.mean(dim=0)
 
+    def _inputs_and_targets(
+        self, obs: ArrayLike, actions: ArrayLike, rewards: ArrayLike | None, costs: ArrayLike | None, next_obs: ArrayLike
+    ) -> tuple[Tensor, Tensor]:
+        """Raw inputs ``(s, a)`` and targets ``[Δs, r, c]`` (the outputs this model learns), each ``[N, ·]``."""
+        device, dtype = self.device, self.max_logvar.dtype
+        n = int(obs.shape[0])
+        obs_t = _as_2d(obs, n, device, dtype)
+        inputs = torch.cat((obs_t, _as_2d(actions, n, device, dtype)), dim=-1)
+        targets = [_as_2d(next_obs, n, device, dtype) - obs_t]
+        if self.learn_reward:
+            if rewards is None:
+                raise ValueError("learn_reward=True needs rewards")
+            targets.append(_as_2d(rewards, n, device, dtype))
+        if self.learn_cost:
+            if costs is None:
+                raise ValueError("learn_cost=True needs costs")
+            targets.append(_as_2d(costs, n, device, dtype))
+        return inputs, torch.cat(targets, dim=-1)
+
+    def _standardize_targets(self, target: Tensor) -> Tensor:
+        """Targets in the units the members predict: standardised, and a Bernoulli cost as ``c / cost_scale``."""
+        standardized = self.target_normalizer.normalize(target)
+        c = self._bernoulli_index
+        if c is not None:
+            standardized[:, c] = (target[:, c] / self.cost_scale).clamp(0.0, 1.0)
+        return standardized
+
+    @torch.no_grad()
+    def spread_calibration(
+        self,
+        obs: ArrayLike,
+        actions: ArrayLike,
+        rewards: ArrayLike | None,
+        costs: ArrayLike | None,
+        next_obs: ArrayLike,
+        max_scale: float = 10.0,
+    ) -> Tensor:
+        """
+        How much wider the elites' predictive spread must be to cover their error, per output, on transitions the model
+        was not fitted on.
+
+        ActSafe's pessimism assumes a calibrated model, |f(z) - μ(z)| <= β σ(z) (As et al. 2025, Assumption 2); this
+        measures β per output d as ``β_d = sqrt(E[(y_d - μ̄_d)²] / E[σ²_epi,d + σ²_ale,d])``, with μ̄ the elites' mean
+        prediction, σ²_epi the variance across elites of their means and σ²_ale their mean predicted variance, all in
+        standardised target units. It is clipped to ``[1, max_scale]``: the spread is never narrowed.
+
+        :param obs: raw observations ``[N, obs_dim]``
+        :param actions: raw actions ``[N, action_dim]``
+        :param rewards: rewards ``[N]`` (may be ``None`` if the reward is not learned)
+        :param costs: costs ``[N]`` (may be ``None`` if the cost is not learned)
+        :param next_obs: raw next observations ``[N, obs_dim]``
+        :param max_scale: upper clip of β
+        :return: ``[out_dim]`` β of each output, in the target order ``[Δs, r, c]``
+        """
+        inputs, target = self._inputs_and_targets(obs, actions, rewards, costs, next_obs)
+        if inputs.shape[0] < 1:
+            raise ValueError("spread_calibration() needs at least one transition")
+        x, y = self.input_normalizer.normalize(inputs), self._standardize_targets(target)
+        squared_error = x.new_zeros(self.out_dim)
+        predicted_variance = x.new_zeros(self.out_dim)
+        members, c = self._member_index(), self._bernoulli_index
+        for start in range(0, x.shape[0], _EVAL_CHUNK):
+            xb, yb = x[start : start + _EVAL_CHUNK], y[start : start + _EVAL_CHUNK]
+            mean, logvar = self._forward(xb.expand(self.n_particles, -1, -1), members)
+            variance = logvar.exp()
+            if c is not None:
+                probability = mean[..., c:].sigmoid()
+                mean = torch.cat((mean[..., :c], probability), dim=-1)
+                variance = torch.cat((variance[..., :c], probability * (1 - probability)), dim=-1)
+            squared_error += ((mean.mean(dim=0) - yb) ** 2).sum(dim=0)
+            predicted_variance += (mean.var(dim=0, correction=0) + variance.mean(dim=0)).sum(dim=0)
+        return (squared_error / predicted_variance.clamp_min(1e-12)).sqrt().clamp(1.0, max_scale)
+
     @torch.no_grad()
     def _evaluate(self, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """
@@ -412,31 +485,18 @@ class ProbabilisticEnsemble(nn.Module):
         :return: ``train_nll``, ``holdout_nll`` (mean over members of their best), ``holdout_nll_elites``,
             ``holdout_nll_initial``, ``holdout_mse``, ``epochs``, ``n_train``, ``n_holdout`` (NLL per output dim, standardised)
         """
-        device, dtype = self.device, self.max_logvar.dtype
+        device = self.device
         n = int(obs.shape[0])
         if n < 1:
             raise ValueError("fit() needs at least one transition")
-        obs_t = _as_2d(obs, n, device, dtype)
-        inputs = torch.cat((obs_t, _as_2d(actions, n, device, dtype)), dim=-1)
-        targets = [_as_2d(next_obs, n, device, dtype) - obs_t]
-        if self.learn_reward:
-            if rewards is None:
-                raise ValueError("learn_reward=True needs rewards")
-            targets.append(_as_2d(rewards, n, device, dtype))
-        if self.learn_cost:
-            if costs is None:
-                raise ValueError("learn_cost=True needs costs")
-            targets.append(_as_2d(costs, n, device, dtype))
-        target = torch.cat(targets, dim=-1)
-
+        inputs, target = self._inputs_and_targets(obs, actions, rewards, costs, next_obs)
         self.input_normalizer.fit(inputs)
         self.target_normalizer.fit(target)
-        x_all = self.input_normalizer.normalize(inputs)
-        y_all = self.target_normalizer.normalize(target)
         c = self._bernoulli_index
         if c is not None:
             self.cost_scale.fill_(max(1.0, float(target[:, c].max())))
-            y_all[:, c] = (target[:, c] / self.cost_scale).clamp(0.0, 1.0)
+        x_all = self.input_normalizer.normalize(inputs)
+        y_all = self._standardize_targets(target)
 
         n_hold = min(round(n * holdout_fraction), n - 1)
         perm = torch.randperm(n, generator=generator, device=device)

@@ -139,6 +139,11 @@ def _gather_sequences(sequences: Tensor, idx: Tensor) -> Tensor:
     return sequences.gather(1, idx[:, :, None, None].expand(-1, -1, *sequences.shape[2:]))
 
 
+def _widen(particles: Tensor, scale: Tensor) -> Tensor:
+    """``x̄ + β (x_p - x̄)`` over the particle dim 1 of ``[T, P, ...]``: the calibrated confidence set μ ± β σ."""
+    return torch.lerp(particles.mean(dim=1, keepdim=True).expand_as(particles), particles, scale)
+
+
 class ConstrainedICEM:
     """
     Constrained iCEM planner over action sequences in [-1, 1], batched over B envs.
@@ -287,6 +292,7 @@ class ConstrainedICEM:
         deterministic: bool = False,
         generator: torch.Generator | None = None,
         reward_fn: CostFn | None = None,
+        pessimism_scale: Tensor | None = None,
     ) -> Scores:
         """
         Score candidate sequences by TS-∞ rollouts of all particles (steps past ``horizon_left`` are masked out).
@@ -308,6 +314,10 @@ class ConstrainedICEM:
         :param generator: RNG of the model's samples
         :param reward_fn: known vectorised ``reward_fn(obs, action, next_obs)``, called as ``cost_fn``, or ``None`` for
             the model's learned reward
+        :param pessimism_scale: ``[obs_dim + 1]`` β that widens the particle cloud about its mean, per state dim and
+            for the learned cost last, where the cost is scored (``cost_fn`` sees ``s̄ + β (s_p - s̄)``, the learned cost
+            is ``c̄ + β (c_p - c̄)``); the reward, the intrinsic reward and the dynamics see the particles as they are.
+            ``None``: β = 1
         :return: scores, each ``[B, N]``
         """
         if mode not in _MODES:
@@ -330,9 +340,12 @@ class ConstrainedICEM:
         particle_actions = actions[:, None].expand(steps, p, m, a)
         if cost_fn is None:
             assert rollout.cost is not None
-            costs = rollout.cost
+            costs = rollout.cost if pessimism_scale is None else _widen(rollout.cost, pessimism_scale[-1].to(sequences))
         else:
-            costs = cost_fn(states, particle_actions, next_states)
+            cost_states = rollout.states
+            if pessimism_scale is not None:
+                cost_states = _widen(cost_states, pessimism_scale[:-1].to(sequences))
+            costs = cost_fn(cost_states[:-1], particle_actions, cost_states[1:])
             check_output_shape("cost_fn", costs, (steps, p, m), states, particle_actions)
         costs = costs.clamp(0.0, cost_clip_max)
         if reward_fn is None:
@@ -397,6 +410,7 @@ class ConstrainedICEM:
         deterministic: bool = False,
         generator: torch.Generator | None = None,
         reward_fn: CostFn | None = None,
+        pessimism_scale: Tensor | None = None,
     ) -> PlanResult:
         """
         Plan one action per env.
@@ -421,10 +435,17 @@ class ConstrainedICEM:
         :param generator: RNG of the sampling noise and of the model's samples
         :param reward_fn: known vectorised ``reward_fn(obs, action, next_obs)`` (see :meth:`evaluate`), or ``None`` for
             the model's learned reward
+        :param pessimism_scale: ``[obs_dim + 1]`` β widening the particles where the cost is scored (see
+            :meth:`evaluate`), or ``None`` for β = 1
         :return: the executed action, its sequence and per-env statistics
         """
         if mode not in _MODES:
             raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
+        if pessimism_scale is not None and tuple(pessimism_scale.shape) != (obs.shape[-1] + 1,):
+            raise ValueError(
+                f"pessimism_scale must have shape (obs_dim + 1,) = ({obs.shape[-1] + 1},): one β per state dim, then the "
+                f"learned cost's; got {tuple(pessimism_scale.shape)}"
+            )
         obs = obs.to(device=self.device, dtype=torch.float32)
         b, h, a = obs.shape[0], self.horizon, self.action_dim
         budget_t = torch.as_tensor(budget, dtype=torch.float32, device=self.device).expand(b)
@@ -444,6 +465,7 @@ class ConstrainedICEM:
             deterministic=deterministic,
             generator=generator,
             reward_fn=reward_fn,
+            pessimism_scale=pessimism_scale,
         )
 
         if warm_start is None:

@@ -1,0 +1,159 @@
+"""Calibrated pessimism: the ensemble's β on unseen data, the planner's widened particles and ActSafe's refit of β."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torch import Tensor
+
+from sb3_actsafe import ActSafe
+from sb3_actsafe.common.replay_buffer import CostReplayBuffer
+from sb3_actsafe.dynamics import ProbabilisticEnsemble
+from sb3_actsafe.planning import ConstrainedICEM
+from sb3_actsafe.wrappers import EXCLUDE_FROM_MODEL
+from tests.test_actsafe import SMALL
+from tests.test_dynamics import _sine_data
+from tests.test_known_reward import _EventEnv
+from tests.test_planning import PointModel
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def sine_model() -> ProbabilisticEnsemble:
+    torch.manual_seed(0)
+    model = ProbabilisticEnsemble(1, 1, n_members=5, hidden_sizes=(64, 64))
+    model.fit(**_sine_data(800), max_epochs=60, batch_size=64, learning_rate=3e-3, generator=torch.Generator().manual_seed(0))
+    return model
+
+
+def test_spread_calibration_matches_its_definition(sine_model: ProbabilisticEnsemble) -> None:
+    data = _sine_data(300, seed=1)
+    data["next_obs"] = data["next_obs"] + 0.3  # a model error the members share
+    beta = sine_model.spread_calibration(**data)
+    assert beta.shape == (sine_model.out_dim,)
+    # by hand for Δs: the elites' mean prediction, their epistemic and aleatoric variances, in standardised units
+    obs, actions = torch.as_tensor(data["obs"]), torch.as_tensor(data["actions"])
+    step = sine_model.step(
+        obs.expand(sine_model.n_particles, -1, -1), actions.expand(sine_model.n_particles, -1, -1), deterministic=True
+    )
+    mean_delta = step.next_obs_mean_normalized.mean(dim=0)[:, 0]
+    target = sine_model.target_normalizer.normalize(
+        torch.cat((torch.as_tensor(data["next_obs"]) - obs, torch.zeros(300, 2)), dim=-1)
+    )[:, 0]
+    epistemic, aleatoric = sine_model.predict_variance(obs, actions)
+    expected = (((mean_delta - target) ** 2).mean() / (epistemic[:, 0] + aleatoric[:, 0]).mean()).detach()
+    assert float(beta[0]) == pytest.approx(min(10.0, float(expected.sqrt())), rel=1e-4)
+    assert float(beta[0]) > 3.0
+
+
+def test_spread_calibration_is_near_one_in_distribution_and_never_below(sine_model: ProbabilisticEnsemble) -> None:
+    beta = sine_model.spread_calibration(**_sine_data(2000, seed=2))
+    assert torch.all(beta >= 1.0)
+    assert float(beta[0]) < 1.5, "fresh data from the training distribution should be covered by the predicted spread"
+    far = sine_model.spread_calibration(**{**_sine_data(300, seed=3), "next_obs": _sine_data(300, seed=3)["next_obs"] + 5.0})
+    assert float(far[0]) == pytest.approx(10.0), "β is clipped at max_scale"
+
+
+def _evaluate_wide(planner: ConstrainedICEM, scale: Tensor | None, **kwargs):
+    def outside_unit_interval(obs: Tensor, action: Tensor, next_obs: Tensor) -> Tensor:
+        return (next_obs[..., 0].abs() > 1.0).float()
+
+    return planner.evaluate(
+        PointModel(5, 0.3, dim=1),
+        torch.zeros(1, 1),
+        torch.zeros(1, 1, 3, 1),
+        horizon_left=torch.tensor([3]),
+        mode="exploitation",
+        action_low=torch.tensor([-1.0]),
+        action_high=torch.tensor([1.0]),
+        cost_fn=outside_unit_interval,
+        pessimism_scale=scale,
+        **kwargs,
+    )
+
+
+def test_widened_particles_raise_the_cost_and_leave_the_reward() -> None:
+    planner = ConstrainedICEM(1, horizon=3, population=4)
+    plain = _evaluate_wide(planner, None)
+    same = _evaluate_wide(planner, torch.ones(2))
+    wide = _evaluate_wide(planner, torch.tensor([4.0, 1.0]))
+    # particles at ±0.3 t (t = 1..3) never leave [-1, 1]; widened 4 times, the outer ones do from t = 1 on
+    assert float(plain.cost[0, 0]) == float(same.cost[0, 0]) == 0.0
+    assert float(wide.cost[0, 0]) > 0.0
+    torch.testing.assert_close(wide.ret, plain.ret)
+    torch.testing.assert_close(wide.objective, plain.objective)
+
+
+def test_widened_learned_cost() -> None:
+    class CostlyParticles(PointModel):
+        def step(self, obs: Tensor, actions: Tensor, *, deterministic: bool, generator=None):
+            s = super().step(obs, actions, deterministic=deterministic)
+            return s._replace(cost=0.5 + self.offsets[..., 0].expand_as(s.cost))
+
+    planner = ConstrainedICEM(1, horizon=1, population=2, cost_pessimism=0.0)
+    kwargs = dict(
+        horizon_left=torch.tensor([1]),
+        mode="exploitation",
+        action_low=torch.tensor([-1.0]),
+        action_high=torch.tensor([1.0]),
+        cost_clip_max=10.0,
+    )
+    model, sequences = CostlyParticles(5, 0.25, dim=1), torch.zeros(1, 1, 1, 1)
+    # κ = 0 scores the mean over particles; widened costs 0.5 ± 4 · 0.25 clip at 0, so the mean rises
+    plain = planner.evaluate(model, torch.zeros(1, 1), sequences, **kwargs)
+    wide = planner.evaluate(model, torch.zeros(1, 1), sequences, pessimism_scale=torch.tensor([1.0, 4.0]), **kwargs)
+    assert float(plain.cost[0, 0]) == pytest.approx(0.5)
+    assert float(wide.cost[0, 0]) == pytest.approx((0.0 + 0.0 + 0.5 + 1.0 + 1.5) / 5)
+
+
+def test_plan_refuses_a_pessimism_scale_of_the_wrong_shape() -> None:
+    planner = ConstrainedICEM(1, horizon=2, population=4)
+    with pytest.raises(ValueError, match=r"pessimism_scale must have shape \(obs_dim \+ 1,\) = \(2,\)"):
+        planner.plan(
+            PointModel(1, dim=1),
+            torch.zeros(1, 1),
+            budget=1.0,
+            horizon_left=torch.tensor([2]),
+            mode="exploitation",
+            action_low=torch.tensor([-1.0]),
+            action_high=torch.tensor([1.0]),
+            pessimism_scale=torch.ones(1),
+        )
+
+
+def test_replay_buffer_last_transitions_wrap_around_and_skip_marked_ones() -> None:
+    # 10 transitions of 2 envs: 5 rows, which 7 adds wrap around
+    buffer = CostReplayBuffer(10, _EventEnv.observation_space, _EventEnv.action_space, device="cpu", n_envs=2)
+    for step in range(7):
+        infos = [{"cost": 0.0, EXCLUDE_FROM_MODEL: step == 6 and env == 1} for env in range(2)]
+        obs = np.full((2, 2), step, np.float32)
+        buffer.add(obs, obs + 1, np.zeros((2, 1)), np.zeros(2), np.zeros(2), infos)
+    last = buffer.transitions(last=3)
+    np.testing.assert_array_equal(last["obs"][:, 0], [4, 4, 5, 5, 6])
+    # more than stored: all of them, oldest first (transitions() gives them in storage order)
+    np.testing.assert_array_equal(buffer.transitions(last=50)["obs"][:, 0], [2, 2, 3, 3, 4, 4, 5, 5, 6])
+    assert sorted(buffer.transitions()["obs"][:, 0]) == [2, 2, 3, 3, 4, 4, 5, 5, 6]
+    assert len(buffer.transitions(last=0)["obs"]) == 0
+
+
+def test_actsafe_refits_beta_on_unseen_transitions_and_saves_it(tmp_path) -> None:
+    model = ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, **SMALL)
+    # fits at 100 (learning_starts: nothing unseen, β stays 1) and 200, which first scores the model on the 100 steps since
+    model.learn(200)
+    scale = model.policy.pessimism_scale.clone()
+    assert model.timesteps_at_fit == 200 and torch.all(scale >= 1.0) and bool((scale[:-1] > 1.0).any())
+    assert float(scale[-1]) == 1.0, "the known cost path has no learned cost to widen"
+    model.save(tmp_path / "model.zip")
+    loaded = ActSafe.load(tmp_path / "model.zip")
+    torch.testing.assert_close(loaded.policy.pessimism_scale, scale)
+    assert loaded.timesteps_at_fit == 200
+
+    learned = ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, cost_model="learned", **SMALL)
+    learned.learn(300)
+    assert float(learned.policy.pessimism_scale[-1]) >= 1.0
+
+    uncalibrated = ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, calibrate_pessimism=False, **SMALL)
+    uncalibrated.learn(300)
+    assert torch.all(uncalibrated.policy.pessimism_scale == 1.0)
