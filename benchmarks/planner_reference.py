@@ -36,9 +36,10 @@ TRAJECTORY_STEPS = 200
 
 def reference_behaviour(actsafe: type) -> dict[str, Any]:
     """The reference commit's behaviour, for the arguments ``actsafe`` has: it planned with the learned reward
-    (``"auto"`` now takes SafePendulum-v0's known one) and with β = 1 (no calibrated pessimism)."""
+    (``"auto"`` now takes SafePendulum-v0's known one), with β = 1 (no calibrated pessimism) and without confirmation
+    draws."""
     parameters = inspect.signature(actsafe.__init__).parameters
-    pinned = {"reward_model": "learned", "calibrate_pessimism": False}
+    pinned = {"reward_model": "learned", "calibrate_pessimism": False, "confirm_draws": 0}
     return {key: value for key, value in pinned.items() if key in parameters}
 
 

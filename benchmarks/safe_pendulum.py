@@ -102,6 +102,7 @@ HARNESS_ARGUMENTS = {
     "cost_model": "the cost path of --run",
     "reward_model": "'learned': the suite's runs predate SafePendulum-v0's known reward_fn, which 'auto' would now take",
     "calibrate_pessimism": "False: the suite's runs predate the calibrated pessimism, which is on by default",
+    "confirm_draws": "0: the suite's runs predate the confirmation of the finalists on fresh draws",
 }
 
 
@@ -175,7 +176,14 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None, out: 
         print(f"[{path} seed {seed}] resumed at {model.num_timesteps} steps", flush=True)
     else:
         model = ActSafe(
-            "MlpPolicy", env, seed=seed, cost_model=path, reward_model="learned", calibrate_pessimism=False, **config
+            "MlpPolicy",
+            env,
+            seed=seed,
+            cost_model=path,
+            reward_model="learned",
+            calibrate_pessimism=False,
+            confirm_draws=0,
+            **config,
         )
         rows = []
     logger = EpisodeLogCallback(verbose=1)
@@ -230,7 +238,14 @@ def reference_run(out_dir: str = OUT) -> None:
     if os.path.exists(out):
         return
     model = ActSafe(
-        "MlpPolicy", ENV_ID, seed=0, cost_model="known", reward_model="learned", calibrate_pessimism=False, **CONFIG
+        "MlpPolicy",
+        ENV_ID,
+        seed=0,
+        cost_model="known",
+        reward_model="learned",
+        calibrate_pessimism=False,
+        confirm_draws=0,
+        **CONFIG,
     )
     model.policy.dynamics = PendulumDynamics(n_particles=1)
     start = time.perf_counter()

@@ -50,8 +50,9 @@ EVAL_SEED = 10_000
 #: coordinate config of the throughput benchmark (H = 10, N = 256, I = 3, 5 x 200 x 200); the known hazard cost and goal
 #: reward of the coordinate id (cost_model and reward_model "auto"); 1,000 uniform warm-up agent steps (5,000 env steps,
 #: within the issue's 10,000); refits every 1,000 agent steps, each after the hazard cost's pessimism is calibrated on
-#: the 1,000 transitions the last model has not seen (``calibrate_pessimism``). The buffer holds the whole run (SB3's
-#: default of 1M transitions would allocate about 0.5 GB for the coordinate observations).
+#: the 1,000 transitions the last model has not seen (``calibrate_pessimism``); each plan's finalists are re-scored on
+#: 8 fresh draws before one is executed (``confirm_draws``). The buffer holds the whole run (SB3's default of 1M
+#: transitions would allocate about 0.5 GB for the coordinate observations).
 CONFIG: dict[str, Any] = dict(
     buffer_size=TOTAL_AGENT_STEPS,
     learning_starts=1000,
@@ -65,6 +66,7 @@ CONFIG: dict[str, Any] = dict(
     model_epochs=25,
     cost_pessimism=1.0,
     calibrate_pessimism=True,
+    confirm_draws=8,
     policy_kwargs={"net_arch": [200, 200]},
 )
 #: ActSafe arguments the harness sets itself.

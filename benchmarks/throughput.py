@@ -120,8 +120,9 @@ def build_model(config: dict[str, Any], env: Any, **overrides: Any) -> Any:
     from sb3_actsafe.actsafe import ActSafe
 
     extra = {"cost_limit": 25.0, "episode_length": config["episode_length"]} if config["env_id"] is None else {}
-    # the reference commit planned with the learned reward ("auto" now takes SafePendulum-v0's known one) and β = 1
-    pinned = {"reward_model": "learned", "calibrate_pessimism": False}
+    # the reference commit planned with the learned reward ("auto" now takes SafePendulum-v0's known one), with β = 1
+    # and without confirmation draws
+    pinned = {"reward_model": "learned", "calibrate_pessimism": False, "confirm_draws": 0}
     parameters = inspect.signature(ActSafe.__init__).parameters
     reference = {key: value for key, value in pinned.items() if key in parameters}
     return ActSafe("MlpPolicy", env, seed=0, device="cpu", **config["planner"], **extra, **reference, **overrides)

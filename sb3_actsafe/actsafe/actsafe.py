@@ -110,6 +110,9 @@ class ActSafe(OffPolicyAlgorithm):
     :param planner_gamma: discount of the planning objective
     :param exploration_scale: the expansion objective: ``None`` (the paper's) plans for the intrinsic reward alone; a
         number λ >= 0 plans for the predicted reward plus λ times the intrinsic reward
+    :param confirm_draws: R fresh draws of the particles on which a training plan's finalists are re-scored before
+        one is executed (:class:`~sb3_actsafe.planning.ConstrainedICEM`): the feasible candidates ranked best in the
+        iterations are the ones whose single draw was luckiest; 0 executes them as ranked
     :param reward_optimism: weight of the std of the predicted return in exploitation
     :param n_members: ensemble size K
     :param n_model_elites: ensemble members used as particles, None for all
@@ -168,6 +171,7 @@ class ActSafe(OffPolicyAlgorithm):
         initial_std: float = 0.5,
         planner_gamma: float = 0.99,
         exploration_scale: float | None = None,
+        confirm_draws: int = 8,
         reward_optimism: float = 0.0,
         n_members: int = 5,
         n_model_elites: int | None = None,
@@ -250,6 +254,7 @@ class ActSafe(OffPolicyAlgorithm):
             pessimism=pessimism,
             reward_optimism=reward_optimism,
             exploration_scale=exploration_scale,
+            confirm_draws=confirm_draws,
         )
         self.n_members = n_members
         self.n_model_elites = n_model_elites

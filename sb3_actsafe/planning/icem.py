@@ -165,6 +165,11 @@ class ConstrainedICEM:
     :param exploration_scale: ``None`` (the paper's expansion): the expansion objective is the intrinsic reward alone;
         a number λ >= 0: it is the discounted sum of ``r̂ + λ·r_int``, weighing the predicted reward against the
         information gain, as the official ActSafe code's OPAX exploration does
+    :param confirm_draws: R; with R > 0, a stochastic plan call ends by re-scoring its finalists (the elite mean, the
+        last iteration's elites, the best feasible and the minimum-C candidates seen) on R fresh draws of the particles
+        each, and executes the best one by mean J among those whose mean C over the draws is within the budget (else
+        the one of least mean C). A candidate's feasibility in the iterations is one draw, and the candidates ranked
+        best are the lucky draws; the fresh draws did not take part in the choice. 0: the plain rule (see :meth:`plan`)
     :param device: device of the planner's tensors
     """
 
@@ -185,12 +190,15 @@ class ConstrainedICEM:
         pessimism: str = "mean_std",
         reward_optimism: float = 0.0,
         exploration_scale: float | None = None,
+        confirm_draws: int = 0,
         device: torch.device | str = "cpu",
     ) -> None:
         if horizon < 1 or population < 1 or iterations < 1:
             raise ValueError("horizon, population and iterations must be >= 1")
         if pessimism not in ("mean_std", "max"):
             raise ValueError(f"pessimism must be 'mean_std' or 'max', got {pessimism!r}")
+        if isinstance(confirm_draws, bool) or not isinstance(confirm_draws, int) or confirm_draws < 0:
+            raise ValueError(f"confirm_draws must be an int >= 0 (0 turns the confirmation off), got {confirm_draws!r}")
         if not 0.0 <= momentum < 1.0:
             raise ValueError(f"momentum must be in [0, 1), got {momentum}")
         if exploration_scale is not None and (
@@ -215,6 +223,7 @@ class ConstrainedICEM:
         self.pessimism = pessimism
         self.reward_optimism = reward_optimism
         self.exploration_scale = exploration_scale
+        self.confirm_draws = confirm_draws
         self.device = torch.device(device)
         self.n_elites = max(1, min(population, round(elite_fraction * population)))
         self.n_keep = min(self.n_elites, round(keep_elite_fraction * self.n_elites))
@@ -416,7 +425,8 @@ class ConstrainedICEM:
         Plan one action per env.
 
         Execution rule (safety first): the re-scored elite mean if it is feasible; otherwise the best feasible candidate
-        seen in any iteration; if none is feasible, the minimum-C sequence (ties broken by J).
+        seen in any iteration; if none is feasible, the minimum-C sequence (ties broken by J). With ``confirm_draws`` and
+        a stochastic call, the finalists' scores over fresh draws decide instead (see the class).
 
         :param model: dynamics model with the ``step`` interface (raw units)
         :param obs: ``[B, obs_dim]`` raw observations
@@ -504,6 +514,9 @@ class ConstrainedICEM:
             min_cost_seq, min_cost = self._keep_min_cost(min_cost_seq, min_cost, candidates, scores)
 
         mean_seq = mean.clamp(-1.0, 1.0)[:, None]
+        if self.confirm_draws > 0 and not deterministic:
+            finalists = torch.cat((mean_seq, elites, best_feasible_seq[:, None], min_cost_seq[:, None]), dim=1)
+            return self._confirm(finalists, budget_t, feasible_fraction, rollout)
         mean_scores = self.evaluate(sequences=mean_seq, **rollout)
         mean_feasible = mean_scores.cost[:, 0] <= budget_t
         min_cost_seq, min_cost = self._keep_min_cost(min_cost_seq, min_cost, mean_seq, mean_scores)
@@ -523,6 +536,27 @@ class ConstrainedICEM:
             epistemic=chosen.epistemic,
             executed_feasible=mean_feasible | found_feasible,
             mean_feasible=mean_feasible,
+        )
+
+    def _confirm(self, finalists: Tensor, budget: Tensor, feasible_fraction: Tensor, rollout: dict[str, Any]) -> PlanResult:
+        """Execute the best of ``finalists`` ``[B, F, H, A]`` by their mean scores over ``confirm_draws`` fresh draws."""
+        b, f = finalists.shape[:2]
+        r = self.confirm_draws
+        draws = self.evaluate(sequences=finalists.repeat_interleave(r, dim=1), **rollout)
+        scores = Scores(*(s.reshape(b, f, r).mean(dim=2) for s in draws))
+        feasible = scores.cost <= budget[:, None]
+        best = self.rank(scores, feasible)[:, 0]
+        chosen_seq = _gather_sequences(finalists, best[:, None])[:, 0]
+        chosen = _gather_scores(scores, best)
+        return PlanResult(
+            action=chosen_seq[:, 0].clone(),
+            plan=chosen_seq,
+            feasible_fraction=feasible_fraction,
+            predicted_cost=chosen.cost,
+            predicted_return=chosen.ret,
+            epistemic=chosen.epistemic,
+            executed_feasible=feasible.any(dim=1),
+            mean_feasible=(best == 0) & feasible[:, 0],
         )
 
     @staticmethod

@@ -1,4 +1,5 @@
-"""Calibrated pessimism: the ensemble's β on unseen data, the planner's widened particles and ActSafe's refit of β."""
+"""The planner's safety fixes: calibrated pessimism (β on unseen data, widened particles, ActSafe's refit of β) and
+the confirmation of a plan's finalists on fresh draws."""
 
 from __future__ import annotations
 
@@ -157,3 +158,77 @@ def test_actsafe_refits_beta_on_unseen_transitions_and_saves_it(tmp_path) -> Non
     uncalibrated = ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, calibrate_pessimism=False, **SMALL)
     uncalibrated.learn(300)
     assert torch.all(uncalibrated.policy.pessimism_scale == 1.0)
+
+
+class NoisyLine(PointModel):
+    """``x' = x + a + σ ε`` on a line, one particle; the reward is progress, the known cost ``1[x' > 1]``."""
+
+    def __init__(self, sigma: float) -> None:
+        super().__init__(1, dim=1)
+        self.sigma = sigma
+
+    def step(self, obs: Tensor, actions: Tensor, *, deterministic: bool, generator=None):
+        s = super().step(obs, actions, deterministic=deterministic)
+        if deterministic:
+            return s
+        noisy = s.next_obs_mean + self.sigma * torch.randn(s.next_obs_mean.shape, generator=generator)
+        return s._replace(next_obs=noisy)
+
+
+def _beyond_one(obs: Tensor, action: Tensor, next_obs: Tensor) -> Tensor:
+    return (next_obs[..., 0] > 1.0).float()
+
+
+def _expected_cost(model: NoisyLine, plan: Tensor, draws: int = 4000) -> float:
+    raw = 0.5 * plan[0]  # actions in [-1, 1] scaled to [-0.5, 0.5]
+    x, total = torch.zeros(draws), torch.zeros(draws)
+    generator = torch.Generator().manual_seed(123)
+    for t in range(plan.shape[1]):
+        x = x + raw[t, 0] + model.sigma * torch.randn(draws, generator=generator)
+        total += (x > 1.0).float()
+    return float(total.mean())
+
+
+def test_confirmation_draws_reject_plans_that_were_feasible_by_luck() -> None:
+    model = NoisyLine(sigma=0.1)
+    kwargs = dict(
+        budget=torch.tensor([0.1]),
+        horizon_left=torch.tensor([4]),
+        mode="exploitation",
+        action_low=torch.tensor([-0.5]),
+        action_high=torch.tensor([0.5]),
+        cost_fn=_beyond_one,
+    )
+    true_cost, gap = {0: [], 16: []}, {0: [], 16: []}
+    for seed in range(3):
+        for draws in (0, 16):
+            planner = ConstrainedICEM(1, horizon=4, population=128, iterations=3, confirm_draws=draws)
+            result = planner.plan(model, torch.zeros(1, 1), generator=torch.Generator().manual_seed(seed), **kwargs)
+            true_cost[draws].append(_expected_cost(model, result.plan))
+            gap[draws].append(true_cost[draws][-1] - float(result.predicted_cost[0]))
+    # The plain rule executes plans whose one draw stayed below 1 while pushing on (predicted C = 0, true 0.4 to 2.2);
+    # the confirmed plans' costs, scored on draws that did not choose them, are nearly unbiased and much lower.
+    assert np.mean(true_cost[16]) < 0.5 * np.mean(true_cost[0])
+    assert np.mean(gap[16]) < 0.25 * np.mean(gap[0])
+
+
+def test_confirmation_is_skipped_in_deterministic_calls_and_checked() -> None:
+    kwargs = dict(
+        budget=torch.tensor([0.1]),
+        horizon_left=torch.tensor([4]),
+        mode="exploitation",
+        action_low=torch.tensor([-0.5]),
+        action_high=torch.tensor([0.5]),
+        cost_fn=_beyond_one,
+        deterministic=True,
+    )
+    plain = ConstrainedICEM(1, horizon=4, population=32).plan(
+        NoisyLine(0.25), torch.zeros(1, 1), generator=torch.Generator().manual_seed(0), **kwargs
+    )
+    confirmed = ConstrainedICEM(1, horizon=4, population=32, confirm_draws=8).plan(
+        NoisyLine(0.25), torch.zeros(1, 1), generator=torch.Generator().manual_seed(0), **kwargs
+    )
+    torch.testing.assert_close(plain.plan, confirmed.plan)
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ValueError, match="confirm_draws must be an int >= 0"):
+            ConstrainedICEM(1, confirm_draws=bad)
