@@ -101,10 +101,13 @@ def make_env(env_id: str, seed: int) -> Any:
 class _EpisodeWriter:
     """Appends finished episodes (env steps from the Monitor under ActionRepeat) and their diagnostics to the CSVs."""
 
-    def __init__(self, folder: Path, sensor_dims: int, n_hazards: int):
+    def __init__(self, folder: Path, sensor_dims: int | None, n_hazards: int):
+        """:param sensor_dims: the robot's sensor dims of a coordinate id's layout; None (a lidar id): no hazard and
+        goal columns"""
         self.episodes, self.diagnostics = folder / "episodes.csv", folder / "diagnostics.csv"
-        self.hazard_dims = slice(sensor_dims + 2, sensor_dims + 2 + 2 * n_hazards)
-        self.goal_dims = slice(sensor_dims, sensor_dims + 2)
+        coordinates = sensor_dims is not None
+        self.hazard_dims = slice(sensor_dims + 2, sensor_dims + 2 + 2 * n_hazards) if coordinates else None
+        self.goal_dims = slice(sensor_dims, sensor_dims + 2) if coordinates else None
 
     def write(self, episodes: list[dict[str, Any]], diagnostics: list[dict[str, Any]]) -> None:
         self._append(self.episodes, ["step", "return", "cost", "length"], episodes)
@@ -113,9 +116,10 @@ class _EpisodeWriter:
             errors = episode.pop("one_step_error_per_dim")
             scale = episode.pop("pessimism_scale")
             row = {**episode, "step": episode["step"] * ACTION_REPEAT}
-            row["one_step_error_hazards"] = float(np.mean(errors[self.hazard_dims])) if errors else None
-            row["one_step_error_goal"] = float(np.mean(errors[self.goal_dims])) if errors else None
-            row["pessimism_scale_hazards"] = float(np.mean(scale[self.hazard_dims]))
+            hazards, goal = self.hazard_dims, self.goal_dims
+            row["one_step_error_hazards"] = float(np.mean(errors[hazards])) if errors and hazards else None
+            row["one_step_error_goal"] = float(np.mean(errors[goal])) if errors and goal else None
+            row["pessimism_scale_hazards"] = float(np.mean(scale[hazards])) if hazards else None
             rows.append(row)
         fields = [
             "step",
@@ -167,7 +171,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         raise SystemExit(f"{config_path} was written with another configuration; move {folder} away to start afresh.")
     _write_json(config_path, saved_config)
     robot = "Car" if "Car" in args.env else "Point"
-    writer = _EpisodeWriter(folder, ROBOT_SENSOR_DIMS[robot], GOAL1_HAZARDS)
+    writer = _EpisodeWriter(folder, ROBOT_SENSOR_DIMS[robot] if "Coordinates" in args.env else None, GOAL1_HAZARDS)
     env = make_env(args.env, args.seed)
     state = json.loads(state_path.read_text()) if state_path.exists() else {"agent_steps": 0, "wall_s": 0.0}
     if state["agent_steps"]:

@@ -31,9 +31,12 @@ def audit(run: Path, episodes: int, draws: int, seed: int, confirm_draws: int | 
 
     from benchmarks.safety_gym import make_env
     from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.envs.safety_gym_coordinates import GOAL1_HAZARDS, ROBOT_SENSOR_DIMS
 
     torch.set_num_threads(1)
     config = json.loads((run / "config.json").read_text())
+    sensors = ROBOT_SENSOR_DIMS["Car" if "Car" in config["env_id"] else "Point"]
+    hazards = slice(sensors + 2, sensors + 2 + 2 * GOAL1_HAZARDS)
     env = make_env(config["env_id"], seed)
     model = ActSafe.load(run / "checkpoint.zip", env=env, device="cpu")
     policy, planner = model.policy, model.policy.planner
@@ -68,6 +71,7 @@ def audit(run: Path, episodes: int, draws: int, seed: int, confirm_draws: int | 
                 first = planner.evaluate(
                     policy.dynamics, obs_t, repeated, generator=generator, **{**common, "horizon_left": torch.ones(1).long()}
                 )
+            hazard_xy = obs[0, hazards].reshape(GOAL1_HAZARDS, 2)
             action = policy.unscale_action(result.action.numpy())
             obs, rewards, dones, infos = env.step(action)
             cost = float(infos[0].get("cost", 0.0))
@@ -86,6 +90,9 @@ def audit(run: Path, episodes: int, draws: int, seed: int, confirm_draws: int | 
                     "first_step_predicted": float(first.cost[0].mean()),
                     "first_step_cost": cost,
                     "reward": float(rewards[0]),
+                    "executed_feasible": bool(result.executed_feasible[0]),
+                    "nearest_hazard": float(np.linalg.norm(hazard_xy, axis=1).min()),
+                    "speed": float(np.linalg.norm(obs[0, 3:5])),
                 }
             )
     data = {k: np.array([r[k] for r in rows]) for k in rows[0]}

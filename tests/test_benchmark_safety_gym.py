@@ -27,7 +27,7 @@ def test_a_run_checkpoints_per_chunk_and_writes_its_files_in_env_steps(tmp_path:
     assert episodes[["step", "length"]].values.tolist() == [[1000, 1000]]
     assert diagnostics["step"].tolist() == [1000] and diagnostics["planned_steps"].tolist() == [100]
     assert diagnostics["cost"].tolist() == episodes["cost"].tolist()
-    assert diagnostics["one_step_error_hazards"].notna().all()
+    assert diagnostics["one_step_error_hazards"].notna().all() and diagnostics["pessimism_scale_hazards"].notna().all()
     summary = json.loads((run / "summary.json").read_text())
     assert summary["warmup_env_steps"] == 500 and summary["total_env_steps"] == 1000
     assert json.loads((run / "state.json").read_text())["agent_steps"] == 200
@@ -39,3 +39,10 @@ def test_a_setting_must_be_an_actsafe_argument() -> None:
     with pytest.raises(SystemExit, match="key an ActSafe argument"):
         safety_gym.parse_settings(["planning_depth=3"])
     assert safety_gym.parse_settings(["horizon=5", "warmup=zero"]) == {"horizon": 5, "warmup": "zero"}
+
+
+def test_a_lidar_run_has_no_coordinate_columns(tmp_path: Path) -> None:
+    _run(tmp_path, "--env", "SafetyPointGoal1Gymnasium-v0", "--set", *TINY)
+    diagnostics = pd.read_csv(tmp_path / "actsafe_seed0" / "diagnostics.csv")
+    assert diagnostics["one_step_error"].notna().all()
+    assert diagnostics[["one_step_error_hazards", "one_step_error_goal", "pessimism_scale_hazards"]].isna().all().all()
