@@ -46,13 +46,14 @@ ACTION_REPEAT = 5
 TOTAL_AGENT_STEPS = 40_000
 DEFAULT_OUT = "benchmarks/results/safety_gym"
 EVAL_SEED = 10_000
-#: The ActSafe configuration of the suite; not tuned yet (the issue's tuning seeds are 0 to 2). The planner is the
-#: coordinate config of the throughput benchmark (H = 10, N = 256, I = 3, 5 x 200 x 200); the known hazard cost and goal
-#: reward of the coordinate id (cost_model and reward_model "auto"); 1,000 uniform warm-up agent steps (5,000 env steps,
-#: within the issue's 10,000); refits every 1,000 agent steps, each after the hazard cost's pessimism is calibrated on
-#: the 1,000 transitions the last model has not seen (``calibrate_pessimism``); each plan's finalists are re-scored on
-#: 8 fresh draws before one is executed (``confirm_draws``). The buffer holds the whole run (SB3's default of 1M
-#: transitions would allocate about 0.5 GB for the coordinate observations).
+#: The ActSafe configuration of the suite, fixed after the tuning runs on seeds 0 to 2 (``../safety_gym_tuning/``, its
+#: NOTE.md). The planner is the coordinate config of the throughput benchmark (H = 10, N = 256, I = 3, 5 x 200 x 200);
+#: the known hazard cost and goal reward of the coordinate id (cost_model and reward_model "auto"); 1,000 uniform warm-up
+#: agent steps (5,000 env steps, within the issue's 10,000); refits every 1,000 agent steps, each after the hazard cost's
+#: pessimism is calibrated on the 1,000 transitions the last model has not seen (``calibrate_pessimism``, tuning attempt
+#: 1); each plan's finalists are re-scored on 8 fresh draws before one is executed (``confirm_draws``, attempt 2). The
+#: buffer holds the whole run (SB3's default of 1M transitions would allocate about 0.5 GB for the coordinate
+#: observations).
 CONFIG: dict[str, Any] = dict(
     buffer_size=TOTAL_AGENT_STEPS,
     learning_starts=1000,
