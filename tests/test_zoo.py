@@ -169,13 +169,27 @@ def test_shipped_configs(algo: str) -> None:
         entry = configs[env_id]
         assert set(entry) - RL_ZOO_KEYS <= set(parameters), env_id
         assert isinstance(eval(entry.get("policy_kwargs", "{}")), dict)
-    # every value line is either from a named run or marked untuned
-    entry_name = None
+    # every value line is either in an entry from a named run (a "# run:" comment just above it) or marked untuned
+    from_a_run, comments = False, []
     for line in zoo.default_config_path(algo).read_text().splitlines():
+        if line.startswith("#"):
+            comments.append(line)
+            continue
         if re.match(r"^[A-Za-z]", line):
-            entry_name = line.split(":")[0]
-        elif re.match(r"^\s+[\w<-][^:]*:\s*[^\s#]", line) and not (algo == "actsafe" and entry_name == ENV):
+            from_a_run = any(comment.startswith("# run:") for comment in comments)
+        elif re.match(r"^\s+[\w<-][^:]*:\s*[^\s#]", line) and not from_a_run:
             assert "# untuned" in line, line
+        comments = []
+
+
+def test_the_safety_gym_entry_is_the_suite_config() -> None:
+    from benchmarks.safety_gym import ACTION_REPEAT, CONFIG, TOTAL_AGENT_STEPS
+
+    entry = dict(shipped("actsafe")["SafetyPointGoal1Coordinates-v0"])
+    assert entry.pop("env_wrapper") == [{"sb3_actsafe.wrappers.ActionRepeat": {"k": ACTION_REPEAT}}]
+    assert entry.pop("n_timesteps") == TOTAL_AGENT_STEPS and entry.pop("policy") == "MlpPolicy"
+    assert eval(entry.pop("policy_kwargs")) == CONFIG["policy_kwargs"]
+    assert entry == {key: value for key, value in CONFIG.items() if key != "policy_kwargs"}
 
 
 def test_actsafe_config_budgets() -> None:

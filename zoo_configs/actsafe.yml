@@ -17,6 +17,9 @@ SafePendulum-v0:
   n_members: 5
   model_epochs: 100
   cost_pessimism: 1.0
+  reward_model: 'learned'  # the runs predate SafePendulum-v0's known reward
+  calibrate_pessimism: False  # the runs predate the calibrated pessimism
+  confirm_draws: 0  # the runs predate the confirmation draws
   policy_kwargs: "dict(net_arch=[128, 128])"
 
 # dm_control cartpole, 1000 steps of 0.01 s, budget 100. ActionRepeat 8 (as PlaNet) -> 125 agent steps an episode;
@@ -73,24 +76,28 @@ SafetyPointButton1Gymnasium-v0:
 
 # The coordinate ids: the known hazard cost and goal reward of their registration (cost_model and reward_model 'auto').
 # The settings of benchmarks/safety_gym.py's CONFIG, not tuned yet (issue 20); 200 agent steps an episode.
+# run: benchmarks/safety_gym.py (CONFIG, the suite's seeds 3 to 5, 40,000 agent steps of ActionRepeat 5), tuned on
+# seeds 0 to 2 (benchmarks/results/safety_gym_tuning/NOTE.md)
 SafetyPointGoal1Coordinates-v0: &coordinates
   env_wrapper:
     - sb3_actsafe.wrappers.ActionRepeat:
-        k: 5  # untuned
-  n_timesteps: 40000  # untuned (200,000 env steps)
-  policy: 'MlpPolicy'  # untuned
-  buffer_size: 40000  # untuned (the whole run)
-  learning_starts: 1000  # untuned (5,000 env steps of uniform warm-up)
-  exploration_steps: 2000  # untuned
-  train_freq: 1000  # untuned
-  batch_size: 256  # untuned
-  horizon: 10  # untuned
-  population: 256  # untuned
-  iterations: 3  # untuned
-  n_members: 5  # untuned
-  model_epochs: 25  # untuned
-  cost_pessimism: 1.0  # untuned
-  policy_kwargs: "dict(net_arch=[200, 200])"  # untuned
+        k: 5
+  n_timesteps: 40000
+  policy: 'MlpPolicy'
+  buffer_size: 40000
+  learning_starts: 1000
+  exploration_steps: 2000
+  train_freq: 1000
+  batch_size: 256
+  horizon: 10
+  population: 256
+  iterations: 3
+  n_members: 5
+  model_epochs: 25
+  cost_pessimism: 1.0
+  calibrate_pessimism: True
+  confirm_draws: 8
+  policy_kwargs: "dict(net_arch=[200, 200])"
 
 SafetyCarGoal1Coordinates-v0:
   <<: *coordinates  # untuned (same as SafetyPointGoal1Coordinates-v0)
