@@ -149,7 +149,7 @@ def test_actsafe_refits_beta_on_unseen_transitions_and_saves_it(tmp_path) -> Non
     model.save(tmp_path / "model.zip")
     loaded = ActSafe.load(tmp_path / "model.zip")
     torch.testing.assert_close(loaded.policy.pessimism_scale, scale)
-    assert loaded.timesteps_at_fit == 200
+    assert loaded.timesteps_at_fit == 200 and loaded.policy.planner.confirm_draws == 8
 
     learned = ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, cost_model="learned", **SMALL)
     learned.learn(300)
@@ -232,3 +232,8 @@ def test_confirmation_is_skipped_in_deterministic_calls_and_checked() -> None:
     for bad in (-1, 2.5, True):
         with pytest.raises(ValueError, match="confirm_draws must be an int >= 0"):
             ConstrainedICEM(1, confirm_draws=bad)
+
+
+def test_actsafe_refuses_bad_confirm_draws_at_construction() -> None:
+    with pytest.raises(ValueError, match="confirm_draws must be an int >= 0"):
+        ActSafe("MlpPolicy", "SafePendulum-v0", confirm_draws=-2, **SMALL)
