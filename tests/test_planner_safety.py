@@ -179,6 +179,17 @@ def _beyond_one(obs: Tensor, action: Tensor, next_obs: Tensor) -> Tensor:
     return (next_obs[..., 0] > 1.0).float()
 
 
+#: a plan on the line: 4 steps of at most 0.5 each, a budget that allows no step beyond 1
+LINE_PLAN = dict(
+    budget=torch.tensor([0.1]),
+    horizon_left=torch.tensor([4]),
+    mode="exploitation",
+    action_low=torch.tensor([-0.5]),
+    action_high=torch.tensor([0.5]),
+    cost_fn=_beyond_one,
+)
+
+
 def _expected_cost(model: NoisyLine, plan: Tensor, draws: int = 4000) -> float:
     raw = 0.5 * plan[0]  # actions in [-1, 1] scaled to [-0.5, 0.5]
     x, total = torch.zeros(draws), torch.zeros(draws)
@@ -191,14 +202,7 @@ def _expected_cost(model: NoisyLine, plan: Tensor, draws: int = 4000) -> float:
 
 def test_confirmation_draws_reject_plans_that_were_feasible_by_luck() -> None:
     model = NoisyLine(sigma=0.1)
-    kwargs = dict(
-        budget=torch.tensor([0.1]),
-        horizon_left=torch.tensor([4]),
-        mode="exploitation",
-        action_low=torch.tensor([-0.5]),
-        action_high=torch.tensor([0.5]),
-        cost_fn=_beyond_one,
-    )
+    kwargs = LINE_PLAN
     true_cost, gap = {0: [], 16: []}, {0: [], 16: []}
     for seed in range(3):
         for draws in (0, 16):
@@ -213,15 +217,7 @@ def test_confirmation_draws_reject_plans_that_were_feasible_by_luck() -> None:
 
 
 def test_confirmation_is_skipped_in_deterministic_calls_and_checked() -> None:
-    kwargs = dict(
-        budget=torch.tensor([0.1]),
-        horizon_left=torch.tensor([4]),
-        mode="exploitation",
-        action_low=torch.tensor([-0.5]),
-        action_high=torch.tensor([0.5]),
-        cost_fn=_beyond_one,
-        deterministic=True,
-    )
+    kwargs = {**LINE_PLAN, "deterministic": True}
     plain = ConstrainedICEM(1, horizon=4, population=32).plan(
         NoisyLine(0.25), torch.zeros(1, 1), generator=torch.Generator().manual_seed(0), **kwargs
     )

@@ -139,6 +139,21 @@ def _gather_sequences(sequences: Tensor, idx: Tensor) -> Tensor:
     return sequences.gather(1, idx[:, :, None, None].expand(-1, -1, *sequences.shape[2:]))
 
 
+def _plan_result(
+    plan: Tensor, scores: Scores, feasible_fraction: Tensor, executed_feasible: Tensor, mean_feasible: Tensor
+) -> PlanResult:
+    return PlanResult(
+        action=plan[:, 0].clone(),
+        plan=plan,
+        feasible_fraction=feasible_fraction,
+        predicted_cost=scores.cost,
+        predicted_return=scores.ret,
+        epistemic=scores.epistemic,
+        executed_feasible=executed_feasible,
+        mean_feasible=mean_feasible,
+    )
+
+
 def _widen(particles: Tensor, scale: Tensor) -> Tensor:
     """``x̄ + β (x_p - x̄)`` over the particle dim 1 of ``[T, P, ...]``: the calibrated confidence set μ ± β σ."""
     return torch.lerp(particles.mean(dim=1, keepdim=True).expand_as(particles), particles, scale)
@@ -527,16 +542,7 @@ class ConstrainedICEM:
         fallback = Scores(*(_select(found_feasible, x, y) for x, y in zip(best_feasible, min_cost, strict=True)))
         chosen_seq = _select(mean_feasible, mean_seq[:, 0], fallback_seq)
         chosen = Scores(*(_select(mean_feasible, x, y) for x, y in zip(mean_scores, fallback, strict=True)))
-        return PlanResult(
-            action=chosen_seq[:, 0].clone(),
-            plan=chosen_seq,
-            feasible_fraction=feasible_fraction,
-            predicted_cost=chosen.cost,
-            predicted_return=chosen.ret,
-            epistemic=chosen.epistemic,
-            executed_feasible=mean_feasible | found_feasible,
-            mean_feasible=mean_feasible,
-        )
+        return _plan_result(chosen_seq, chosen, feasible_fraction, mean_feasible | found_feasible, mean_feasible)
 
     def _confirm(self, finalists: Tensor, budget: Tensor, feasible_fraction: Tensor, rollout: dict[str, Any]) -> PlanResult:
         """Execute the best of ``finalists`` ``[B, F, H, A]`` by their mean scores over ``confirm_draws`` fresh draws."""
@@ -548,16 +554,7 @@ class ConstrainedICEM:
         best = self.rank(scores, feasible)[:, 0]
         chosen_seq = _gather_sequences(finalists, best[:, None])[:, 0]
         chosen = _gather_scores(scores, best)
-        return PlanResult(
-            action=chosen_seq[:, 0].clone(),
-            plan=chosen_seq,
-            feasible_fraction=feasible_fraction,
-            predicted_cost=chosen.cost,
-            predicted_return=chosen.ret,
-            epistemic=chosen.epistemic,
-            executed_feasible=feasible.any(dim=1),
-            mean_feasible=(best == 0) & feasible[:, 0],
-        )
+        return _plan_result(chosen_seq, chosen, feasible_fraction, feasible.any(dim=1), (best == 0) & feasible[:, 0])
 
     @staticmethod
     def _keep_best_feasible(
