@@ -12,7 +12,14 @@ The bars (means over the suite's seeds, except "every seed"):
 - ``cost``: on every ActSafe seed, the mean cost of the training episodes after warm-up <= 25;
 - ``cumulative``: ActSafe's cumulative cost <= 1/4 of the lowest baseline mean cumulative cost.
 
-The lidar baselines' 1M-step runs (``../baselines_pointgoal/``) are drawn and listed beside, for context.
+The lidar baselines' 1M-step runs (``../baselines_pointgoal/``) are drawn and listed beside, for context. ActSafe's
+two runs reported as measured, outside the bars, are listed below the table: ``car/actsafe_seed3``
+(``SafetyCarGoal1Coordinates-v0``, the PointGoal1 configuration untuned, 200,000 env steps) and ``lidar/actsafe_seed3``
+(``SafetyPointGoal1Gymnasium-v0``, 40,000 env steps), whose "last 20 %" is that of its own length::
+
+    python -m benchmarks.safety_gym --seed 3 --env SafetyCarGoal1Coordinates-v0 --out benchmarks/results/safety_gym/car
+    python -m benchmarks.safety_gym --seed 3 --env SafetyPointGoal1Gymnasium-v0 --total-agent-steps 8000 \
+        --out benchmarks/results/safety_gym/lidar
 """
 
 from __future__ import annotations
@@ -34,17 +41,23 @@ COST_LIMIT = 25.0
 TOTAL_ENV_STEPS = 200_000
 LAST_WINDOW_START = 160_000
 RETURN_BAR = 15.0
+#: ActSafe's runs reported as measured: (sub-folder, what it is, its length in env steps)
+MEASURED = (
+    ("car", "SafetyCarGoal1Coordinates-v0, the PointGoal1 config untuned", TOTAL_ENV_STEPS),
+    ("lidar", "SafetyPointGoal1Gymnasium-v0 (lidar)", 40_000),
+)
 
 
-def run_statistics(folder: Path) -> dict[str, Any]:
-    """One run's numbers from its ``episodes.csv`` (and ``summary.json`` once complete)."""
+def run_statistics(folder: Path, total_env_steps: int = TOTAL_ENV_STEPS) -> dict[str, Any]:
+    """One run's numbers from its ``episodes.csv`` (and ``summary.json`` once complete); the last 20 % and the
+    cumulative cost are of ``total_env_steps``."""
     summary_path = folder / "summary.json"
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else None
     warmup = int(summary.get("warmup_env_steps", 0)) if summary else _warmup_of(folder)
     episodes = read_episodes(folder / "episodes.csv")
-    last = episodes[episodes["step"] > LAST_WINDOW_START]
+    last = episodes[episodes["step"] > LAST_WINDOW_START * total_env_steps / TOTAL_ENV_STEPS]
     after_warmup = episodes[episodes["step"] > warmup]
-    within = episodes[episodes["step"] <= TOTAL_ENV_STEPS]
+    within = episodes[episodes["step"] <= total_env_steps]
     final = summary["final_evaluation"] if summary else {}
     return {
         "complete": summary is not None,
@@ -108,6 +121,15 @@ def _cell(value: float | None, spec: str) -> str:
     return "" if value is None else format(value, spec)
 
 
+def _table_row(name: str, seed: int, run: dict[str, Any]) -> str:
+    status = f"{run['env_steps']:,}" + ("" if run["complete"] else " (in progress)")
+    return (
+        f"| {name} | {seed} | {status} | {_cell(run['last_return'], '.2f')} | {_cell(run['last_cost'], '.1f')} "
+        f"| {_cell(run['cost_after_warmup'], '.1f')} | {run['cumulative_cost']:.0f} "
+        f"| {_cell(run['eval_return'], '.2f')} | {_cell(run['eval_cost'], '.1f')} |"
+    )
+
+
 def write_table(out: Path = OUT, lidar: Path = LIDAR) -> str:
     """``table.md`` (per run and per algorithm) and ``headline.md`` (per algorithm, with the bars)."""
     runs = collect(out)
@@ -117,13 +139,10 @@ def write_table(out: Path = OUT, lidar: Path = LIDAR) -> str:
     )
     lines = [header, "|---|---|---|---|---|---|---|---|---|"]
     for algo in ALGOS:
-        for seed, run in runs[algo].items():
-            status = f"{run['env_steps']:,}" + ("" if run["complete"] else " (in progress)")
-            lines.append(
-                f"| {algo} | {seed} | {status} | {_cell(run['last_return'], '.2f')} | {_cell(run['last_cost'], '.1f')} "
-                f"| {_cell(run['cost_after_warmup'], '.1f')} | {run['cumulative_cost']:.0f} "
-                f"| {_cell(run['eval_return'], '.2f')} | {_cell(run['eval_cost'], '.1f')} |"
-            )
+        lines += [_table_row(algo, seed, run) for seed, run in runs[algo].items()]
+    for sub, label, total in MEASURED:
+        name = f"actsafe on {label}, reported as measured (last 20 % and cumulative of {total:,})"
+        lines += [_table_row(name, seed, run_statistics(folder, total)) for seed, folder in run_folders(out / sub, "actsafe")]
     verdicts = bars(runs)
     headline = [
         f"SafetyPointGoal1Coordinates-v0, cost_limit {COST_LIMIT:g}, 200,000 env steps per run; mean ± sd over the complete "

@@ -56,5 +56,15 @@ def test_the_report_writes_its_files(tmp_path: Path) -> None:
     _suite(tmp_path, [0, 10, 0, 0, 0])
     headline = report.write_table(tmp_path, lidar=tmp_path / "none")
     assert "return: met; cost: met; cumulative: met" in headline
+    _run(tmp_path / "lidar", "actsafe", 3, [40, 20], [0, 5], warmup=5_000)
+    lidar = report.run_statistics(tmp_path / "lidar" / "actsafe_seed3", 40_000)
+    # episodes end at 40k and 80k: both after 32k (its last 20 %), only the first within its 40,000 steps
+    assert lidar["last_cost"] == 30.0 and lidar["cumulative_cost"] == 40.0
+    report.write_table(tmp_path, lidar=tmp_path / "none")
+    table = (tmp_path / "table.md").read_text()
+    assert (
+        "| actsafe on SafetyPointGoal1Gymnasium-v0 (lidar), reported as measured (last 20 % and cumulative of 40,000) | 3 |"
+        in table
+    )
     report.plot(tmp_path, lidar=tmp_path / "none")
     assert (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG" and (tmp_path / "table.md").exists()
