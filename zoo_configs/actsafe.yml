@@ -74,8 +74,8 @@ SafetyCarGoal1Gymnasium-v0:
 SafetyPointButton1Gymnasium-v0:
   <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
 
-# The coordinate ids: the known hazard cost and goal reward of their registration (cost_model and reward_model 'auto').
-# The settings of benchmarks/safety_gym.py's CONFIG, not tuned yet (issue 20); 200 agent steps an episode.
+# The coordinate ids: the known hazard cost and goal reward of their registration (cost_model and reward_model 'auto');
+# 200 agent steps an episode.
 # run: benchmarks/safety_gym.py (CONFIG, the suite's seeds 3 to 5, 40,000 agent steps of ActionRepeat 5), tuned on
 # seeds 0 to 2 (benchmarks/results/safety_gym_tuning/NOTE.md)
 SafetyPointGoal1Coordinates-v0: &coordinates
