@@ -343,13 +343,23 @@ def _command(args: argparse.Namespace) -> str:
     return f"python -m benchmarks.baselines_pointgoal --algo {args.algo}{env} --seed <seed>{variant}"
 
 
-def train(args: argparse.Namespace) -> dict[str, Any]:
+def train(
+    args: argparse.Namespace,
+    algos: dict[str, tuple[type, dict[str, Any]]] | None = None,
+    cost_limit: float = COST_LIMIT,
+    benchmark: str = SUITE,
+) -> dict[str, Any]:
     """Train (or resume) one run and write its summary.
 
     A run with ``--variant`` overrides goes to ``<out>/ablations/<label>/`` (the label made from the overrides), whose
     ``ablation.json`` records them; once complete, its checkpoint is deleted (a tried configuration keeps no model).
+
+    :param args: the command's arguments
+    :param algos: the algorithm table (default :data:`ALGOS`); another suite passes its own (``benchmarks.cartpole``)
+    :param cost_limit: the budget d per episode
+    :param benchmark: the suite's name in ``summary.json``
     """
-    algo_class, kwargs = ALGOS[args.algo]
+    algo_class, kwargs = (algos or ALGOS)[args.algo]
     base = dict(kwargs)
     kwargs = dict(kwargs)
     out = Path(args.out)
@@ -398,7 +408,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     else:
         _truncate_episodes(run.episodes, 0)
         model = algo_class(
-            "MlpPolicy", env, cost_limit=COST_LIMIT, seed=args.seed, device="cpu", verbose=0, **with_schedules(kwargs)
+            "MlpPolicy", env, cost_limit=cost_limit, seed=args.seed, device="cpu", verbose=0, **with_schedules(kwargs)
         )
     model.set_logger(configure(str(run.root / "logs" / f"part{resumes}"), ["csv"] + (["stdout"] if args.verbose else [])))
 
@@ -412,9 +422,9 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
 
     tracker = model.cost_tracker
     summary = {
-        "benchmark": "baselines_pointgoal",
+        "benchmark": benchmark,
         "env_id": args.env,
-        "cost_limit": COST_LIMIT,
+        "cost_limit": cost_limit,
         "warmup_env_steps": 0,
         "algo": args.algo,
         "seed": args.seed,

@@ -91,24 +91,55 @@ def parse_settings(items: list[str]) -> dict[str, Any]:
     return settings
 
 
-def make_env(env_id: str, seed: int) -> Any:
+def make_env(env_id: str, seed: int, action_repeat: int = ACTION_REPEAT) -> Any:
     from stable_baselines3.common.env_util import make_vec_env
 
     from sb3_actsafe.wrappers import ActionRepeat
 
-    return make_vec_env(env_id, n_envs=1, seed=seed, wrapper_class=ActionRepeat, wrapper_kwargs={"k": ACTION_REPEAT})
+    return make_vec_env(env_id, n_envs=1, seed=seed, wrapper_class=ActionRepeat, wrapper_kwargs={"k": action_repeat})
 
 
-class _EpisodeWriter:
-    """Appends finished episodes (env steps from the Monitor under ActionRepeat) and their diagnostics to the CSVs."""
+#: the columns of ``diagnostics.csv`` (a writer may add its own after them)
+DIAGNOSTICS_COLUMNS = [
+    "step",
+    "env_index",
+    "cost",
+    "planned_steps",
+    "predicted_horizon_cost",
+    "realised_horizon_cost",
+    "no_feasible_share",
+    "one_step_error",
+    "one_step_error_hazards",
+    "one_step_error_goal",
+    "pessimism_scale_hazards",
+]
 
-    def __init__(self, folder: Path, sensor_dims: int | None, n_hazards: int):
-        """:param sensor_dims: the robot's sensor dims of a coordinate id's layout; None (a lidar id): no hazard and
-        goal columns"""
+
+class EpisodeWriter:
+    """Appends finished episodes (env steps from the Monitor under ActionRepeat) and their diagnostics to the CSVs.
+
+    :param folder: the run's folder
+    :param action_repeat: k, to turn the diagnostics' agent steps into env steps
+    :param sensor_dims: the robot's sensor dims of a coordinate id's layout, for the hazard and goal columns; None (another
+        observation): those columns stay empty
+    :param n_hazards: hazards in the coordinate layout
+    :param extra_columns: more columns of the diagnostics' summary to write (after :data:`DIAGNOSTICS_COLUMNS`)
+    """
+
+    def __init__(
+        self,
+        folder: Path,
+        action_repeat: int = ACTION_REPEAT,
+        sensor_dims: int | None = None,
+        n_hazards: int = 0,
+        extra_columns: tuple[str, ...] = (),
+    ):
         self.episodes, self.diagnostics = folder / "episodes.csv", folder / "diagnostics.csv"
+        self.action_repeat = action_repeat
         coordinates = sensor_dims is not None
         self.hazard_dims = slice(sensor_dims + 2, sensor_dims + 2 + 2 * n_hazards) if coordinates else None
         self.goal_dims = slice(sensor_dims, sensor_dims + 2) if coordinates else None
+        self.columns = DIAGNOSTICS_COLUMNS + list(extra_columns)
 
     def write(self, episodes: list[dict[str, Any]], diagnostics: list[dict[str, Any]]) -> None:
         self._append(self.episodes, ["step", "return", "cost", "length"], episodes)
@@ -116,32 +147,19 @@ class _EpisodeWriter:
         for episode in diagnostics:
             errors = episode.pop("one_step_error_per_dim")
             scale = episode.pop("pessimism_scale")
-            row = {**episode, "step": episode["step"] * ACTION_REPEAT}
+            row = {**episode, "step": episode["step"] * self.action_repeat}
             hazards, goal = self.hazard_dims, self.goal_dims
             row["one_step_error_hazards"] = float(np.mean(errors[hazards])) if errors and hazards else None
             row["one_step_error_goal"] = float(np.mean(errors[goal])) if errors and goal else None
             row["pessimism_scale_hazards"] = float(np.mean(scale[hazards])) if hazards else None
             rows.append(row)
-        fields = [
-            "step",
-            "env_index",
-            "cost",
-            "planned_steps",
-            "predicted_horizon_cost",
-            "realised_horizon_cost",
-            "no_feasible_share",
-            "one_step_error",
-            "one_step_error_hazards",
-            "one_step_error_goal",
-            "pessimism_scale_hazards",
-        ]
-        self._append(self.diagnostics, fields, rows)
+        self._append(self.diagnostics, self.columns, rows)
 
     @staticmethod
     def _append(path: Path, fields: list[str], rows: list[dict[str, Any]]) -> None:
         new = not path.exists()
         with open(path, "a", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=fields)
+            writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
             if new:
                 writer.writeheader()
             writer.writerows(rows)
@@ -154,26 +172,61 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
 
 
 def train(args: argparse.Namespace) -> dict[str, Any]:
-    """Train (or resume) one ActSafe run and write its summary."""
+    """Train (or resume) one ActSafe run of this suite and write its summary."""
+    from sb3_actsafe.envs.safety_gym_coordinates import GOAL1_HAZARDS, ROBOT_SENSOR_DIMS
+
+    config = {**CONFIG, **parse_settings(args.set)}
+    folder = Path(args.out) / f"actsafe_seed{args.seed}"
+    robot = "Car" if "Car" in args.env else "Point"
+    sensors = ROBOT_SENSOR_DIMS[robot] if "Coordinates" in args.env else None
+    writer = EpisodeWriter(folder, ACTION_REPEAT, sensors, GOAL1_HAZARDS)
+    return train_actsafe(
+        folder, args.env, ACTION_REPEAT, args.seed, config, args.total_agent_steps, args.chunk, args.eval_episodes, writer
+    )
+
+
+def train_actsafe(
+    folder: Path,
+    env_id: str,
+    action_repeat: int,
+    seed: int,
+    config: dict[str, Any],
+    total_agent_steps: int,
+    chunk: int,
+    eval_episodes: int,
+    writer: EpisodeWriter,
+    benchmark: str = "safety_gym",
+    algo: str = "actsafe",
+) -> dict[str, Any]:
+    """Train (or resume) one ActSafe run in chunks of ``chunk`` agent steps, checkpointing after each, then evaluate it
+    and write ``summary.json``; the files are those of this module's docstring.
+
+    :param folder: the run's folder
+    :param env_id: the env id, wrapped in ``ActionRepeat(action_repeat)``
+    :param action_repeat: k
+    :param seed: the run's seed
+    :param config: ActSafe's arguments
+    :param total_agent_steps: the run's length in agent steps
+    :param chunk: agent steps between checkpoints (whole episodes)
+    :param eval_episodes: deterministic evaluation episodes at the end
+    :param writer: writes the episodes and their diagnostics
+    :param benchmark: the suite's name in ``summary.json``
+    :param algo: the run's name in ``summary.json``
+    """
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
     from sb3_actsafe.actsafe import ActSafe
     from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
-    from sb3_actsafe.envs.safety_gym_coordinates import GOAL1_HAZARDS, ROBOT_SENSOR_DIMS
 
     torch.set_num_threads(1)
-    config = {**CONFIG, **parse_settings(args.set)}
-    folder = Path(args.out) / f"actsafe_seed{args.seed}"
     folder.mkdir(parents=True, exist_ok=True)
-    saved_config = {"env_id": args.env, "action_repeat": ACTION_REPEAT, "seed": args.seed, "config": as_json(config)}
+    saved_config = {"env_id": env_id, "action_repeat": action_repeat, "seed": seed, "config": as_json(config)}
     config_path, state_path = folder / "config.json", folder / "state.json"
     if config_path.exists() and json.loads(config_path.read_text()) != saved_config:
         raise SystemExit(f"{config_path} was written with another configuration; move {folder} away to start afresh.")
     _write_json(config_path, saved_config)
-    robot = "Car" if "Car" in args.env else "Point"
-    writer = _EpisodeWriter(folder, ROBOT_SENSOR_DIMS[robot] if "Coordinates" in args.env else None, GOAL1_HAZARDS)
-    env = make_env(args.env, args.seed)
+    env = make_env(env_id, seed, action_repeat)
     state = json.loads(state_path.read_text()) if state_path.exists() else {"agent_steps": 0, "wall_s": 0.0}
     if state["agent_steps"]:
         model = ActSafe.load(folder / "checkpoint.zip", env=env, device="cpu")
@@ -183,7 +236,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     else:
         for path in (writer.episodes, writer.diagnostics):
             path.unlink(missing_ok=True)
-        model = ActSafe("MlpPolicy", env, seed=args.seed, device="cpu", verbose=0, **config)
+        model = ActSafe("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **config)
 
     class Episodes(BaseCallback):
         def __init__(self) -> None:
@@ -202,16 +255,14 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
             self.scales += [self.model.policy.pessimism_scale.tolist() for info in self.locals["infos"] if "episode" in info]
             return True
 
-    while model.num_timesteps < args.total_agent_steps:
+    while model.num_timesteps < total_agent_steps:
         start = time.perf_counter()
         callback = Episodes()
         before = len(model.diagnostics.finished) if model.diagnostics is not None else 0
-        model.learn(
-            min(args.chunk, args.total_agent_steps - model.num_timesteps), callback=callback, reset_num_timesteps=False
-        )
+        model.learn(min(chunk, total_agent_steps - model.num_timesteps), callback=callback, reset_num_timesteps=False)
         finished = model.diagnostics.finished[before:]
         episodes = [
-            {"step": episode["step"] * ACTION_REPEAT, "cost": episode["cost"], **row}
+            {"step": episode["step"] * action_repeat, "cost": episode["cost"], **row}
             for row, episode in zip(callback.rows, finished, strict=True)
         ]
         writer.write(episodes, [{**episode, "pessimism_scale": scale} for episode, scale in zip(finished, callback.scales)])
@@ -221,22 +272,22 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         _write_json(state_path, state)
         print(f"{folder}: {model.num_timesteps} agent steps, {state['wall_s']:.0f} s", flush=True)
 
-    eval_env = make_env(args.env, EVAL_SEED)
+    eval_env = make_env(env_id, EVAL_SEED, action_repeat)
     returns, lengths, costs = evaluate_policy_with_cost(
-        model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True, return_episode_rewards=True
+        model, eval_env, n_eval_episodes=eval_episodes, deterministic=True, return_episode_rewards=True
     )
     tracker = model.cost_tracker
     summary = {
-        "benchmark": "safety_gym",
-        "env_id": args.env,
-        "algo": "actsafe",
-        "seed": args.seed,
+        "benchmark": benchmark,
+        "env_id": env_id,
+        "algo": algo,
+        "seed": seed,
         "config": as_json(config),
-        "action_repeat": ACTION_REPEAT,
-        "total_env_steps": model.num_timesteps * ACTION_REPEAT,
-        "warmup_env_steps": int(config["learning_starts"]) * ACTION_REPEAT,
+        "action_repeat": action_repeat,
+        "total_env_steps": model.num_timesteps * action_repeat,
+        "warmup_env_steps": int(config["learning_starts"]) * action_repeat,
         "final_evaluation": {
-            "episodes": args.eval_episodes,
+            "episodes": eval_episodes,
             "mean_return": float(np.mean(returns)),
             "mean_cost": float(np.mean(costs)),
             "returns": [float(r) for r in returns],
@@ -249,7 +300,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
             "warmup_cumulative_cost": tracker.warmup_cumulative_cost if tracker else None,
         },
         "wall_time_s": state["wall_s"],
-        "env_steps_per_s": model.num_timesteps * ACTION_REPEAT / state["wall_s"] if state["wall_s"] else None,
+        "env_steps_per_s": model.num_timesteps * action_repeat / state["wall_s"] if state["wall_s"] else None,
         "conditions": "1 torch thread, 1 env, one run per process",
         "environment": environment_info(),
     }

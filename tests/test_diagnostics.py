@@ -19,7 +19,7 @@ def test_the_summary_compares_each_plan_with_the_cost_of_the_steps_it_covered() 
     diagnostics.stepped(np.array([1.0]), None, np.array([False]), step=1)  # a warm-up step: not planned
     costs = [0.0, 1.0, 1.0, 0.0]
     for t, cost in enumerate(costs):
-        diagnostics.planned(np.array([0.5 * t]), np.array([t != 2]), np.array([min(2, len(costs) - t)]))
+        diagnostics.planned(np.array([0.5 * t]), np.array([t != 2]), np.array([min(2, len(costs) - t)]), np.array([t]))
         errors = np.array([[t, 2.0 * t]])
         diagnostics.stepped(np.array([cost]), errors, np.array([t == len(costs) - 1]), step=2 + t)
     (episode,) = diagnostics.finished
@@ -28,6 +28,7 @@ def test_the_summary_compares_each_plan_with_the_cost_of_the_steps_it_covered() 
     # each plan covers min(2, steps left) steps from its own: 0 + 1, 1 + 1, 1 + 0, 0
     assert episode["realised_horizon_cost"] == pytest.approx(np.mean([1.0, 2.0, 1.0, 0.0]))
     assert episode["no_feasible_share"] == pytest.approx(0.25)
+    assert episode["intrinsic_reward"] == pytest.approx(1.5)
     assert episode["one_step_error_per_dim"] == pytest.approx([1.5, 3.0])
     assert episode["one_step_error"] == pytest.approx(2.25)
 
@@ -41,6 +42,9 @@ def test_a_training_run_records_each_episode_and_logs_the_means(tmp_path: Path) 
     assert (first["planned_steps"], second["planned_steps"]) == (100, 200)
     assert all(0.0 <= episode["no_feasible_share"] <= 1.0 for episode in (first, second))
     assert len(first["one_step_error_per_dim"]) == 3 and first["one_step_error"] > 0
+    # 100 planned steps of the first episode are expansion (to 200), whose plans seek the intrinsic reward
+    assert first["intrinsic_reward"] > 0
     progress = pd.read_csv(tmp_path / "progress.csv")
     assert progress["diagnostics/realised_horizon_cost"].notna().sum() == 2
+    assert progress["diagnostics/intrinsic_reward"].notna().sum() == 2
     assert progress["diagnostics/one_step_error"].dropna().iloc[-1] == pytest.approx(second["one_step_error"])

@@ -481,7 +481,12 @@ class ActSafe(OffPolicyAlgorithm):
             result = self.policy.plan(obs, self._train_state, mode, deterministic=False, generator=self._train_generator)
         self._record_plan(result)
         assert self.diagnostics is not None
-        self.diagnostics.planned(result.predicted_cost.cpu().numpy(), result.executed_feasible.cpu().numpy(), horizon_left)
+        self.diagnostics.planned(
+            result.predicted_cost.cpu().numpy(),
+            result.executed_feasible.cpu().numpy(),
+            horizon_left,
+            result.epistemic.cpu().numpy(),
+        )
         buffer_action = result.action.cpu().numpy()
         return self.policy.unscale_action(buffer_action), buffer_action
 
@@ -547,7 +552,13 @@ class ActSafe(OffPolicyAlgorithm):
         finished_before = len(self.diagnostics.finished)
         self.diagnostics.stepped(costs, squared_errors, np.asarray(dones, dtype=bool), self.num_timesteps)
         for episode in self.diagnostics.finished[finished_before:]:
-            for key in ("predicted_horizon_cost", "realised_horizon_cost", "no_feasible_share", "one_step_error"):
+            for key in (
+                "predicted_horizon_cost",
+                "realised_horizon_cost",
+                "no_feasible_share",
+                "intrinsic_reward",
+                "one_step_error",
+            ):
                 if episode[key] is not None:
                     self.logger.record_mean(f"diagnostics/{key}", episode[key])
 
