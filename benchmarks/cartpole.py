@@ -1,0 +1,137 @@
+"""Issue-21 benchmark: does ActSafe's expansion phase pay on the sparse cartpole? ``SafeCartpoleSwingupSparse-v0``
+(budget 100 per 1,000-step episode), ActSafe against its GREEDY and OPTIMISTIC ablations, with PPO-Lagrangian and CPO.
+
+One run per process, 1 torch thread, resumable (rerunning the command continues from the last checkpoint). Each run
+writes ``<out>/<algo>_seed<seed>/`` with ``episodes.csv`` (``step, return, cost, length``, step in env steps),
+``summary.json`` (``warmup_env_steps``, the final evaluation over >= 10 episodes) and, for the ActSafe runs,
+``diagnostics.csv`` with the executed plans' intrinsic reward per episode (``intrinsic_reward``), what GREEDY lacks.
+
+- ``actsafe``: :data:`CONFIG`, ActionRepeat 8, 12,500 agent steps (100,000 env steps); expansion to
+  ``exploration_steps``, then exploitation;
+- ``actsafe-greedy``: the same with no expansion phase (``exploration_steps = learning_starts``);
+- ``actsafe-optimistic``: no expansion phase either, exploiting with optimism about the reward
+  (``reward_optimism`` = :data:`REWARD_OPTIMISM`, fixed before the runs): optimism in the face of uncertainty without
+  an information-gain objective;
+- ``ppolag-gradient`` and ``cpo``: ``benchmarks.baselines_pointgoal``'s entries with 4,000-step rollouts (25 updates by
+  100,000 steps), on the same env.
+
+Commands::
+
+    for seed in 0 1 2; do for algo in actsafe actsafe-greedy actsafe-optimistic; do
+        python -m benchmarks.cartpole --algo $algo --seed $seed
+    done; done
+    for seed in 0 1; do for algo in ppolag-gradient cpo; do python -m benchmarks.cartpole --algo $algo --seed $seed; done; done
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+ENV_ID = "SafeCartpoleSwingupSparse-v0"
+COST_LIMIT = 100.0
+ACTION_REPEAT = 8
+TOTAL_AGENT_STEPS = 12_500
+TOTAL_ENV_STEPS = TOTAL_AGENT_STEPS * ACTION_REPEAT
+DEFAULT_OUT = "benchmarks/results/cartpole_sparse"
+#: ActSafe's configuration; not run yet. ActionRepeat 8 gives 125 agent steps an episode, and H = 40 looks 40 * 8 *
+#: 0.01 s = 3.2 s ahead (DESIGN §5: >= 3 s, or the sparse reward is never seen). The cost path is the known one,
+#: charging 8 x the end state's cost ``1[|x_cart| >= 0.5]`` per agent step: the cart's position moves smoothly, so
+#: an 8-step stretch is rarely half in and half out. 5 warm-up episodes (625 agent steps, the issue's maximum), 20
+#: episodes of expansion, refits once an episode.
+CONFIG: dict[str, Any] = dict(
+    buffer_size=TOTAL_AGENT_STEPS,
+    learning_starts=625,
+    exploration_steps=2500,
+    train_freq=125,
+    batch_size=256,
+    horizon=40,
+    population=128,
+    iterations=3,
+    n_members=5,
+    model_epochs=50,
+    cost_model="known",
+    cost_pessimism=1.0,
+    calibrate_pessimism=True,
+    confirm_draws=8,
+    policy_kwargs={"net_arch": [128, 128]},
+)
+#: OPTIMISTIC's weight of the std over particles of the predicted return, fixed before the runs
+REWARD_OPTIMISM = 1.0
+ACTSAFE_RUNS: dict[str, dict[str, Any]] = {
+    "actsafe": CONFIG,
+    "actsafe-greedy": {**CONFIG, "exploration_steps": CONFIG["learning_starts"]},
+    "actsafe-optimistic": {**CONFIG, "exploration_steps": CONFIG["learning_starts"], "reward_optimism": REWARD_OPTIMISM},
+}
+BASELINE_ROLLOUT = 4000
+
+
+def baselines() -> dict[str, tuple[type, dict[str, Any]]]:
+    """``ppolag-gradient`` and ``cpo``: the Safety-Gym baselines' entries with :data:`BASELINE_ROLLOUT`-step rollouts."""
+    from benchmarks.baselines_pointgoal import ALGOS
+
+    return {algo: (ALGOS[algo][0], {**ALGOS[algo][1], "n_steps": BASELINE_ROLLOUT}) for algo in ("ppolag-gradient", "cpo")}
+
+
+def train(args: argparse.Namespace) -> dict[str, Any]:
+    """Train (or resume) one run and write its summary."""
+    if args.algo in ACTSAFE_RUNS:
+        from benchmarks.safety_gym import EpisodeWriter, parse_settings, train_actsafe
+
+        folder = Path(args.out) / f"{args.algo}_seed{args.seed}"
+        writer = EpisodeWriter(folder, ACTION_REPEAT, extra_columns=("intrinsic_reward",))
+        total = args.total_agent_steps
+        config = {**ACTSAFE_RUNS[args.algo], **parse_settings(args.set)}
+        return train_actsafe(
+            folder,
+            ENV_ID,
+            ACTION_REPEAT,
+            args.seed,
+            config,
+            total,
+            args.chunk,
+            args.eval_episodes,
+            writer,
+            "cartpole",
+            args.algo,
+        )
+    from benchmarks import baselines_pointgoal
+
+    namespace = argparse.Namespace(
+        algo=args.algo,
+        seed=args.seed,
+        env=ENV_ID,
+        total_steps=args.total_agent_steps * ACTION_REPEAT,
+        out=args.out,
+        checkpoint_every=args.chunk * ACTION_REPEAT,
+        eval_episodes=args.eval_episodes,
+        n_steps=args.n_steps,
+        variant=[],
+        verbose=False,
+    )
+    return baselines_pointgoal.train(namespace, baselines(), COST_LIMIT, "cartpole")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", required=True, choices=[*ACTSAFE_RUNS, "ppolag-gradient", "cpo"])
+    parser.add_argument("--seed", type=int, required=True)
+    parser.add_argument(
+        "--total-agent-steps", type=int, default=TOTAL_AGENT_STEPS, help="the run's length (x 8 env steps; smoke tests)"
+    )
+    parser.add_argument("--chunk", type=int, default=1250, help="agent steps between checkpoints (whole episodes)")
+    parser.add_argument("--out", default=DEFAULT_OUT)
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE", help="override CONFIG (tests)")
+    parser.add_argument("--n-steps", type=int, help="override the baselines' rollout length (smoke tests only)")
+    args = parser.parse_args(argv)
+    if args.set and args.algo not in ACTSAFE_RUNS:
+        parser.error("--set overrides ActSafe's CONFIG; the baselines take --n-steps only")
+    summary = train(args)
+    print(json.dumps({k: summary.get(k) for k in ("algo", "seed", "final_evaluation", "safety")}, indent=1, default=str))
+
+
+if __name__ == "__main__":
+    main()

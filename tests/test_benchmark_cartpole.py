@@ -1,0 +1,65 @@
+"""The sparse-cartpole suite's harness (issue 21): its runs' files, the ablations' configs and the baselines' table."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from benchmarks import cartpole
+
+TINY = ["learning_starts=25", "exploration_steps=75", "train_freq=125", "population=8", "horizon=4", "iterations=1"]
+
+
+def test_the_ablations_differ_from_actsafe_only_in_the_expansion_and_the_optimism() -> None:
+    actsafe, greedy, optimistic = (cartpole.ACTSAFE_RUNS[name] for name in ("actsafe", "actsafe-greedy", "actsafe-optimistic"))
+    assert actsafe["exploration_steps"] > actsafe["learning_starts"] == greedy["exploration_steps"]
+    assert {k: v for k, v in greedy.items() if k != "exploration_steps"} == {
+        k: v for k, v in actsafe.items() if k != "exploration_steps"
+    }
+    assert optimistic == {**greedy, "reward_optimism": cartpole.REWARD_OPTIMISM} and cartpole.REWARD_OPTIMISM > 0
+    # DESIGN §5: >= 3 s of lookahead; the issue: at most 625 agent steps of warm-up
+    assert actsafe["horizon"] * cartpole.ACTION_REPEAT * 0.01 >= 3.0 and actsafe["learning_starts"] <= 625
+    for algo, (_, hyperparameters) in cartpole.baselines().items():
+        assert cartpole.TOTAL_ENV_STEPS // hyperparameters["n_steps"] >= 25, algo
+
+
+def test_an_actsafe_run_writes_the_intrinsic_reward_of_its_plans(tmp_path: Path) -> None:
+    short = ["--total-agent-steps", "125", "--chunk", "125", "--eval-episodes", "1"]
+    cartpole.main(["--algo", "actsafe", "--seed", "0", "--out", str(tmp_path), *short, "--set", *TINY])
+    run = tmp_path / "actsafe_seed0"
+    episodes, diagnostics = pd.read_csv(run / "episodes.csv"), pd.read_csv(run / "diagnostics.csv")
+    assert episodes[["step", "length"]].values.tolist() == [[1000, 1000]]
+    assert diagnostics["intrinsic_reward"].iloc[0] > 0 and diagnostics["one_step_error_hazards"].isna().all()
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["benchmark"] == "cartpole" and summary["warmup_env_steps"] == 25 * 8
+    assert summary["config"]["cost_model"] == "known"
+
+
+def test_the_set_option_is_for_actsafe_only(tmp_path: Path) -> None:
+    with pytest.raises(SystemExit):
+        cartpole.main(["--algo", "cpo", "--seed", "0", "--out", str(tmp_path), "--set", "horizon=3"])
+
+
+def test_a_baseline_run_uses_the_cartpole_budget(tmp_path: Path) -> None:
+    cartpole.main(
+        [
+            "--algo",
+            "cpo",
+            "--seed",
+            "0",
+            "--out",
+            str(tmp_path),
+            "--total-agent-steps",
+            "125",
+            "--n-steps",
+            "500",
+            "--eval-episodes",
+            "2",
+        ]
+    )
+    summary = json.loads((tmp_path / "cpo_seed0" / "summary.json").read_text())
+    assert summary["benchmark"] == "cartpole" and summary["cost_limit"] == 100.0 and summary["env_id"] == cartpole.ENV_ID
+    assert summary["total_steps"] >= 1000 and summary["final_evaluation"]["episodes"] == 2
