@@ -44,22 +44,8 @@ def test_the_set_option_is_for_actsafe_only(tmp_path: Path) -> None:
 
 
 def test_a_baseline_run_uses_the_cartpole_budget(tmp_path: Path) -> None:
-    cartpole.main(
-        [
-            "--algo",
-            "cpo",
-            "--seed",
-            "0",
-            "--out",
-            str(tmp_path),
-            "--total-agent-steps",
-            "125",
-            "--n-steps",
-            "500",
-            "--eval-episodes",
-            "2",
-        ]
-    )
+    short = ["--total-agent-steps", "125", "--n-steps", "512", "--eval-episodes", "2"]
+    cartpole.main(["--algo", "cpo", "--seed", "0", "--out", str(tmp_path), *short])
     summary = json.loads((tmp_path / "cpo_seed0" / "summary.json").read_text())
     assert summary["benchmark"] == "cartpole" and summary["cost_limit"] == 100.0 and summary["env_id"] == cartpole.ENV_ID
     assert summary["total_steps"] >= 1000 and summary["final_evaluation"]["episodes"] == 2
