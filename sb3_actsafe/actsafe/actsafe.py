@@ -572,20 +572,25 @@ class ActSafe(OffPolicyAlgorithm):
 
     # --- model fitting ---------------------------------------------------------------------------------------------
 
-    def _fit_model(self) -> None:
-        data = self.replay_buffer.transitions()
-        if len(data["obs"]) < 10:
-            return
+    def _model_inputs(self, data: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Observations, raw actions and next observations of buffer ``data`` as the model sees them (VecNormalize'd)."""
         obs, next_obs = data["obs"], data["next_obs"]
         vec_normalize = self.get_vec_normalize_env()
         if vec_normalize is not None and vec_normalize.norm_obs:
             obs, next_obs = vec_normalize.normalize_obs(obs), vec_normalize.normalize_obs(next_obs)
+        return obs, self.policy.unscale_action(data["actions"]), next_obs
+
+    def _fit_model(self) -> None:
+        data = self.replay_buffer.transitions()
+        if len(data["obs"]) < 10:
+            return
+        obs, actions, next_obs = self._model_inputs(data)
         if self.calibrate_pessimism and self.model_fitted:
             self._calibrate_pessimism()
         self.policy.set_training_mode(True)
         stats = self.policy.dynamics.fit(
             obs,
-            self.policy.unscale_action(data["actions"]),
+            actions,
             data["rewards"],
             data["costs"],
             next_obs,
@@ -613,14 +618,9 @@ class ActSafe(OffPolicyAlgorithm):
         data = self.replay_buffer.transitions(last=new_steps)
         if len(data["obs"]) < _MIN_CALIBRATION_TRANSITIONS:
             return
-        obs, next_obs = data["obs"], data["next_obs"]
-        vec_normalize = self.get_vec_normalize_env()
-        if vec_normalize is not None and vec_normalize.norm_obs:
-            obs, next_obs = vec_normalize.normalize_obs(obs), vec_normalize.normalize_obs(next_obs)
+        obs, actions, next_obs = self._model_inputs(data)
         dynamics = self.policy.dynamics
-        scale = dynamics.spread_calibration(
-            obs, self.policy.unscale_action(data["actions"]), data["rewards"], data["costs"], next_obs
-        )
+        scale = dynamics.spread_calibration(obs, actions, data["rewards"], data["costs"], next_obs)
         obs_dim = dynamics.obs_dim
         self.policy.pessimism_scale[:obs_dim] = scale[:obs_dim]
         self.policy.pessimism_scale[obs_dim] = scale[-1] if dynamics.learn_cost else 1.0
