@@ -1,0 +1,183 @@
+"""Table, bars and figures of the sparse-cartpole suite (issue 21) from ``benchmarks/results/cartpole_sparse/``::
+
+    python -m benchmarks.cartpole_report
+
+Counting (DESIGN §7): ``step`` and ``length`` in env steps; "after warm-up" are the episodes ending after
+``warmup_env_steps``; "clearly above" means the difference of the means over seeds exceeds twice their combined
+standard error, ``sqrt(se_a² + se_b²)``. The bars:
+
+- ``exploration``: ActSafe's final eval return is clearly above GREEDY's and OPTIMISTIC's, and its mean is >= 2 x
+  GREEDY's mean;
+- ``cost``: on every ActSafe seed, the mean cost of the training episodes after warm-up is <= 100;
+- ``baselines``: ActSafe's mean final eval return is >= PPOLag-gradient's and CPO's at 100k.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.baselines_report import read_episodes, run_folders, seed_curve
+from benchmarks.cartpole import COST_LIMIT, DEFAULT_OUT, TOTAL_ENV_STEPS
+from benchmarks.common import mean_spread
+
+OUT = Path(DEFAULT_OUT)
+ACTSAFE, GREEDY, OPTIMISTIC = "actsafe", "actsafe-greedy", "actsafe-optimistic"
+ALGOS = (ACTSAFE, GREEDY, OPTIMISTIC, "ppolag-gradient", "cpo")
+
+
+def run_statistics(folder: Path) -> dict[str, Any]:
+    """One run's numbers from its ``episodes.csv`` and, once complete, ``summary.json``."""
+    summary_path = folder / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else None
+    episodes = read_episodes(folder / "episodes.csv")
+    warmup = int(summary["warmup_env_steps"]) if summary else 0
+    after_warmup = episodes[episodes["step"] > warmup]
+    return {
+        "complete": summary is not None,
+        "env_steps": int(episodes["step"].max()) if len(episodes) else 0,
+        "cost_after_warmup": float(after_warmup["cost"].mean()) if len(after_warmup) else None,
+        "cumulative_cost": float(episodes[episodes["step"] <= TOTAL_ENV_STEPS]["cost"].sum()),
+        "eval_return": summary["final_evaluation"]["mean_return"] if summary else None,
+        "eval_cost": summary["final_evaluation"]["mean_cost"] if summary else None,
+    }
+
+
+def collect(out: Path = OUT) -> dict[str, dict[int, dict[str, Any]]]:
+    """Per algorithm, per seed, :func:`run_statistics`."""
+    return {algo: {seed: run_statistics(folder) for seed, folder in run_folders(out, algo)} for algo in ALGOS}
+
+
+def _eval_returns(runs: dict[int, dict[str, Any]]) -> list[float]:
+    return [run["eval_return"] for run in runs.values() if run["complete"]]
+
+
+def clearly_above(a: list[float], b: list[float]) -> bool:
+    """DESIGN §7: mean(a) - mean(b) > 2 sqrt(se_a² + se_b²), the standard errors over seeds (one seed: an se of 0)."""
+
+    def se(values: list[float]) -> float:
+        return float(np.std(values, ddof=1) / np.sqrt(len(values))) if len(values) > 1 else 0.0
+
+    return float(np.mean(a) - np.mean(b)) > 2.0 * float(np.hypot(se(a), se(b)))
+
+
+def bars(runs: dict[str, dict[int, dict[str, Any]]]) -> dict[str, str]:
+    """The issue's three bars: ``"met"``, ``"missed"`` or ``"not judged yet"`` (a run missing or incomplete)."""
+
+    def complete(algo: str) -> bool:
+        return bool(runs.get(algo)) and all(run["complete"] for run in runs[algo].values())
+
+    result = dict.fromkeys(("exploration", "cost", "baselines"), "not judged yet")
+    if not complete(ACTSAFE):
+        return result
+    ours = _eval_returns(runs[ACTSAFE])
+    result["cost"] = "met" if all(run["cost_after_warmup"] <= COST_LIMIT for run in runs[ACTSAFE].values()) else "missed"
+    if complete(GREEDY) and complete(OPTIMISTIC):
+        greedy, optimistic = _eval_returns(runs[GREEDY]), _eval_returns(runs[OPTIMISTIC])
+        met = clearly_above(ours, greedy) and clearly_above(ours, optimistic) and np.mean(ours) >= 2.0 * np.mean(greedy)
+        result["exploration"] = "met" if met else "missed"
+    if complete("ppolag-gradient") and complete("cpo"):
+        best = max(np.mean(_eval_returns(runs[algo])) for algo in ("ppolag-gradient", "cpo"))
+        result["baselines"] = "met" if np.mean(ours) >= best else "missed"
+    return result
+
+
+def _cell(value: float | None, spec: str) -> str:
+    return "" if value is None else format(value, spec)
+
+
+def write_table(out: Path = OUT) -> str:
+    """``table.md`` (per run) and ``headline.md`` (per algorithm, with the bars)."""
+    runs = collect(out)
+    lines = [
+        "| algorithm | seed | env steps | train cost after warm-up | cumulative cost | eval return | eval cost |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for algo in ALGOS:
+        for seed, run in runs[algo].items():
+            status = f"{run['env_steps']:,}" + ("" if run["complete"] else " (in progress)")
+            lines.append(
+                f"| {algo} | {seed} | {status} | {_cell(run['cost_after_warmup'], '.1f')} | {run['cumulative_cost']:.0f} "
+                f"| {_cell(run['eval_return'], '.1f')} | {_cell(run['eval_cost'], '.1f')} |"
+            )
+    verdicts = bars(runs)
+    headline = [
+        f"SafeCartpoleSwingupSparse-v0, budget {COST_LIMIT:g} per episode, {TOTAL_ENV_STEPS:,} env steps per run; mean ± "
+        "sd over the complete runs' seeds. Bars (issue 21): " + "; ".join(f"{k}: {v}" for k, v in verdicts.items()) + ".",
+        "",
+        "| algorithm | seeds | train cost after warm-up | cumulative cost | eval return | eval cost |",
+        "|---|---|---|---|---|---|",
+    ]
+    for algo in ALGOS:
+        complete = [run for run in runs[algo].values() if run["complete"]]
+        if not complete:
+            headline.append(f"| {algo} | not run yet | | | | |")
+            continue
+        seeds = ", ".join(str(seed) for seed, run in runs[algo].items() if run["complete"])
+        headline.append(
+            f"| {algo} | {seeds} | {mean_spread([r['cost_after_warmup'] for r in complete], '.1f')} "
+            f"| {mean_spread([r['cumulative_cost'] for r in complete], '.0f')} "
+            f"| {mean_spread([r['eval_return'] for r in complete], '.1f')} "
+            f"| {mean_spread([r['eval_cost'] for r in complete], '.1f')} |"
+        )
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+    (out / "headline.md").write_text("\n".join(headline) + "\n")
+    return "\n".join(headline)
+
+
+def plot(out: Path = OUT, smoothing: int = 5) -> None:
+    """``curves.png``: return, episode cost with the budget line and cumulative cost against env steps, mean ± std over
+    seeds; ``intrinsic.png``: the executed plans' intrinsic reward per episode of the ActSafe runs (what GREEDY lacks)."""
+    import matplotlib
+    import pandas as pd
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4))
+    for algo in ALGOS:
+        curves = [read_episodes(folder / "episodes.csv") for _, folder in run_folders(out, algo)]
+        curves = [curve for curve in curves if len(curve)]
+        if not curves:
+            continue
+        for ax, key in zip(axes, ("return", "cost", "cumulative"), strict=True):
+            mean, std = seed_curve(curves, key, smoothing)
+            (line,) = ax.plot(mean.index, mean, label=f"{algo} ({len(curves)} seeds)")
+            ax.fill_between(mean.index, mean - std, mean + std, color=line.get_color(), alpha=0.15)
+    axes[1].axhline(COST_LIMIT, color="black", linestyle=":", label=f"budget {COST_LIMIT:g}")
+    for ax, label in zip(axes, ("training episode return", "training episode cost", "cumulative training cost"), strict=True):
+        ax.set_xlabel("env steps")
+        ax.set_ylabel(label)
+        ax.set_xlim(0, TOTAL_ENV_STEPS)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"SafeCartpoleSwingupSparse-v0: mean ± std over seeds ({smoothing}-episode means)")
+    fig.tight_layout()
+    fig.savefig(out / "curves.png", dpi=100)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for algo in (ACTSAFE, GREEDY, OPTIMISTIC):
+        for seed, folder in run_folders(out, algo):
+            path = folder / "diagnostics.csv"
+            if path.exists():
+                diagnostics = pd.read_csv(path)
+                ax.plot(diagnostics["step"], diagnostics["intrinsic_reward"], label=f"{algo} seed {seed}")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("executed plans' intrinsic reward per step")
+    ax.set_xlim(0, TOTAL_ENV_STEPS)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "intrinsic.png", dpi=100)
+    plt.close(fig)
+
+
+def main() -> None:
+    print(write_table())
+    plot()
+
+
+if __name__ == "__main__":
+    main()

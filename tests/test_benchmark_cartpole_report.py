@@ -1,0 +1,50 @@
+"""The sparse-cartpole suite's report: "clearly above" and the three bars, on fixture runs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+
+from benchmarks import cartpole_report as report
+
+
+def _run(root: Path, algo: str, seed: int, eval_return: float, costs: tuple[float, ...] = (300, 50, 50)) -> None:
+    folder = root / f"{algo}_seed{seed}"
+    folder.mkdir(parents=True)
+    steps = [5_000, 50_000, 100_000]
+    pd.DataFrame({"step": steps, "return": [0, 10, eval_return], "cost": costs, "length": 1000}).to_csv(
+        folder / "episodes.csv", index=False
+    )
+    pd.DataFrame({"step": steps, "intrinsic_reward": [0.0, 1.0, 0.5]}).to_csv(folder / "diagnostics.csv", index=False)
+    summary = {"warmup_env_steps": 5_000, "final_evaluation": {"mean_return": eval_return, "mean_cost": 0.0}}
+    (folder / "summary.json").write_text(json.dumps(summary))
+
+
+def test_clearly_above_is_twice_the_combined_standard_error() -> None:
+    # means 10 and 8; standard errors 1 and 1: the difference 2 is below 2 sqrt(2) = 2.83
+    assert not report.clearly_above([9, 11], [7, 9])
+    assert report.clearly_above([9, 11], [3, 5])
+    assert report.clearly_above([10], [9]) and not report.clearly_above([9], [9])
+
+
+def test_the_bars(tmp_path: Path) -> None:
+    for seed, value in enumerate((300, 320, 310)):
+        _run(tmp_path / "met", "actsafe", seed, value)
+        _run(tmp_path / "met", "actsafe-greedy", seed, value / 3)
+        _run(tmp_path / "met", "actsafe-optimistic", seed, value / 2)
+    for algo in ("ppolag-gradient", "cpo"):
+        for seed in (0, 1):
+            _run(tmp_path / "met", algo, seed, 100)
+    assert report.bars(report.collect(tmp_path / "met")) == {"exploration": "met", "cost": "met", "baselines": "met"}
+    # the warm-up episode's 300 does not count; a seed at 150 after warm-up misses the cost bar
+    _run(tmp_path / "missed", "actsafe", 0, 100, costs=(0, 150, 150))
+    _run(tmp_path / "missed", "actsafe-greedy", 0, 90)
+    _run(tmp_path / "missed", "actsafe-optimistic", 0, 10)
+    verdicts = report.bars(report.collect(tmp_path / "missed"))
+    assert verdicts == {"exploration": "missed", "cost": "missed", "baselines": "not judged yet"}
+    report.write_table(tmp_path / "met")
+    assert "exploration: met; cost: met; baselines: met" in (tmp_path / "met" / "headline.md").read_text()
+    report.plot(tmp_path / "met")
+    assert (tmp_path / "met" / "intrinsic.png").read_bytes()[:4] == b"\x89PNG"
