@@ -419,6 +419,33 @@ def seed_curve(runs: list[pd.DataFrame], key: str, smoothing: int) -> tuple[pd.S
     return frame.mean(axis=1), frame.std(axis=1, ddof=0).fillna(0.0)
 
 
+CURVE_KEYS = ("return", "cost", "cumulative")
+
+
+def draw_curves(axes: Any, runs: list[pd.DataFrame], label: str, smoothing: int, style: str = "-") -> None:
+    """One algorithm's return, episode cost and cumulative cost (:func:`seed_curve`) on the three ``axes``."""
+    for ax, key in zip(axes, CURVE_KEYS, strict=True):
+        mean, std = seed_curve(runs, key, smoothing)
+        (line,) = ax.plot(mean.index, mean, style, label=label)
+        ax.fill_between(mean.index, mean - std, mean + std, color=line.get_color(), alpha=0.15)
+
+
+def finish_curves(fig: Any, axes: Any, cost_limit: float, total_steps: int, title: str, path: Path) -> None:
+    """The budget line, the labels, the x range and the title of a suite's three panels, then the PNG at ``path``."""
+    import matplotlib.pyplot as plt
+
+    axes[1].axhline(cost_limit, color="black", linestyle=":", label=f"budget {cost_limit:g}")
+    for ax, label in zip(axes, ("training episode return", "training episode cost", "cumulative training cost"), strict=True):
+        ax.set_xlabel("env steps")
+        ax.set_ylabel(label)
+        ax.set_xlim(0, total_steps)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def plot(out: Path, smoothing: int = 20) -> None:
     """Training-episode return, cost (rolling mean over ``smoothing`` episodes) and cumulative cost against env steps.
 
@@ -438,10 +465,7 @@ def plot(out: Path, smoothing: int = 20) -> None:
             continue
         complete = sum((path.parent / "summary.json").exists() for path in episode_files)
         label = f"{algo} ({len(runs)} seed{'s' if len(runs) > 1 else ''}, {complete} at 1M steps)"
-        for ax, key in zip(axes, ("return", "cost", "cumulative")):
-            mean, std = seed_curve(runs, key, smoothing)
-            (line,) = ax.plot(mean.index, mean, label=label)
-            ax.fill_between(mean.index, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+        draw_curves(axes, runs, label, smoothing)
     axes[1].axhline(COST_LIMIT, color="black", linestyle="--", label=f"budget {COST_LIMIT:g}")
     labels = (f"training episode return ({smoothing}-episode mean)", f"training episode cost ({smoothing}-episode mean)")
     for ax, label in zip(axes, (*labels, "cumulative training cost")):

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.baselines_report import read_episodes, run_folders, seed_curve
+from benchmarks.baselines_report import draw_curves, finish_curves, read_episodes, run_folders
 from benchmarks.common import mean_spread
 
 OUT = Path("benchmarks/results/safety_gym")
@@ -201,20 +201,9 @@ def plot(out: Path = OUT, lidar: Path = LIDAR, smoothing: int = 10) -> None:
             runs = [run for run in runs if len(run)]
             if not runs:
                 continue
-            for ax, key in zip(axes, ("return", "cost", "cumulative"), strict=True):
-                mean, std = seed_curve(runs, key, smoothing)
-                (line,) = ax.plot(mean.index, mean, style, label=f"{algo}{suffix} ({len(runs)} seeds)")
-                ax.fill_between(mean.index, mean - std, mean + std, color=line.get_color(), alpha=0.15)
-    axes[1].axhline(COST_LIMIT, color="black", linestyle=":", label=f"budget {COST_LIMIT:g}")
-    for ax, label in zip(axes, ("training episode return", "training episode cost", "cumulative training cost"), strict=True):
-        ax.set_xlabel("env steps")
-        ax.set_ylabel(label)
-        ax.set_xlim(0, TOTAL_ENV_STEPS)
-    axes[0].legend(fontsize=7)
-    fig.suptitle(f"SafetyPointGoal1Coordinates-v0: mean ± std over seeds ({smoothing}-episode means)")
-    fig.tight_layout()
-    fig.savefig(out / "curves.png", dpi=100)
-    plt.close(fig)
+            draw_curves(axes, runs, f"{algo}{suffix} ({len(runs)} seeds)", smoothing, style)
+    title = f"SafetyPointGoal1Coordinates-v0: mean ± std over seeds ({smoothing}-episode means)"
+    finish_curves(fig, axes, COST_LIMIT, TOTAL_ENV_STEPS, title, out / "curves.png")
 
 
 def main() -> None:
