@@ -40,7 +40,9 @@ DEFAULT_OUT = "benchmarks/results/cartpole_sparse"
 #: 0.01 s = 3.2 s ahead (DESIGN §5: >= 3 s, or the sparse reward is never seen). The cost path is the known one,
 #: charging 8 x the end state's cost ``1[|x_cart| >= 0.5]`` per agent step: the cart's position moves smoothly, so
 #: an 8-step stretch is rarely half in and half out. 5 warm-up episodes (625 agent steps, the issue's maximum), 20
-#: episodes of expansion, refits once an episode.
+#: episodes of expansion, refits once an episode. N and I are to be sized before the runs start, so that the 9 runs fit
+#: in about 4 core-hours (0.13 s an agent step, fits included): beside two other runs, a plan call took 134 ms at
+#: N = 128, I = 3 and 82 ms at N = 128, I = 2.
 CONFIG: dict[str, Any] = dict(
     buffer_size=TOTAL_AGENT_STEPS,
     learning_starts=625,
