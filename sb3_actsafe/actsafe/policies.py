@@ -202,7 +202,8 @@ class ActSafePolicy(BasePolicy):
             cost_fn=self.cost_fn,
             termination_fn=self.termination_fn,
             reward_fn=self.reward_fn,
-            pessimism_scale=self.pessimism_scale,
+            # β = 1 everywhere (uncalibrated, or calibrated to 1) widens nothing: skip the widening on the hot path
+            pessimism_scale=None if bool((self.pessimism_scale == 1.0).all()) else self.pessimism_scale,
             cost_clip_max=float(self.cost_clip_max),
             warm_start=state.warm_start,
             deterministic=deterministic,
