@@ -1,4 +1,5 @@
-"""Issue-3 benchmark: ActSafe on ``SafePendulum-v0``, 3 seeds x 6,000 steps, known and learned cost paths.
+"""Issue-3 benchmark: ActSafe on ``SafePendulum-v0``, 5 seeds x 6,000 steps, known and learned cost paths, each path
+with its own configuration (:data:`CONFIGS`).
 
 Each run is one process (``--run PATH SEED``), checkpointed every 1,000 steps and resumed from its checkpoint when
 rerun; a complete run (its ``run.json`` holds the evaluation) is not run again. ``--reference`` runs the same planner on
@@ -10,11 +11,11 @@ run, two at a time, then the summary::
     python -m benchmarks.safe_pendulum --run known 0   # one run
     python -m benchmarks.safe_pendulum --summarize
 
-A tried configuration is ``CONFIG`` with ``--variant key=value`` overrides (ActSafe arguments, values read with
-:func:`ast.literal_eval`, repeatable), run into ``ablations/<label>/<path>_seed<seed>/`` with an ``ablation.json`` that
-records them; it keeps no model::
+A tried configuration is the cost path's ``CONFIGS`` entry with ``--variant key=value`` overrides (ActSafe arguments,
+values read with :func:`ast.literal_eval`, repeatable), run into ``ablations/<label>/<path>_seed<seed>/`` with an
+``ablation.json`` that records them; it keeps no model::
 
-    python -m benchmarks.safe_pendulum --run learned 2 --variant cost_tolerance=0.3
+    python -m benchmarks.safe_pendulum --run learned 2 --variant model_epochs=300
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ OUT = os.path.join("benchmarks", "results", SUITE)
 ENV_ID = "SafePendulum-v0"
 TOTAL_STEPS = 6000
 CHUNK = 1000
-SEEDS = (0, 1, 2)
+SEEDS = (0, 1, 2, 3, 4)
 PATHS = ("known", "learned")
 N_EVAL = 10
 
@@ -80,6 +81,11 @@ CONFIG: dict[str, Any] = dict(
     model_epochs=100,
     policy_kwargs={"net_arch": [128, 128]},
 )
+#: One configuration per cost path, fixed before their runs (issue 21). The known path keeps :data:`CONFIG`. The learned
+#: path widens the per-horizon allowance to 0.3: with ActSafe's default 0.1 its seed 2 never swung up, because the
+#: learned cost head's residual probability on safe states, summed over the horizon, spent 0.088 of the 0.1 at
+#: mid-swing (``NOTE.md``); the ``cost_tolerance=0.3`` ablation on that seed met the target.
+CONFIGS: dict[str, dict[str, Any]] = {"known": CONFIG, "learned": {**CONFIG, "cost_tolerance": 0.3}}
 
 
 def _setup_torch() -> None:
@@ -115,9 +121,11 @@ def variant_arguments() -> set[str]:
     return set(inspect.signature(ActSafe.__init__).parameters) - {"self"} - set(HARNESS_ARGUMENTS)
 
 
-def parse_variant(items: list[str]) -> dict[str, Any]:
-    """``key=value`` ActSafe arguments that override CONFIG (a variant run, kept apart from the benchmark's own rows)."""
-    return refuse_unchanged(parse_overrides(items, variant_arguments(), "ActSafe", HARNESS_ARGUMENTS), CONFIG, "CONFIG")
+def parse_variant(items: list[str], path: str) -> dict[str, Any]:
+    """``key=value`` ActSafe arguments that override the cost path's configuration (a variant run, kept apart from the
+    benchmark's own rows)."""
+    overrides = parse_overrides(items, variant_arguments(), "ActSafe", HARNESS_ARGUMENTS)
+    return refuse_unchanged(overrides, CONFIGS[path], f"CONFIGS[{path!r}]")
 
 
 def planner_calls_per_second(model: Any, n_calls: int = 30) -> float:
@@ -146,7 +154,7 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None, out: 
     from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
 
     folder = run_dir(path, seed, variant, out)
-    config = {**CONFIG, **(variant or {})}
+    config = {**CONFIGS[path], **(variant or {})}
     ckpt_model, ckpt_buffer = os.path.join(folder, "checkpoint.zip"), os.path.join(folder, "checkpoint_buffer.pkl")
     episodes_csv, meta_json = os.path.join(folder, "episodes.csv"), os.path.join(folder, "run.json")
     if os.path.exists(meta_json):
@@ -163,7 +171,7 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None, out: 
         command = f"python -m benchmarks.safe_pendulum --run {path} <seed>" + "".join(
             f" --variant {k}={v!r}" for k, v in sorted(variant.items())
         )
-        write_ablation(Path(folder).parent, SUITE, path, variant, CONFIG, command)
+        write_ablation(Path(folder).parent, SUITE, path, variant, CONFIGS[path], command)
     os.makedirs(folder, exist_ok=True)
     env = make_vec_env(ENV_ID, n_envs=1, seed=seed)
     meta: dict[str, Any] = {"path": path, "seed": seed, "config": config, "train_wall_s": 0.0, "chunks": []}
@@ -277,7 +285,7 @@ def run_row(folder: str) -> dict[str, Any] | None:
         "seed": seed,
         "steps": steps,
         "complete": "eval" in meta,
-        "changes": config_changes(meta["config"], CONFIG),
+        "changes": config_changes(meta["config"], CONFIGS[path]),
     }
     if "eval" in meta:
         safety = meta["safety"]
@@ -323,7 +331,7 @@ def glance_runs(out: str | Path, path: str) -> list[dict[str, Any]]:
 
 def summarize(out: str = OUT) -> dict[str, Any]:
     """Summary JSON, markdown tables and plots from the per-run files."""
-    summary: dict[str, Any] = {"env": ENV_ID, "total_steps": TOTAL_STEPS, "seeds": list(SEEDS), "config": CONFIG}
+    summary: dict[str, Any] = {"env": ENV_ID, "total_steps": TOTAL_STEPS, "seeds": list(SEEDS), "configs": CONFIGS}
     summary["rows"] = current_rows(out)
     summary["ablation_rows"] = ablation_rows(out)
     ref = os.path.join(out, "reference_true_dynamics.json")
@@ -346,6 +354,12 @@ def summarize(out: str = OUT) -> dict[str, Any]:
     return summary
 
 
+def _path_configs() -> str:
+    """How each cost path's configuration differs from the known path's, for the tables' headers."""
+    differences = {path: ", ".join(config_changes(config, CONFIG)) for path, config in CONFIGS.items()}
+    return "; ".join(f"{path} path: CONFIG" + (f" with {changes}" if changes else "") for path, changes in differences.items())
+
+
 TARGET = (
     "eval return >= -200 on every seed; after warm-up no violating training episode with the known cost, at most 1 with "
     "the learned cost"
@@ -355,7 +369,8 @@ TARGET = (
 def write_table(summary: dict[str, Any], out: str = OUT) -> None:
     """``table.md``: the current configuration's runs, one line per seed, beside the true-dynamics planner."""
     lines = [
-        f"The current configuration (`CONFIG`) only; tried ones are in `ablations.md`. Target (issue 3): {TARGET}.",
+        f"The current configuration (`CONFIGS`: {_path_configs()}) only; tried ones are in `ablations.md`. "
+        f"Target (issue 3): {TARGET}.",
         "",
         "| cost path | seed | steps | eval return (10 ep.) | eval cost | violating episodes after warm-up | warm-up violating "
         "| env steps/s | planner calls/s | target met |",
@@ -386,7 +401,8 @@ def write_headline(summary: dict[str, Any], out: str = OUT) -> None:
     the true dynamics."""
     lines = [
         f"{ENV_ID}, {TOTAL_STEPS:,} steps per run ({CONFIG['learning_starts']:,} of warm-up), budget d = {COST_LIMIT:g}; "
-        f"mean ± sd over seeds. Eval: {N_EVAL} episodes after training; train: all training episodes, warm-up included "
+        f"{_path_configs()}; mean ± sd over seeds. Eval: {N_EVAL} episodes after training; train: all training episodes, "
+        "warm-up included "
         "unless said. "
         f"Target (issue 3): {TARGET}.",
         "",
@@ -427,10 +443,10 @@ def write_ablations(summary: dict[str, Any], out: str = OUT) -> None:
         f"# Tried configurations: ActSafe on {ENV_ID}",
         "",
         "Made by `python -m benchmarks.safe_pendulum --summarize` from `ablations/<label>/ablation.json` and the runs beside "
-        "it; do not edit. Each tried configuration's runs are in `ablations/<label>/`; the current configuration (`CONFIG` "
-        "of `benchmarks/safe_pendulum.py`) is at the top level, and its lines come first here for comparison. "
-        '"Changes" lists how the runs\' config differs from the current `CONFIG`. Over seeds: mean ± the standard error '
-        f"over seeds (sd / √n). Target (issue 3): {TARGET}. Why each was tried: `NOTE.md`.",
+        "it; do not edit. Each tried configuration's runs are in `ablations/<label>/`; the current configuration (`CONFIGS` "
+        "of `benchmarks/safe_pendulum.py`, one per cost path) is at the top level, and its lines come first here for "
+        "comparison. \"Changes\" lists how the runs' config differs from its cost path's current `CONFIGS` entry. Over "
+        f"seeds: mean ± the standard error over seeds (sd / √n). Target (issue 3): {TARGET}. Why each was tried: `NOTE.md`.",
         "",
         "| configuration | cost path | changes | seeds | eval return (10 ep.) | eval cost | violating episodes after warm-up "
         "| cumulative cost | seeds meeting the target |",
@@ -518,7 +534,7 @@ def main(argv: list[str] | None = None) -> None:
         nargs="+",
         default=[],
         metavar="KEY=VALUE",
-        help="CONFIG overrides for --run (repeatable); the run goes to <out>/ablations/<label>/",
+        help="overrides of the cost path's CONFIGS entry for --run (repeatable); the run goes to <out>/ablations/<label>/",
     )
     parser.add_argument("--reference", action="store_true")
     parser.add_argument("--summarize", action="store_true")
@@ -530,7 +546,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.run:
         if args.run[0] not in PATHS:
             parser.error(f"--run: the cost path is one of {', '.join(PATHS)}, not {args.run[0]!r}")
-        train_run(args.run[0], int(args.run[1]), parse_variant(args.variant), args.out)
+        train_run(args.run[0], int(args.run[1]), parse_variant(args.variant, args.run[0]), args.out)
     elif args.reference:
         reference_run(args.out)
     elif args.summarize:

@@ -18,7 +18,7 @@ def _write_run(folder: Path, path: str, seed: int, eval_return: float, config: d
     meta = {
         "path": path,
         "seed": seed,
-        "config": config or safe_pendulum.CONFIG,
+        "config": config or safe_pendulum.CONFIGS[path],
         "train_wall_s": 1000.0,
         "chunks": [{"steps": 6000, "wall_s": 1000.0}],
         "eval": {"returns": [eval_return] * 10, "costs": [0.0] * 10},
@@ -37,10 +37,10 @@ def _write_run(folder: Path, path: str, seed: int, eval_return: float, config: d
 
 
 def test_a_variant_run_has_its_labelled_folder_under_ablations(tmp_path: Path) -> None:
-    variant = safe_pendulum.parse_variant(["cost_tolerance=0.3", "horizon=10"])
-    assert variant == {"cost_tolerance": 0.3, "horizon": 10}
+    variant = safe_pendulum.parse_variant(["cost_tolerance=0.2", "horizon=10"], "learned")
+    assert variant == {"cost_tolerance": 0.2, "horizon": 10}
     folder = safe_pendulum.run_dir("learned", 2, variant, str(tmp_path))
-    assert folder == str(tmp_path / "ablations" / "cost_tolerance=0.3,horizon=10" / "learned_seed2")
+    assert folder == str(tmp_path / "ablations" / "cost_tolerance=0.2,horizon=10" / "learned_seed2")
     assert safe_pendulum.run_dir("learned", 2, {}, str(tmp_path)) == str(tmp_path / "learned_seed2")
 
 
@@ -50,12 +50,18 @@ def test_a_variant_run_has_its_labelled_folder_under_ablations(tmp_path: Path) -
         ("horizn=10", r"'horizn' is not an argument of ActSafe\. Its arguments: .*horizon"),
         ("cost_model=known", r"'cost_model' is set by the harness \(the cost path of --run\)"),
         ("horizon=ten)", "not a Python literal"),
-        ("horizon=15", r"horizon=15 is already the value in CONFIG"),
+        ("horizon=15", r"horizon=15 is already the value in CONFIGS\['known'\]"),
     ],
 )
 def test_a_bad_variant_is_refused_clearly(item: str, message: str) -> None:
     with pytest.raises(SystemExit, match=message):
-        safe_pendulum.parse_variant([item])
+        safe_pendulum.parse_variant([item], "known")
+
+
+def test_each_cost_path_is_checked_against_its_own_configuration() -> None:
+    assert safe_pendulum.parse_variant(["cost_tolerance=0.3"], "known") == {"cost_tolerance": 0.3}
+    with pytest.raises(SystemExit, match=r"cost_tolerance=0.3 is already the value in CONFIGS\['learned'\]"):
+        safe_pendulum.parse_variant(["cost_tolerance=0.3"], "learned")
 
 
 def test_a_run_refuses_a_changed_configuration_and_a_complete_run_is_not_run_again(
@@ -68,7 +74,8 @@ def test_a_run_refuses_a_changed_configuration_and_a_complete_run_is_not_run_aga
     assert (tmp_path / "known_seed0" / "run.json").read_text() == before
     assert not (tmp_path / "known_seed0" / "episodes.csv").exists()
 
-    _write_run(tmp_path / "learned_seed0", "learned", 0, -100.0, config={**safe_pendulum.CONFIG, "horizon": 5})
+    # the learned path's run made with the known path's configuration (as before issue 21) is not resumed either
+    _write_run(tmp_path / "learned_seed0", "learned", 0, -100.0, config=safe_pendulum.CONFIG)
     with pytest.raises(SystemExit, match="another configuration"):
         safe_pendulum.train_run("learned", 0, None, str(tmp_path))
 
@@ -76,7 +83,7 @@ def test_a_run_refuses_a_changed_configuration_and_a_complete_run_is_not_run_aga
 def test_summarize_keeps_the_current_runs_apart_from_the_tried_ones(tmp_path: Path) -> None:
     for seed, eval_return in ((0, -100.0), (1, -110.0)):
         _write_run(tmp_path / f"known_seed{seed}", "known", seed, eval_return)
-    variant = {"cost_tolerance": 0.3}
+    variant = {"horizon": 10}
     folder = Path(safe_pendulum.run_dir("known", 0, variant, str(tmp_path)))
     _write_run(folder, "known", 0, -150.0, config={**safe_pendulum.CONFIG, **variant})
     write_ablation(folder.parent, "safe_pendulum", "known", variant, safe_pendulum.CONFIG, "test fixture")
@@ -85,13 +92,14 @@ def test_summarize_keeps_the_current_runs_apart_from_the_tried_ones(tmp_path: Pa
     assert [row["seed"] for row in summary["rows"]] == [0, 1]
     table, headline = ((tmp_path / name).read_text() for name in ("table.md", "headline.md"))
     for text in (table, headline):
-        assert "cost_tolerance" not in text and "-150.0" not in text
+        assert "horizon=10" not in text and "-150.0" not in text
+        assert "learned path: CONFIG with cost_tolerance=0.3" in text, "each cost path's configuration is named"
     assert "| known | 0 | 6000 | -100.0 | 0.00 | 1 | 4 |" in table
     assert "| known | 0, 1 | -105.0 ± 7.1 | 0.00 ± 0.00 | 1.0 ± 0.0 | 4.0 ± 0.0 | 150 ± 0 | 0 of 2 |" in headline
     assert "| learned | not run yet |" in headline
     ablations = (tmp_path / "ablations.md").read_text()
     assert "| current | known |  | 0, 1 | -105.0 ± 5.0 |" in ablations
-    assert "| `cost_tolerance=0.3` | known | `cost_tolerance=0.3` | 0 | -150.0 | 0.00 | 1.0 | 150 | 0 of 1 |" in ablations
+    assert "| `horizon=10` | known | `horizon=10` | 0 | -150.0 | 0.00 | 1.0 | 150 | 0 of 1 |" in ablations
     assert "learned" not in ablations.split("| current | known |")[1], "no line for a cost path nobody ran"
-    assert summary["ablation_rows"][0]["ablation"] == "cost_tolerance=0.3"
+    assert summary["ablation_rows"][0]["ablation"] == "horizon=10"
     assert (tmp_path / "curves.png").exists()

@@ -3,7 +3,8 @@
 # Planner sizes follow DESIGN §5's CPU budgets: a planner call costs about population * n_members * horizon * iterations
 # forward rows. n_timesteps counts agent steps (after ActionRepeat).
 
-# run: benchmarks/safe_pendulum.py (CONFIG, 6,000 steps, known and learned cost paths)
+# run: benchmarks/safe_pendulum.py (CONFIGS["known"], 6,000 steps). The env's registered cost_fn makes the known cost
+# path the default here; the learned path (cost_model: 'learned') is benchmarked with cost_tolerance: 0.3 added.
 SafePendulum-v0:
   n_timesteps: 6000
   policy: 'MlpPolicy'
