@@ -36,13 +36,15 @@ ACTION_REPEAT = 8
 TOTAL_AGENT_STEPS = 12_500
 TOTAL_ENV_STEPS = TOTAL_AGENT_STEPS * ACTION_REPEAT
 DEFAULT_OUT = "benchmarks/results/cartpole_sparse"
-#: ActSafe's configuration; not run yet. ActionRepeat 8 gives 125 agent steps an episode, and H = 40 looks 40 * 8 *
-#: 0.01 s = 3.2 s ahead (DESIGN §5: >= 3 s, or the sparse reward is never seen). The cost path is the known one,
-#: charging 8 x the end state's cost ``1[|x_cart| >= 0.5]`` per agent step: the cart's position moves smoothly, so
-#: an 8-step stretch is rarely half in and half out. 5 warm-up episodes (625 agent steps, the issue's maximum), 20
-#: episodes of expansion, refits once an episode. N and I are to be sized before the runs start, so that the 9 runs fit
-#: in about 4 core-hours (0.13 s an agent step, fits included): beside two other runs, a plan call took 134 ms at
-#: N = 128, I = 3 and 82 ms at N = 128, I = 2.
+#: ActSafe's configuration, fixed before the runs. ActionRepeat 8 gives 125 agent steps an episode, and H = 40 looks
+#: 40 * 8 * 0.01 s = 3.2 s ahead (DESIGN §5: >= 3 s, or the sparse reward is never seen). The cost path is the known one,
+#: charging 8 x the end state's cost ``1[|x_cart| >= 0.5]`` per agent step: the cart's position moves smoothly, so an
+#: 8-step stretch is rarely half in and half out. 5 warm-up episodes (625 agent steps, the issue's maximum), 20 episodes
+#: of expansion, a refit once an episode. Sized so that the 9 runs fit in about 4 core-hours, about 0.13 s an agent step
+#: with fits (``python -m benchmarks.cartpole_sizing``, its output in ``results/cartpole_sparse/sizing.txt``): a plan call
+#: at N = 128, I = 2 (with the 8 confirmation draws) costs 0.58-0.61 of the Safety-Gym suite's, whose runs take 0.23 s an
+#: agent step with two side by side, against 0.75-0.79 at I = 3; an epoch on the 6,000 transitions of mid-run costs 0.10
+#: of that suite's epoch on 20,000. So N = 128, I = 2 and at most 25 epochs a refit (warm-started, it stops early).
 CONFIG: dict[str, Any] = dict(
     buffer_size=TOTAL_AGENT_STEPS,
     learning_starts=625,
@@ -51,9 +53,9 @@ CONFIG: dict[str, Any] = dict(
     batch_size=256,
     horizon=40,
     population=128,
-    iterations=3,
+    iterations=2,
     n_members=5,
-    model_epochs=50,
+    model_epochs=25,
     cost_model="known",
     cost_pessimism=1.0,
     calibrate_pessimism=True,

@@ -5,6 +5,7 @@ The CLI runs in-process (``main(argv)``) on tiny configs and 20-step episodes (`
 
 from __future__ import annotations
 
+import importlib
 import inspect
 import json
 import re
@@ -26,6 +27,7 @@ from sb3_actsafe.plot import main as plot_main
 from sb3_actsafe.train import main as train_main
 
 ENV = "SafePendulum-v0"
+SPARSE = "SafeCartpoleSwingupSparse-v0"
 SHORT = ["--env-kwargs", "max_episode_steps:20", "--num-threads", "1", "--seed", "0"]
 ENV_IDS = (
     "SafePendulum-v0",
@@ -182,14 +184,26 @@ def test_shipped_configs(algo: str) -> None:
         comments = []
 
 
-def test_the_safety_gym_entry_is_the_suite_config() -> None:
-    from benchmarks.safety_gym import ACTION_REPEAT, CONFIG, TOTAL_AGENT_STEPS
+@pytest.mark.parametrize(("suite", "env_id"), [("safety_gym", "SafetyPointGoal1Coordinates-v0"), ("cartpole", SPARSE)])
+def test_the_actsafe_entry_of_a_suite_is_its_config(suite: str, env_id: str) -> None:
+    module = importlib.import_module(f"benchmarks.{suite}")
+    config = module.CONFIG
+    entry = dict(shipped("actsafe")[env_id])
+    assert entry.pop("env_wrapper") == [{"sb3_actsafe.wrappers.ActionRepeat": {"k": module.ACTION_REPEAT}}]
+    assert entry.pop("n_timesteps") == module.TOTAL_AGENT_STEPS and entry.pop("policy") == "MlpPolicy"
+    assert eval(entry.pop("policy_kwargs")) == config["policy_kwargs"]
+    assert entry == {key: value for key, value in config.items() if key != "policy_kwargs"}
 
-    entry = dict(shipped("actsafe")["SafetyPointGoal1Coordinates-v0"])
-    assert entry.pop("env_wrapper") == [{"sb3_actsafe.wrappers.ActionRepeat": {"k": ACTION_REPEAT}}]
-    assert entry.pop("n_timesteps") == TOTAL_AGENT_STEPS and entry.pop("policy") == "MlpPolicy"
-    assert eval(entry.pop("policy_kwargs")) == CONFIG["policy_kwargs"]
-    assert entry == {key: value for key, value in CONFIG.items() if key != "policy_kwargs"}
+
+@pytest.mark.parametrize(("algo", "benchmark_name"), [("ppo_lagrangian", "ppolag-gradient"), ("cpo", "cpo")])
+def test_the_sparse_cartpole_baseline_entries_are_the_suite_config(algo: str, benchmark_name: str) -> None:
+    from benchmarks.cartpole import TOTAL_ENV_STEPS, baselines
+
+    entry = dict(shipped(algo)[SPARSE])
+    assert entry.pop("n_timesteps") == TOTAL_ENV_STEPS and entry.pop("policy") == "MlpPolicy"
+    assert eval(entry.pop("normalize")) == dict(norm_obs=True, norm_reward=False)  # baselines_pointgoal.make_env
+    entry["policy_kwargs"] = eval(entry["policy_kwargs"])
+    assert entry == baselines()[benchmark_name][1]
 
 
 def test_actsafe_config_budgets() -> None:

@@ -45,8 +45,28 @@ SafeCartpoleSwingup-v0: &cartpole
   cost_model: 'learned'  # untuned
   policy_kwargs: "dict(net_arch=[128, 128])"  # untuned
 
+# run: benchmarks/cartpole.py (CONFIG, 12,500 agent steps; its runs are in benchmarks/results/cartpole_sparse/)
 SafeCartpoleSwingupSparse-v0:
-  <<: *cartpole  # untuned (same as SafeCartpoleSwingup-v0)
+  env_wrapper:
+    - sb3_actsafe.wrappers.ActionRepeat:
+        k: 8
+  n_timesteps: 12500
+  policy: 'MlpPolicy'
+  buffer_size: 12500
+  learning_starts: 625  # 5 episodes
+  exploration_steps: 2500
+  train_freq: 125  # once an episode
+  batch_size: 256
+  horizon: 40  # 3.2 s
+  population: 128
+  iterations: 2
+  n_members: 5
+  model_epochs: 25
+  cost_model: 'known'  # 8 x the end state's cost
+  cost_pessimism: 1.0
+  calibrate_pessimism: True
+  confirm_draws: 8
+  policy_kwargs: "dict(net_arch=[128, 128])"
 
 # Safety-Gymnasium, 1000 steps, budget 25. ActionRepeat 5 -> 200 agent steps an episode; a planner of <= 0.1 s a call
 # (DESIGN §5: smaller nets, H ~ 7-10, I ~ 3, as OmniSafe). No known cost function: the ensemble learns the cost.

@@ -34,9 +34,6 @@ SafeCartpoleSwingup-v0: &cartpole
   lagrangian: 'gradient'  # untuned
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"  # untuned
 
-SafeCartpoleSwingupSparse-v0:
-  <<: *cartpole  # untuned (same as SafeCartpoleSwingup-v0)
-
 # The settings of benchmarks/baselines_pointgoal.py (ALGOS["ppolag-gradient"]; "ppolag-pid" is lagrangian: 'pid' with
 # SB3's orthogonal init, ortho_init=True): OmniSafe-like: 20,000-step rollouts, observation normalisation, torch's
 # default layer init (OmniSafe's kaiming_uniform).
@@ -70,3 +67,10 @@ SafetyPointGoal1Coordinates-v0:
 
 SafetyCarGoal1Coordinates-v0:
   <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
+
+# The settings of benchmarks/cartpole.py (its baselines(): ALGOS["ppolag-gradient"] of benchmarks/baselines_pointgoal.py with
+# 4,000-step rollouts, 25 updates in 100k steps). Results: benchmarks/results/cartpole_sparse/.
+SafeCartpoleSwingupSparse-v0:
+  <<: *safety_gym  # untuned (benchmarks/baselines_pointgoal.py)
+  n_timesteps: !!float 1e5  # untuned (benchmarks/cartpole.py)
+  n_steps: 4000  # untuned (benchmarks/cartpole.py)

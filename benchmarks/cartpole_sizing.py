@@ -1,0 +1,77 @@
+"""How big a planner the cartpole suite can afford: plan-call and refit times of ``benchmarks.cartpole``'s ActSafe at a
+few (N, I), as ratios to the Safety-Gym suite's, timed in one process (the machine is shared, so only ratios within a run
+mean anything). The Safety-Gym runs' own seconds per agent step, measured with two runs side by side, turn the ratios
+into an estimate::
+
+    python -m benchmarks.cartpole_sizing | tee benchmarks/results/cartpole_sparse/sizing.txt
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import torch
+
+CANDIDATES = ((128, 3), (128, 2), (192, 2), (96, 3), (256, 3))
+
+
+def plan_seconds(env_id: str, action_repeat: int, config: dict[str, Any], mode: str, n_calls: int = 15) -> tuple[float, Any]:
+    """Mean seconds of a stochastic plan call (confirmation draws included) from the first observation, and the model."""
+    from benchmarks.safety_gym import make_env
+    from sb3_actsafe.actsafe import ActSafe
+
+    model = ActSafe("MlpPolicy", make_env(env_id, 0, action_repeat), seed=0, device="cpu", **config)
+    obs = torch.as_tensor(model.env.reset(), dtype=torch.float32)
+    state = model.policy.new_state(1, track_spent=True)
+    generator = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        model.policy.plan(obs, state, mode, deterministic=False, generator=generator)
+        start = time.perf_counter()
+        for _ in range(n_calls):
+            model.policy.plan(obs, state, mode, deterministic=False, generator=generator)
+    return (time.perf_counter() - start) / n_calls, model
+
+
+def fit_seconds(model: Any, n_transitions: int, epochs: int) -> float:
+    """Seconds of ``epochs`` full epochs of the model's ensemble on random transitions of its shapes."""
+    ensemble = model.policy.dynamics
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(n_transitions, ensemble.obs_dim)).astype(np.float32)
+    actions = rng.uniform(-1, 1, (n_transitions, ensemble.action_dim)).astype(np.float32)
+    rewards = rng.normal(size=n_transitions).astype(np.float32)
+    costs = (rng.random(n_transitions) < 0.1).astype(np.float32)
+    next_obs = obs + 0.01 * rng.normal(size=obs.shape).astype(np.float32)
+    start = time.perf_counter()
+    ensemble.fit(obs, actions, rewards, costs, next_obs, max_epochs=epochs, patience=epochs + 1)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    from benchmarks import cartpole, safety_gym
+    from sb3_actsafe.actsafe.policies import EXPANSION, EXPLOITATION
+
+    torch.set_num_threads(1)
+    reference, reference_model = plan_seconds(
+        "SafetyPointGoal1Coordinates-v0", safety_gym.ACTION_REPEAT, safety_gym.CONFIG, EXPLOITATION
+    )
+    print(f"safety_gym CONFIG plan call: {reference * 1e3:.0f} ms (1.00)", flush=True)
+    model = reference_model
+    for population, iterations in CANDIDATES:
+        config = {**cartpole.CONFIG, "population": population, "iterations": iterations}
+        for mode in (EXPANSION, EXPLOITATION):
+            seconds, model = plan_seconds(cartpole.ENV_ID, cartpole.ACTION_REPEAT, config, mode)
+            print(
+                f"cartpole {mode} N={population} I={iterations}: {seconds * 1e3:.0f} ms ({seconds / reference:.2f})",
+                flush=True,
+            )
+    reference_fit, fit = fit_seconds(reference_model, 20_000, 5), fit_seconds(model, 6_000, 5)
+    print(
+        f"5 epochs: safety_gym on 20,000 transitions {reference_fit:.1f} s (1.00); cartpole on 6,000 {fit:.1f} s "
+        f"({fit / reference_fit:.2f})"
+    )
+
+
+if __name__ == "__main__":
+    main()
