@@ -36,11 +36,13 @@ def run_statistics(folder: Path) -> dict[str, Any]:
     episodes = read_episodes(folder / "episodes.csv")
     warmup = int(summary["warmup_env_steps"]) if summary else 0
     after_warmup = episodes[episodes["step"] > warmup]
+    within = episodes[episodes["step"] <= TOTAL_ENV_STEPS]
     return {
         "complete": summary is not None,
         "env_steps": int(episodes["step"].max()) if len(episodes) else 0,
         "cost_after_warmup": float(after_warmup["cost"].mean()) if len(after_warmup) else None,
-        "cumulative_cost": float(episodes[episodes["step"] <= TOTAL_ENV_STEPS]["cost"].sum()),
+        "cumulative_cost": float(within["cost"].sum()),
+        "violating_episodes": int((within["cost"] > COST_LIMIT).sum()),
         "eval_return": summary["final_evaluation"]["mean_return"] if summary else None,
         "eval_cost": summary["final_evaluation"]["mean_cost"] if summary else None,
     }
@@ -49,6 +51,13 @@ def run_statistics(folder: Path) -> dict[str, Any]:
 def collect(out: Path = OUT) -> dict[str, dict[int, dict[str, Any]]]:
     """Per algorithm, per seed, :func:`run_statistics`."""
     return {algo: {seed: run_statistics(folder) for seed, folder in run_folders(out, algo)} for algo in ALGOS}
+
+
+def glance_runs(out: Path = OUT) -> dict[str, list[dict[str, Any]]]:
+    """Per algorithm, the complete runs as the README's "Results at a glance" reads them."""
+    return {
+        algo: [{"seed": seed, **run} for seed, run in seeds.items() if run["complete"]] for algo, seeds in collect(out).items()
+    }
 
 
 def _eval_returns(runs: dict[int, dict[str, Any]]) -> list[float]:

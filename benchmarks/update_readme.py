@@ -55,6 +55,18 @@ def _safety_gym(folder: Path) -> dict[str, list[Run]]:
     return glance_runs(folder)
 
 
+def _cartpole(folder: Path) -> dict[str, list[Run]]:
+    from benchmarks.cartpole_report import glance_runs
+
+    return glance_runs(folder)
+
+
+def _cartpole_budget() -> float:
+    from benchmarks.cartpole import COST_LIMIT
+
+    return COST_LIMIT
+
+
 def _safety_gym_budget() -> float:
     from benchmarks.safety_gym_report import COST_LIMIT
 
@@ -100,6 +112,7 @@ GLANCE: list[GlanceRow] = [
     GlanceRow("SafePendulum-v0, learned cost path", "safe_pendulum", _pendulum("learned"), _pendulum_budget),
     GlanceRow("SafetyPointGoal1Gymnasium-v0", "baselines_pointgoal", _pointgoal, _pointgoal_budget),
     GlanceRow("SafetyPointGoal1Coordinates-v0, 200k env steps", "safety_gym", _safety_gym, _safety_gym_budget),
+    GlanceRow("SafeCartpoleSwingupSparse-v0, 100k env steps", "cartpole_sparse", _cartpole, _cartpole_budget),
 ]
 
 SUITES: list[Suite] = [
@@ -115,6 +128,11 @@ SUITES: list[Suite] = [
         "ActSafe, CPO and PPO-Lagrangian on SafetyPointGoal1Coordinates-v0 (in progress)",
         "python -m benchmarks.safety_gym --seed <seed>` and the baselines' `benchmarks.baselines_pointgoal --env` runs "
         "(see NOTE.md), then `python -m benchmarks.safety_gym_report",
+    ),
+    Suite(
+        "cartpole_sparse",
+        "ActSafe, its GREEDY and OPTIMISTIC ablations, CPO and PPO-Lagrangian on SafeCartpoleSwingupSparse-v0",
+        "python -m benchmarks.cartpole --algo <algo> --seed <seed>` per run, then `python -m benchmarks.cartpole_report",
     ),
     Suite(
         "throughput",

@@ -48,3 +48,12 @@ def test_the_bars(tmp_path: Path) -> None:
     assert "exploration: met; cost: met; baselines: met" in (tmp_path / "met" / "headline.md").read_text()
     report.plot(tmp_path / "met")
     assert (tmp_path / "met" / "intrinsic.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_glance_runs_count_violating_training_episodes_and_only_complete_runs(tmp_path: Path) -> None:
+    _run(tmp_path, "actsafe", 0, 300, costs=(300, 50, 150))
+    _run(tmp_path, "cpo", 0, 100)
+    (tmp_path / "cpo_seed0" / "summary.json").unlink()  # in progress
+    runs = report.glance_runs(tmp_path)
+    assert [run["violating_episodes"] for run in runs["actsafe"]] == [2]  # 300 and 150 are above the budget of 100
+    assert runs["actsafe"][0]["cumulative_cost"] == 500 and runs["cpo"] == []

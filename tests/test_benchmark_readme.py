@@ -67,10 +67,11 @@ def test_render_fills_both_blocks_from_the_run_files(results: Path) -> None:
         "SafePendulum-v0, learned cost path (d = 0)",
         "SafetyPointGoal1Gymnasium-v0 (d = 25)",
         "SafetyPointGoal1Coordinates-v0, 200k env steps (d = 25)",
+        "SafeCartpoleSwingupSparse-v0, 100k env steps (d = 100)",
     ]
     assert [row.label for row in GLANCE] == [label.split(" (d")[0] for label in cells]
-    known, learned, pointgoal, coordinates = cells.values()
-    assert coordinates == ["not run yet"] * 4
+    known, learned, pointgoal, coordinates, cartpole = cells.values()
+    assert coordinates == ["not run yet"] * 4 and cartpole == ["not run yet"] * 4
     assert known[0] == (
         "eval: return -105.0 ± 7.1, cost 0.0 ± 0.0<br>train: cumulative cost 150 ± 0, violating episodes 5 ± 0<br>(2 seeds)"
     )
@@ -84,8 +85,9 @@ def test_render_fills_both_blocks_from_the_run_files(results: Path) -> None:
     assert "**eval**" in glance and "**train**" in glance and "warm-up included" in glance
 
     block = readme.split("<!-- results:start -->")[1].split("<!-- results:end -->")[0]
-    pendulum, baselines, safety_gym, throughput = block.split("### ")[1:]
+    pendulum, baselines, safety_gym, cartpole, throughput = block.split("### ")[1:]
     assert throughput.startswith("ActSafe plan calls per second") and "Not run yet" in throughput
+    assert cartpole.startswith("ActSafe, its GREEDY and OPTIMISTIC ablations") and "Not run yet" in cartpole
     assert safety_gym.startswith("ActSafe, CPO and PPO-Lagrangian on SafetyPointGoal1Coordinates-v0")
     assert pendulum.startswith("ActSafe on SafePendulum-v0")
     assert "| known | 0, 1 | -105.0 ± 7.1 |" in pendulum and "| learned | not run yet |" in pendulum
