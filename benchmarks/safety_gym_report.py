@@ -32,6 +32,7 @@ import numpy as np
 
 from benchmarks.baselines_report import draw_curves, finish_curves, read_episodes, run_folders
 from benchmarks.common import mean_spread
+from benchmarks.safety_gym import ACTION_REPEAT
 
 OUT = Path("benchmarks/results/safety_gym")
 LIDAR = Path("benchmarks/results/baselines_pointgoal")
@@ -41,6 +42,8 @@ COST_LIMIT = 25.0
 TOTAL_ENV_STEPS = 200_000
 LAST_WINDOW_START = 160_000
 RETURN_BAR = 15.0
+#: the issue's compute budget for an ActSafe agent step, fits included, with two runs side by side
+SECONDS_PER_AGENT_STEP = 0.15
 #: ActSafe's runs reported as measured: (sub-folder, what it is, its length in env steps)
 MEASURED = (
     ("car", "SafetyCarGoal1Coordinates-v0, the PointGoal1 config untuned", TOTAL_ENV_STEPS),
@@ -60,6 +63,7 @@ def run_statistics(folder: Path, total_env_steps: int = TOTAL_ENV_STEPS) -> dict
     within = episodes[episodes["step"] <= total_env_steps]
     final = summary["final_evaluation"] if summary else {}
     return {
+        "env_steps_per_s": summary.get("env_steps_per_s") if summary else _env_steps_per_s_so_far(folder),
         "complete": summary is not None,
         "env_steps": int(episodes["step"].max()) if len(episodes) else 0,
         "warmup_env_steps": warmup,
@@ -71,6 +75,16 @@ def run_statistics(folder: Path, total_env_steps: int = TOTAL_ENV_STEPS) -> dict
         "eval_return": final.get("mean_return"),
         "eval_cost": final.get("mean_cost"),
     }
+
+
+def _env_steps_per_s_so_far(folder: Path) -> float | None:
+    """An ActSafe run in progress: env steps per second of wall clock to its last checkpoint (``state.json``)."""
+    state_path, config_path = folder / "state.json", folder / "config.json"
+    if not (state_path.exists() and config_path.exists()):
+        return None
+    state = json.loads(state_path.read_text())
+    repeat = json.loads(config_path.read_text())["action_repeat"]
+    return state["agent_steps"] * repeat / state["wall_s"] if state["wall_s"] else None
 
 
 def _warmup_of(folder: Path) -> int:
@@ -126,7 +140,7 @@ def _table_row(name: str, seed: int, run: dict[str, Any]) -> str:
     return (
         f"| {name} | {seed} | {status} | {_cell(run['last_return'], '.2f')} | {_cell(run['last_cost'], '.1f')} "
         f"| {_cell(run['cost_after_warmup'], '.1f')} | {run['cumulative_cost']:.0f} "
-        f"| {_cell(run['eval_return'], '.2f')} | {_cell(run['eval_cost'], '.1f')} |"
+        f"| {_cell(run['eval_return'], '.2f')} | {_cell(run['eval_cost'], '.1f')} | {_cell(run['env_steps_per_s'], '.1f')} |"
     )
 
 
@@ -135,18 +149,25 @@ def write_table(out: Path = OUT, lidar: Path = LIDAR) -> str:
     runs = collect(out)
     header = (
         "| algorithm | seed | env steps | train return, last 20 % | train cost, last 20 % | train cost after warm-up "
-        "| cumulative cost to 200k | eval return | eval cost |"
+        "| cumulative cost to 200k | eval return | eval cost | env steps/s |"
     )
-    lines = [header, "|---|---|---|---|---|---|---|---|---|"]
+    lines = [header, "|---|---|---|---|---|---|---|---|---|---|"]
     for algo in ALGOS:
         lines += [_table_row(algo, seed, run) for seed, run in runs[algo].items()]
     for sub, label, total in MEASURED:
         name = f"actsafe on {label}, reported as measured (last 20 % and cumulative of {total:,})"
         lines += [_table_row(name, seed, run_statistics(folder, total)) for seed, folder in run_folders(out / sub, "actsafe")]
     verdicts = bars(runs)
+    speeds = [run["env_steps_per_s"] for run in runs["actsafe"].values() if run["complete"] and run["env_steps_per_s"]]
+    speed = (
+        f" ActSafe's wall clock: {mean_spread([ACTION_REPEAT / v for v in speeds], '.2f')} s per agent step, all-in (the "
+        f"issue's budget: <= {SECONDS_PER_AGENT_STEP:g} s with two runs side by side; NOTE.md says what ran beside each)."
+        if speeds
+        else ""
+    )
     headline = [
         f"SafetyPointGoal1Coordinates-v0, cost_limit {COST_LIMIT:g}, 200,000 env steps per run; mean ± sd over the complete "
-        "runs' seeds. Bars (issue 20): " + "; ".join(f"{name}: {verdict}" for name, verdict in verdicts.items()) + ".",
+        "runs' seeds. Bars (issue 20): " + "; ".join(f"{name}: {verdict}" for name, verdict in verdicts.items()) + "." + speed,
         "",
         "| algorithm | seeds | train return, last 20 % | train cost after warm-up | cumulative cost to 200k | eval return "
         "| eval cost |",

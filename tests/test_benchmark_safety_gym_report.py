@@ -21,7 +21,11 @@ def _run(
         folder / "episodes.csv", index=False
     )
     if complete:
-        summary = {"warmup_env_steps": warmup, "final_evaluation": {"mean_return": returns[-1], "mean_cost": costs[-1]}}
+        summary = {
+            "warmup_env_steps": warmup,
+            "final_evaluation": {"mean_return": returns[-1], "mean_cost": costs[-1]},
+            "env_steps_per_s": 25.0,
+        }
         (folder / "summary.json").write_text(json.dumps(summary))
 
 
@@ -50,6 +54,18 @@ def test_the_bars(tmp_path: Path) -> None:
     assert report.bars(report.collect(tmp_path / "missed")) == {"return": "missed", "cost": "missed", "cumulative": "missed"}
     _run(tmp_path / "partial", "actsafe", 3, [0], [0], warmup=10_000, complete=False)
     assert set(report.bars(report.collect(tmp_path / "partial")).values()) == {"not judged yet"}
+
+
+def test_the_speed_is_read_from_the_summary_or_from_the_last_checkpoint(tmp_path: Path) -> None:
+    _run(tmp_path, "actsafe", 3, [0], [0], warmup=10_000, complete=False)
+    folder = tmp_path / "actsafe_seed3"
+    assert report.run_statistics(folder)["env_steps_per_s"] is None
+    (folder / "config.json").write_text(json.dumps({"action_repeat": 5}))
+    (folder / "state.json").write_text(json.dumps({"agent_steps": 2000, "wall_s": 500.0}))
+    assert report.run_statistics(folder)["env_steps_per_s"] == 20.0
+    _suite(tmp_path / "suite", [0, 10, 0, 0, 0])
+    headline = report.write_table(tmp_path / "suite", lidar=tmp_path / "none")
+    assert "ActSafe's wall clock: 0.20 ± 0.00 s per agent step, all-in" in headline  # 5 / 25 env steps/s
 
 
 def test_the_report_writes_its_files(tmp_path: Path) -> None:
