@@ -15,6 +15,8 @@ import pytest
 import torch
 
 from benchmarks import planner_reference as reference
+from sb3_actsafe.dynamics import ensemble as ensemble_module
+from sb3_actsafe.dynamics.ensemble import _without_subnormals as without_subnormals
 
 torch.set_num_threads(1)
 
@@ -54,6 +56,45 @@ def test_a_rollout_equals_step_after_step(likelihood: str, deterministic: bool) 
         _close(rollout.cost[t], step.cost, f"cost {t}")
         state = step.next_obs
     assert model.rollout(obs, actions, deterministic=deterministic, learned_cost=False).cost is None
+
+
+@pytest.mark.parametrize("deterministic", [True, False])
+def test_a_rollout_takes_subnormal_weights_as_zeros(deterministic: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Weight decay leaves the weights of never-varying inputs subnormal, which slows the products about 2x; the rollout
+    zeroes them in its weight copies, which changes no output of normal size, and leaves the parameters as they were."""
+    model = reference.build_ensemble("bernoulli")
+    obs, _ = reference.step_inputs()
+    actions = 2 * torch.rand(3, obs.shape[1], reference.ACTION_DIM, generator=torch.Generator().manual_seed(7)) - 1
+
+    def rollout() -> Any:
+        return model.rollout(obs, actions, deterministic=deterministic, generator=torch.Generator().manual_seed(8))
+
+    with torch.no_grad():
+        model.weights[0][:, 0].fill_(0.0)
+        model.weights[1][:, :3].fill_(0.0)
+    zeroed = rollout()
+    with torch.no_grad():
+        model.weights[0][:, 0].fill_(1e-40)
+        model.weights[1][:, :3].fill_(-3e-39)
+    flushed: list[int] = []
+
+    def counting(x: torch.Tensor) -> torch.Tensor:
+        out = without_subnormals(x)
+        flushed.append(int((out != x).sum()))
+        return out
+
+    monkeypatch.setattr(ensemble_module, "_without_subnormals", counting)
+    for name, value in rollout()._asdict().items():
+        assert torch.equal(value, getattr(zeroed, name)), name
+    members = model.n_members if model._member_index() is None else len(model._member_index())
+    per_member = model.weights[0].shape[-1] + 3 * model.weights[1].shape[-1]
+    assert sum(flushed) == members * per_member, "each subnormal weight of the members used is zeroed in the copies"
+    assert float(model.weights[0][0, 0, 0]) == pytest.approx(1e-40, rel=0.01), "the parameters keep their subnormal values"
+
+
+def test_without_subnormals_zeroes_only_the_subnormal_entries() -> None:
+    x = torch.tensor([1e-40, -3e-39, 1.2e-38, -1e-37, 0.0, 1.0])
+    assert without_subnormals(x).tolist() == pytest.approx([0.0, 0.0, 1.2e-38, -1e-37, 0.0, 1.0], rel=1e-6, abs=0.0)
 
 
 @pytest.mark.parametrize("name", sorted(reference.score_cases()))

@@ -64,6 +64,11 @@ def _as_2d(x: ArrayLike, n_rows: int, device: torch.device, dtype: torch.dtype) 
     return t.to(device=device, dtype=dtype).reshape(n_rows, -1)
 
 
+def _without_subnormals(x: Tensor) -> Tensor:
+    """``x`` with its subnormal entries (0 < |x| < the dtype's smallest normal number) set to 0."""
+    return x.masked_fill(x.abs() < torch.finfo(x.dtype).tiny, 0.0)
+
+
 class ProbabilisticEnsemble(nn.Module):
     """
     Ensemble of Gaussian MLPs predicting ``[Δs, r, c]`` from ``(s, a)``, with TS-∞ propagation (one particle per member).
@@ -294,6 +299,10 @@ class ProbabilisticEnsemble(nn.Module):
         # zero columns up to a multiple of 16, for which the batched product runs faster
         last = weights[-1].index_select(2, index)
         weights[-1] = F.pad(last, (0, -len(columns) % 16))
+        # Weights that weight decay has shrunk below float32's smallest normal number (those of input dims that never
+        # vary) are zeroed in these copies: a subnormal operand slows the products about 2x on x86, and w x of such a w
+        # is below the resolution of any sum of normal-sized terms.
+        weights = [_without_subnormals(w) for w in weights]
         buffers = workspace if workspace is not None else {}
         shape = (p, m, self.in_dim, weights[-1].shape[-1], obs.dtype, obs.device)
         if buffers.get("shape") != shape or buffers["outputs"].shape[0] < n_steps:
