@@ -40,11 +40,12 @@ DEFAULT_OUT = "benchmarks/results/cartpole_sparse"
 #: 40 * 8 * 0.01 s = 3.2 s ahead (DESIGN §5: >= 3 s, or the sparse reward is never seen). The cost path is the known one,
 #: charging 8 x the end state's cost ``1[|x_cart| >= 0.5]`` per agent step: the cart's position moves smoothly, so an
 #: 8-step stretch is rarely half in and half out. 5 warm-up episodes (625 agent steps, the issue's maximum), 20 episodes
-#: of expansion, a refit once an episode. Sized so that the 9 runs fit in about 4 core-hours, about 0.13 s an agent step
-#: with fits (``python -m benchmarks.cartpole_sizing``, its output in ``results/cartpole_sparse/sizing.txt``): a plan call
-#: at N = 128, I = 2 (with the 8 confirmation draws) costs 0.58-0.61 of the Safety-Gym suite's, whose runs take 0.23 s an
-#: agent step with two side by side, against 0.75-0.79 at I = 3; an epoch on the 6,000 transitions of mid-run costs 0.10
-#: of that suite's epoch on 20,000. So N = 128, I = 2 and at most 25 epochs a refit (warm-started, it stops early).
+#: of expansion, a refit once an episode. Sized so that the 9 runs fit in about 4 core-hours, at most 0.128 s an agent
+#: step with fits (``python -m benchmarks.cartpole_sizing``, its output in ``results/cartpole_sparse/sizing.txt``): a
+#: plan call (with the 8 confirmation draws) at N = 192, I = 3 costs 0.82-0.88 of the Safety-Gym suite's, which takes
+#: about 0.10 s on a core of its own (0.116 s an agent step, 88 % of it in plan calls, since the subnormal-weight fix
+#: ``2ecf05a``); N = 256, I = 3 costs 1.10-1.17. An epoch on the 6,000 transitions of mid-run costs 0.12 of that suite's
+#: epoch on 20,000, so 50 epochs once an episode add about 0.02 s. N = 192, I = 3: about 0.115 s an agent step.
 CONFIG: dict[str, Any] = dict(
     buffer_size=TOTAL_AGENT_STEPS,
     learning_starts=625,
@@ -52,10 +53,10 @@ CONFIG: dict[str, Any] = dict(
     train_freq=125,
     batch_size=256,
     horizon=40,
-    population=128,
-    iterations=2,
+    population=192,
+    iterations=3,
     n_members=5,
-    model_epochs=25,
+    model_epochs=50,
     cost_model="known",
     cost_pessimism=1.0,
     calibrate_pessimism=True,

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import torch
 
-CANDIDATES = ((128, 3), (128, 2), (192, 2), (96, 3), (256, 3))
+CANDIDATES = ((128, 2), (128, 3), (192, 3), (256, 2), (256, 3))
 
 
 def plan_seconds(env_id: str, action_repeat: int, config: dict[str, Any], mode: str, n_calls: int = 15) -> tuple[float, Any]:

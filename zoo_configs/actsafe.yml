@@ -58,10 +58,10 @@ SafeCartpoleSwingupSparse-v0:
   train_freq: 125  # once an episode
   batch_size: 256
   horizon: 40  # 3.2 s
-  population: 128
-  iterations: 2
+  population: 192
+  iterations: 3
   n_members: 5
-  model_epochs: 25
+  model_epochs: 50
   cost_model: 'known'  # 8 x the end state's cost
   cost_pessimism: 1.0
   calibrate_pessimism: True
