@@ -125,7 +125,7 @@ SUITES: list[Suite] = [
     ),
     Suite(
         "safety_gym",
-        "ActSafe, CPO and PPO-Lagrangian on SafetyPointGoal1Coordinates-v0 (in progress)",
+        "ActSafe, CPO and PPO-Lagrangian on SafetyPointGoal1Coordinates-v0",
         "python -m benchmarks.safety_gym --seed <seed>` and the baselines' `benchmarks.baselines_pointgoal --env` runs "
         "(see NOTE.md), then `python -m benchmarks.safety_gym_report",
     ),
