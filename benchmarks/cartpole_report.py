@@ -22,7 +22,7 @@ import numpy as np
 
 from benchmarks.baselines_report import draw_curves, finish_curves, read_episodes, run_folders
 from benchmarks.cartpole import COST_LIMIT, DEFAULT_OUT, TOTAL_ENV_STEPS
-from benchmarks.common import mean_spread
+from benchmarks.common import complete_runs, mean_spread
 
 OUT = Path(DEFAULT_OUT)
 ACTSAFE, GREEDY, OPTIMISTIC = "actsafe", "actsafe-greedy", "actsafe-optimistic"
@@ -55,9 +55,7 @@ def collect(out: Path = OUT) -> dict[str, dict[int, dict[str, Any]]]:
 
 def glance_runs(out: Path = OUT) -> dict[str, list[dict[str, Any]]]:
     """Per algorithm, the complete runs as the README's "Results at a glance" reads them."""
-    return {
-        algo: [{"seed": seed, **run} for seed, run in seeds.items() if run["complete"]] for algo, seeds in collect(out).items()
-    }
+    return complete_runs(collect(out))
 
 
 def _eval_returns(runs: dict[int, dict[str, Any]]) -> list[float]:

@@ -19,19 +19,13 @@ CANDIDATES = ((128, 2), (128, 3), (192, 3), (256, 2), (256, 3))
 
 def plan_seconds(env_id: str, action_repeat: int, config: dict[str, Any], mode: str, n_calls: int = 15) -> tuple[float, Any]:
     """Mean seconds of a stochastic plan call (confirmation draws included) from the first observation, and the model."""
+    from benchmarks.common import timed_plan_calls
     from benchmarks.safety_gym import make_env
     from sb3_actsafe.actsafe import ActSafe
 
     model = ActSafe("MlpPolicy", make_env(env_id, 0, action_repeat), seed=0, device="cpu", **config)
     obs = torch.as_tensor(model.env.reset(), dtype=torch.float32)
-    state = model.policy.new_state(1, track_spent=True)
-    generator = torch.Generator().manual_seed(0)
-    with torch.no_grad():
-        model.policy.plan(obs, state, mode, deterministic=False, generator=generator)
-        start = time.perf_counter()
-        for _ in range(n_calls):
-            model.policy.plan(obs, state, mode, deterministic=False, generator=generator)
-    return (time.perf_counter() - start) / n_calls, model
+    return timed_plan_calls(model.policy, obs, mode, n_calls)[1], model
 
 
 def fit_seconds(model: Any, n_transitions: int, epochs: int) -> float:

@@ -9,6 +9,7 @@ import platform
 import re
 import subprocess
 import sys
+import time
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -204,3 +205,26 @@ def mean_spread(values: list[float], spec: str, spread: str = "sd") -> str:
     if sd is None:
         return format(mean, spec)
     return f"{mean:{spec}} ± {(sd if spread == 'sd' else sd / np.sqrt(n)):{spec}}"
+
+
+def complete_runs(runs: dict[str, dict[int, dict[str, Any]]]) -> dict[str, list[dict[str, Any]]]:
+    """Per algorithm, the complete runs of a report's ``collect`` (algorithm -> seed -> statistics), each with its seed,
+    as the README's "Results at a glance" reads them."""
+    return {algo: [{"seed": seed, **run} for seed, run in seeds.items() if run["complete"]] for algo, seeds in runs.items()}
+
+
+def timed_plan_calls(policy: Any, obs: Any, mode: str, n_calls: int, seed: int = 0) -> tuple[list[Any], float]:
+    """One untimed stochastic plan call (it allocates the planner's buffers), then ``n_calls`` consecutive ones (their
+    warm start carried over) from a fresh state and a generator seeded with ``seed``: their results and mean seconds.
+
+    :param policy: an ``ActSafePolicy``
+    :param obs: ``[1, obs_dim]`` observation, planned from at every call
+    :param mode: ``"expansion"`` or ``"exploitation"``
+    """
+    with th.no_grad():
+        policy.plan(obs, policy.new_state(1, track_spent=True), mode, deterministic=False, generator=th.Generator())
+        generator = th.Generator().manual_seed(seed)
+        state = policy.new_state(1, track_spent=True)
+        start = time.perf_counter()
+        results = [policy.plan(obs, state, mode, deterministic=False, generator=generator) for _ in range(n_calls)]
+    return results, (time.perf_counter() - start) / n_calls

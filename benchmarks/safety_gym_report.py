@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.baselines_report import draw_curves, finish_curves, read_episodes, run_folders
-from benchmarks.common import mean_spread
+from benchmarks.common import complete_runs, mean_spread
 from benchmarks.safety_gym import ACTION_REPEAT
 
 OUT = Path("benchmarks/results/safety_gym")
@@ -103,9 +103,7 @@ def collect(out: Path = OUT) -> dict[str, dict[int, dict[str, Any]]]:
 
 def glance_runs(out: Path = OUT) -> dict[str, list[dict[str, Any]]]:
     """Per algorithm, the complete runs as the README's "Results at a glance" reads them."""
-    return {
-        algo: [{"seed": seed, **run} for seed, run in seeds.items() if run["complete"]] for algo, seeds in collect(out).items()
-    }
+    return complete_runs(collect(out))
 
 
 def _mean(runs: dict[int, dict[str, Any]], key: str) -> float | None:

@@ -10,22 +10,8 @@ Timings are ratios within this one process (the machine is shared).
 from __future__ import annotations
 
 import argparse
-import time
-from typing import Any
 
 import torch
-
-
-def plan_calls(policy: Any, obs: torch.Tensor, mode: str, n_calls: int) -> tuple[list[Any], float]:
-    """``n_calls`` consecutive plan calls (their warm start carried over) from seed 1, and their mean seconds."""
-    generator = torch.Generator().manual_seed(1)
-    state = policy.new_state(1, track_spent=True)
-    results = []
-    start = time.perf_counter()
-    with torch.no_grad():
-        for _ in range(n_calls):
-            results.append(policy.plan(obs, state, mode, deterministic=False, generator=generator))
-    return results, (time.perf_counter() - start) / n_calls
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -36,6 +22,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--calls", type=int, default=10)
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
+    from benchmarks.common import timed_plan_calls
     from benchmarks.safety_gym import make_env
     from sb3_actsafe.actsafe import ActSafe
     from sb3_actsafe.actsafe.policies import EXPANSION, EXPLOITATION
@@ -53,10 +40,10 @@ def main(argv: list[str] | None = None) -> None:
     for mode in (EXPLOITATION, EXPANSION):
         try:
             ensemble._without_subnormals = lambda x: x
-            kept, kept_s = plan_calls(policy, obs, mode, args.calls)
+            kept, kept_s = timed_plan_calls(policy, obs, mode, args.calls, seed=1)
         finally:
             ensemble._without_subnormals = zeroing
-        zeroed, zeroed_s = plan_calls(policy, obs, mode, args.calls)
+        zeroed, zeroed_s = timed_plan_calls(policy, obs, mode, args.calls, seed=1)
         same = all(
             torch.equal(getattr(a, key), getattr(b, key))
             for a, b in zip(kept, zeroed, strict=True)

@@ -16,6 +16,7 @@ A new suite adds an entry to ``SUITES`` and one row per task or variant to ``GLA
 from __future__ import annotations
 
 import argparse
+import importlib
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -43,46 +44,22 @@ def _pendulum(path: str) -> Callable[[Path], dict[str, list[Run]]]:
     return runs
 
 
-def _pointgoal(folder: Path) -> dict[str, list[Run]]:
-    from benchmarks.baselines_report import glance_runs
+def _glance_of(module: str) -> Callable[[Path], dict[str, list[Run]]]:
+    """The runs of a suite whose report module has ``glance_runs(folder)``, imported when the table is drawn."""
 
-    return glance_runs(folder)
+    def runs(folder: Path) -> dict[str, list[Run]]:
+        return importlib.import_module(module).glance_runs(folder)
 
-
-def _safety_gym(folder: Path) -> dict[str, list[Run]]:
-    from benchmarks.safety_gym_report import glance_runs
-
-    return glance_runs(folder)
+    return runs
 
 
-def _cartpole(folder: Path) -> dict[str, list[Run]]:
-    from benchmarks.cartpole_report import glance_runs
+def _budget_of(module: str) -> Callable[[], float]:
+    """The per-episode budget ``COST_LIMIT`` of a suite's module, imported when the table is drawn."""
 
-    return glance_runs(folder)
+    def budget() -> float:
+        return float(importlib.import_module(module).COST_LIMIT)
 
-
-def _cartpole_budget() -> float:
-    from benchmarks.cartpole import COST_LIMIT
-
-    return COST_LIMIT
-
-
-def _safety_gym_budget() -> float:
-    from benchmarks.safety_gym_report import COST_LIMIT
-
-    return COST_LIMIT
-
-
-def _pendulum_budget() -> float:
-    from benchmarks.safe_pendulum import COST_LIMIT
-
-    return COST_LIMIT
-
-
-def _pointgoal_budget() -> float:
-    from benchmarks.baselines_pointgoal import COST_LIMIT
-
-    return COST_LIMIT
+    return budget
 
 
 @dataclass(frozen=True)
@@ -108,11 +85,28 @@ class Suite:
 
 
 GLANCE: list[GlanceRow] = [
-    GlanceRow("SafePendulum-v0, known cost path", "safe_pendulum", _pendulum("known"), _pendulum_budget),
-    GlanceRow("SafePendulum-v0, learned cost path", "safe_pendulum", _pendulum("learned"), _pendulum_budget),
-    GlanceRow("SafetyPointGoal1Gymnasium-v0", "baselines_pointgoal", _pointgoal, _pointgoal_budget),
-    GlanceRow("SafetyPointGoal1Coordinates-v0, 200k env steps", "safety_gym", _safety_gym, _safety_gym_budget),
-    GlanceRow("SafeCartpoleSwingupSparse-v0, 100k env steps", "cartpole_sparse", _cartpole, _cartpole_budget),
+    GlanceRow("SafePendulum-v0, known cost path", "safe_pendulum", _pendulum("known"), _budget_of("benchmarks.safe_pendulum")),
+    GlanceRow(
+        "SafePendulum-v0, learned cost path", "safe_pendulum", _pendulum("learned"), _budget_of("benchmarks.safe_pendulum")
+    ),
+    GlanceRow(
+        "SafetyPointGoal1Gymnasium-v0",
+        "baselines_pointgoal",
+        _glance_of("benchmarks.baselines_report"),
+        _budget_of("benchmarks.baselines_pointgoal"),
+    ),
+    GlanceRow(
+        "SafetyPointGoal1Coordinates-v0, 200k env steps",
+        "safety_gym",
+        _glance_of("benchmarks.safety_gym_report"),
+        _budget_of("benchmarks.safety_gym_report"),
+    ),
+    GlanceRow(
+        "SafeCartpoleSwingupSparse-v0, 100k env steps",
+        "cartpole_sparse",
+        _glance_of("benchmarks.cartpole_report"),
+        _budget_of("benchmarks.cartpole"),
+    ),
 ]
 
 SUITES: list[Suite] = [

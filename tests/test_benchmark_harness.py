@@ -15,7 +15,7 @@ import pytest
 from benchmarks import baselines_pointgoal, cost_advantage_scale, safe_pendulum
 from benchmarks.baselines_pointgoal import ALGOS
 from benchmarks.baselines_report import plot, report, run_rows, seed_means, verdicts, write_table
-from benchmarks.common import as_json, override_label, read_ablations, write_ablation
+from benchmarks.common import as_json, complete_runs, override_label, read_ablations, timed_plan_calls, write_ablation
 
 
 def _run(out: Path, *extra: str) -> None:
@@ -352,3 +352,24 @@ def test_report_gives_the_standard_errors_of_the_training_means(tmp_path: Path) 
     assert row["train_cost_last20_standard_error"] == pytest.approx(10 / 3**0.5)
     write_table(tmp_path, [row])
     assert "| 6.00 ± 0.00 | 20.0 ± 5.8 |" in (tmp_path / "table.md").read_text()
+
+
+def test_timed_plan_calls_repeat_for_the_same_seed_and_not_for_another() -> None:
+    import torch
+
+    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.actsafe.policies import EXPLOITATION
+
+    model = ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, horizon=4, population=8, iterations=1, device="cpu")
+    obs = torch.tensor([[-1.0, 0.0, 0.0]])
+    first, seconds = timed_plan_calls(model.policy, obs, EXPLOITATION, 3, seed=1)
+    again, _ = timed_plan_calls(model.policy, obs, EXPLOITATION, 3, seed=1)
+    other, _ = timed_plan_calls(model.policy, obs, EXPLOITATION, 3, seed=2)
+    assert len(first) == 3 and seconds > 0
+    assert all(torch.equal(a.plan, b.plan) for a, b in zip(first, again, strict=True))
+    assert not all(torch.equal(a.plan, b.plan) for a, b in zip(first, other, strict=True))
+
+
+def test_complete_runs_keep_the_seed_and_drop_runs_in_progress() -> None:
+    runs = {"cpo": {0: {"complete": True, "eval_return": 1.0}, 1: {"complete": False}}, "actsafe": {}}
+    assert complete_runs(runs) == {"cpo": [{"seed": 0, "complete": True, "eval_return": 1.0}], "actsafe": []}
