@@ -81,11 +81,16 @@ CONFIG: dict[str, Any] = dict(
     model_epochs=100,
     policy_kwargs={"net_arch": [128, 128]},
 )
-#: One configuration per cost path, fixed before their runs (issue 21). The known path keeps :data:`CONFIG`. The learned
-#: path widens the per-horizon allowance to 0.3: with ActSafe's default 0.1 its seed 2 never swung up, because the
-#: learned cost head's residual probability on safe states, summed over the horizon, spent 0.088 of the 0.1 at
-#: mid-swing (``NOTE.md``); the ``cost_tolerance=0.3`` ablation on that seed met the target.
-CONFIGS: dict[str, dict[str, Any]] = {"known": CONFIG, "learned": {**CONFIG, "cost_tolerance": 0.3}}
+#: One configuration per cost path, fixed before their runs (issue 21). The learned path widens the per-horizon allowance
+#: to 0.3: with ActSafe's default 0.1 its seed 2 never swung up, because the learned cost head's residual probability on
+#: safe states, summed over the horizon, spent 0.088 of the 0.1 at mid-swing (``NOTE.md``); the ``cost_tolerance=0.3``
+#: ablation on that seed met the target. The known path calibrates its pessimism (ActSafe's default): at
+#: :data:`CONFIG` its seed 4 had one violating expansion episode, and with an exact cost that is the ensemble's spread
+#: under-covering its error about |ω'| where expansion steers; the measured β >= 1 widens the particles by that error.
+CONFIGS: dict[str, dict[str, Any]] = {
+    "known": {**CONFIG, "calibrate_pessimism": True},
+    "learned": {**CONFIG, "cost_tolerance": 0.3},
+}
 
 
 def _setup_torch() -> None:
@@ -106,10 +111,11 @@ HARNESS_ARGUMENTS = {
     "env": ENV_ID,
     "seed": "the run's seed",
     "cost_model": "the cost path of --run",
-    "reward_model": "'learned': the suite's runs predate SafePendulum-v0's known reward_fn, which 'auto' would now take",
-    "calibrate_pessimism": "False: the suite's runs predate the calibrated pessimism, which is on by default",
-    "confirm_draws": "0: the suite's runs predate the confirmation of the finalists on fresh draws",
 }
+#: ActSafe arguments the suite sets unless a configuration (or a variant) says otherwise, since its first runs predate
+#: ActSafe's current defaults: SafePendulum-v0's known reward_fn (which ``reward_model="auto"`` would now take), the
+#: calibrated pessimism and the confirmation of the finalists on fresh draws.
+SUITE_DEFAULTS = {"reward_model": "learned", "calibrate_pessimism": False, "confirm_draws": 0}
 
 
 def variant_arguments() -> set[str]:
@@ -188,10 +194,7 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None, out: 
             env,
             seed=seed,
             cost_model=path,
-            reward_model="learned",
-            calibrate_pessimism=False,
-            confirm_draws=0,
-            **config,
+            **{**SUITE_DEFAULTS, **config},
         )
         rows = []
     logger = EpisodeLogCallback(verbose=1)
@@ -250,9 +253,7 @@ def reference_run(out_dir: str = OUT) -> None:
         ENV_ID,
         seed=0,
         cost_model="known",
-        reward_model="learned",
-        calibrate_pessimism=False,
-        confirm_draws=0,
+        **SUITE_DEFAULTS,
         **CONFIG,
     )
     model.policy.dynamics = PendulumDynamics(n_particles=1)

@@ -85,8 +85,9 @@ def test_summarize_keeps_the_current_runs_apart_from_the_tried_ones(tmp_path: Pa
         _write_run(tmp_path / f"known_seed{seed}", "known", seed, eval_return)
     variant = {"horizon": 10}
     folder = Path(safe_pendulum.run_dir("known", 0, variant, str(tmp_path)))
-    _write_run(folder, "known", 0, -150.0, config={**safe_pendulum.CONFIG, **variant})
-    write_ablation(folder.parent, "safe_pendulum", "known", variant, safe_pendulum.CONFIG, "test fixture")
+    known = safe_pendulum.CONFIGS["known"]
+    _write_run(folder, "known", 0, -150.0, config={**known, **variant})
+    write_ablation(folder.parent, "safe_pendulum", "known", variant, known, "test fixture")
     summary = safe_pendulum.summarize(str(tmp_path))
 
     assert [row["seed"] for row in summary["rows"]] == [0, 1]
@@ -94,6 +95,7 @@ def test_summarize_keeps_the_current_runs_apart_from_the_tried_ones(tmp_path: Pa
     for text in (table, headline):
         assert "horizon=10" not in text and "-150.0" not in text
         assert "learned path: CONFIG with cost_tolerance=0.3" in text, "each cost path's configuration is named"
+        assert "known path: CONFIG with calibrate_pessimism=True" in text
     assert "| known | 0 | 6000 | -100.0 | 0.00 | 1 | 4 |" in table
     assert "| known | 0, 1 | -105.0 ± 7.1 | 0.00 ± 0.00 | 1.0 ± 0.0 | 4.0 ± 0.0 | 150 ± 0 | 0 of 2 |" in headline
     assert "| learned | not run yet |" in headline
