@@ -21,12 +21,19 @@ Commands::
         python -m benchmarks.cartpole --algo $algo --seed $seed
     done; done
     for seed in 0 1; do for algo in ppolag-gradient cpo; do python -m benchmarks.cartpole --algo $algo --seed $seed; done; done
+
+``--reference`` plans with :data:`CONFIG`'s exploitation planner on the true dynamics and reward (no training), which
+measures the planner alone; ``--set`` overrides go to ``ablations/``::
+
+    python -m benchmarks.cartpole --reference --eval-episodes 3
+    python -m benchmarks.cartpole --reference --eval-episodes 1 --set cost_limit=1e9
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import time
 from pathlib import Path
 from typing import Any
 
@@ -119,10 +126,64 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     return baselines_pointgoal.train(namespace, baselines(), COST_LIMIT, "cartpole")
 
 
+def reference_path(out: str, overrides: dict[str, Any]) -> Path:
+    """``<out>/reference_true_dynamics.json`` for :data:`CONFIG`, ``<out>/ablations/true_dynamics_<label>.json`` for
+    overrides of it."""
+    from benchmarks.common import ABLATIONS, override_label
+
+    if not overrides:
+        return Path(out) / "reference_true_dynamics.json"
+    return Path(out) / ABLATIONS / f"true_dynamics_{override_label(overrides)}.json"
+
+
+def reference(out: str, episodes: int, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Plan with ActSafe's exploitation planner at :data:`CONFIG` (with ``overrides``) on the true dynamics and sparse
+    reward (:class:`~sb3_actsafe.dynamics.CartpoleDynamics`), no training: what the planner alone can do. Writes the
+    evaluation episodes and the plan calls' wall time to :func:`reference_path`."""
+    import numpy as np
+    import torch
+
+    from benchmarks.common import as_json, environment_info
+    from benchmarks.safety_gym import EVAL_SEED, make_env
+    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
+    from sb3_actsafe.dynamics import CartpoleDynamics
+
+    torch.set_num_threads(1)
+    config = {**CONFIG, **(overrides or {}), "reward_model": "learned"}  # the model's reward output: the true one
+    model = ActSafe("MlpPolicy", make_env(ENV_ID, 0, ACTION_REPEAT), seed=0, device="cpu", **config)
+    model.policy.dynamics = CartpoleDynamics(ACTION_REPEAT)
+    start = time.perf_counter()
+    returns, lengths, costs = evaluate_policy_with_cost(
+        model, make_env(ENV_ID, EVAL_SEED, ACTION_REPEAT), n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True
+    )
+    wall = time.perf_counter() - start
+    result = {
+        "env_id": ENV_ID,
+        "config": as_json(config),
+        "overrides": as_json(overrides or {}),
+        "episodes": episodes,
+        "mean_return": float(np.mean(returns)),
+        "mean_cost": float(np.mean(costs)),
+        "returns": [float(r) for r in returns],
+        "costs": [float(c) for c in costs],
+        "seed": EVAL_SEED,
+        "s_per_plan_call": wall / (sum(lengths) / ACTION_REPEAT),
+        "system": environment_info(),
+    }
+    path = reference_path(out, overrides or {})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=1))
+    return result
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--algo", required=True, choices=[*ACTSAFE_RUNS, "ppolag-gradient", "cpo"])
-    parser.add_argument("--seed", type=int, required=True)
+    parser.add_argument("--algo", choices=[*ACTSAFE_RUNS, "ppolag-gradient", "cpo"])
+    parser.add_argument("--seed", type=int)
+    parser.add_argument(
+        "--reference", action="store_true", help="evaluate CONFIG's planner (with --set) on the true dynamics, no training"
+    )
     parser.add_argument(
         "--total-agent-steps", type=int, default=TOTAL_AGENT_STEPS, help="the run's length (x 8 env steps; smoke tests)"
     )
@@ -132,6 +193,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE", help="override CONFIG (tests)")
     parser.add_argument("--n-steps", type=int, help="override the baselines' rollout length (smoke tests only)")
     args = parser.parse_args(argv)
+    if args.reference:
+        if args.algo is not None or args.seed is not None:
+            parser.error("--reference trains nothing: it takes no --algo or --seed")
+        from benchmarks.safety_gym import parse_settings
+
+        result = reference(args.out, args.eval_episodes, parse_settings(args.set))
+        print(json.dumps({k: result[k] for k in ("overrides", "mean_return", "mean_cost", "returns", "costs")}))
+        return
+    if args.algo is None or args.seed is None:
+        parser.error("a run needs --algo and --seed (or --reference)")
     if args.set and args.algo not in ACTSAFE_RUNS:
         parser.error("--set overrides ActSafe's CONFIG; the baselines take --n-steps only")
     summary = train(args)

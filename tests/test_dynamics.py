@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from sb3_actsafe.dynamics import ModelStep, Normalizer, PendulumDynamics, ProbabilisticEnsemble
+from sb3_actsafe.dynamics import CartpoleDynamics, ModelStep, Normalizer, PendulumDynamics, ProbabilisticEnsemble
 
 torch.set_num_threads(1)
 
@@ -185,6 +185,40 @@ def test_pendulum_dynamics_matches_gymnasium() -> None:
             obs, _ = env.reset(seed=int(rng.integers(1000)))
     assert model.n_particles == 2
     assert torch.equal(model.aleatoric_variance, torch.ones(3))
+
+
+def _flat(observation: dict[str, np.ndarray]) -> np.ndarray:
+    return np.concatenate((observation["position"], observation["velocity"]))
+
+
+@pytest.mark.parametrize("start", [(0.01, np.pi, 0.0, 0.0), (0.1, 0.05, -0.2, 0.3)], ids=["hanging", "near_upright"])
+def test_cartpole_dynamics_matches_dm_control(start: tuple[float, float, float, float]) -> None:
+    """States and the summed sparse reward of 8 physics steps per action, from hanging and from near upright (where the
+    reward is earned), equal dm_control's own steps."""
+    from dm_control import suite
+
+    env = suite.load("cartpole", "swingup_sparse")
+    env.reset()
+    env.physics.data.qpos[:], env.physics.data.qvel[:] = start[:2], start[2:]
+    env.physics.forward()
+    obs = _flat(env.task.get_observation(env.physics))
+    actions = np.sign(np.sin(np.arange(12) / 2.0)).astype(np.float32)[:, None] * (0.1 if start[1] < 1 else 1.0)
+    states, rewards = [obs], []
+    for action in actions:
+        reward = 0.0
+        for _ in range(8):
+            time_step = env.step(action)
+            reward += time_step.reward
+        states.append(_flat(time_step.observation))
+        rewards.append(reward)
+    model = CartpoleDynamics(action_repeat=8, n_particles=2)
+    out = model.rollout(torch.as_tensor(obs, dtype=torch.float32).expand(2, 3, 5), torch.as_tensor(actions)[:, None].expand(12, 3, 1))
+    assert out.states.shape == (13, 2, 3, 5) and out.reward.shape == (12, 2, 3) and out.cost is None
+    np.testing.assert_allclose(out.states[:, 1, 2].numpy(), np.array(states), atol=1e-4)
+    np.testing.assert_allclose(out.reward[:, 0, 1].numpy(), rewards)
+    if start[1] < 1:
+        assert sum(rewards) > 0, "the near-upright start earns the sparse reward"
+    assert float(out.next_obs_mean_normalized.abs().sum()) == 0.0
 
 
 def test_bernoulli_cost_head_on_an_indicator_cost() -> None:
