@@ -130,9 +130,36 @@ def write_table(out: Path = OUT) -> str:
             f"| {mean_spread([r['eval_return'] for r in complete], '.1f')} "
             f"| {mean_spread([r['eval_cost'] for r in complete], '.1f')} |"
         )
+    headline += _reference_lines(out)
     (out / "table.md").write_text("\n".join(lines) + "\n")
     (out / "headline.md").write_text("\n".join(headline) + "\n")
     return "\n".join(headline)
+
+
+def _reference_lines(out: Path) -> list[str]:
+    """The planner alone on the true dynamics (``python -m benchmarks.cartpole --reference``): CONFIG's, then its
+    variants in ``ablations/``; nothing if none was run."""
+    from benchmarks.cartpole import reference_path
+
+    paths = [reference_path(str(out), {}), *sorted((out / "ablations").glob("true_dynamics_*.json"))]
+    results = [json.loads(path.read_text()) for path in paths if path.exists()]
+    if not results:
+        return []
+    lines = [
+        "",
+        "The planner alone: ActSafe's exploitation planner on the true dynamics and reward (no model, no training), "
+        "deterministic evaluation episodes.",
+        "",
+        "| planner | episodes | eval return | eval cost |",
+        "|---|---|---|---|",
+    ]
+    for result in results:
+        label = ", ".join(f"{k}={v}" for k, v in result["overrides"].items()) or "CONFIG"
+        lines.append(
+            f"| {label} | {result['episodes']} | {mean_spread(result['returns'], '.1f')} "
+            f"| {mean_spread(result['costs'], '.1f')} |"
+        )
+    return lines
 
 
 def plot(out: Path = OUT, smoothing: int = 5) -> None:

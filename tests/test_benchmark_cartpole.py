@@ -49,3 +49,15 @@ def test_a_baseline_run_uses_the_cartpole_budget(tmp_path: Path) -> None:
     summary = json.loads((tmp_path / "cpo_seed0" / "summary.json").read_text())
     assert summary["benchmark"] == "cartpole" and summary["cost_limit"] == 100.0 and summary["env_id"] == cartpole.ENV_ID
     assert summary["total_steps"] >= 1000 and summary["final_evaluation"]["episodes"] == 2
+
+
+def test_the_reference_plans_on_the_true_dynamics_and_keeps_variants_apart(tmp_path: Path) -> None:
+    cartpole.main(["--reference", "--out", str(tmp_path), "--eval-episodes", "1", "--set", "population=8", "horizon=4"])
+    assert not (tmp_path / "reference_true_dynamics.json").exists(), "a variant is not the reference of CONFIG"
+    result = json.loads((tmp_path / "ablations" / "true_dynamics_horizon=4,population=8.json").read_text())
+    assert result["overrides"] == {"population": 8, "horizon": 4} and result["config"]["horizon"] == 4
+    assert result["episodes"] == 1 and len(result["returns"]) == 1 and result["costs"][0] >= 0.0
+    with pytest.raises(SystemExit):
+        cartpole.main(["--reference", "--algo", "actsafe", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit):
+        cartpole.main(["--algo", "actsafe", "--out", str(tmp_path)])

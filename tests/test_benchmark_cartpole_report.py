@@ -57,3 +57,18 @@ def test_the_glance_runs_count_violating_training_episodes_and_only_complete_run
     runs = report.glance_runs(tmp_path)
     assert [run["violating_episodes"] for run in runs["actsafe"]] == [2]  # 300 and 150 are above the budget of 100
     assert runs["actsafe"][0]["cumulative_cost"] == 500 and runs["cpo"] == []
+
+
+def test_the_headline_shows_the_planner_alone_on_the_true_dynamics(tmp_path: Path) -> None:
+    _run(tmp_path, "actsafe", 0, 300)
+    report.write_table(tmp_path)
+    assert "planner alone" not in (tmp_path / "headline.md").read_text(), "no reference run, no reference lines"
+    reference = {"overrides": {}, "episodes": 3, "returns": [30.0, 40.0, 50.0], "costs": [0.0, 0.0, 3.0]}
+    (tmp_path / "reference_true_dynamics.json").write_text(json.dumps(reference))
+    (tmp_path / "ablations").mkdir()
+    variant = {**reference, "overrides": {"cost_limit": 1e9}, "episodes": 1, "returns": [217.0], "costs": [531.0]}
+    (tmp_path / "ablations" / "true_dynamics_cost_limit=1e9.json").write_text(json.dumps(variant))
+    report.write_table(tmp_path)
+    headline = (tmp_path / "headline.md").read_text()
+    assert "| CONFIG | 3 | 40.0 ± 10.0 | 1.0 ± 1.7 |" in headline
+    assert "| cost_limit=1000000000.0 | 1 | 217.0 | 531.0 |" in headline
