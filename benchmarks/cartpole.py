@@ -155,7 +155,11 @@ def reference(out: str, episodes: int, overrides: dict[str, Any] | None = None) 
     model.policy.dynamics = CartpoleDynamics(ACTION_REPEAT)
     start = time.perf_counter()
     returns, lengths, costs = evaluate_policy_with_cost(
-        model, make_env(ENV_ID, EVAL_SEED, ACTION_REPEAT), n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True
+        model,
+        make_env(ENV_ID, EVAL_SEED, ACTION_REPEAT),
+        n_eval_episodes=episodes,
+        deterministic=True,
+        return_episode_rewards=True,
     )
     wall = time.perf_counter() - start
     result = {

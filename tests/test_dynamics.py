@@ -212,7 +212,9 @@ def test_cartpole_dynamics_matches_dm_control(start: tuple[float, float, float, 
         states.append(_flat(time_step.observation))
         rewards.append(reward)
     model = CartpoleDynamics(action_repeat=8, n_particles=2)
-    out = model.rollout(torch.as_tensor(obs, dtype=torch.float32).expand(2, 3, 5), torch.as_tensor(actions)[:, None].expand(12, 3, 1))
+    out = model.rollout(
+        torch.as_tensor(obs, dtype=torch.float32).expand(2, 3, 5), torch.as_tensor(actions)[:, None].expand(12, 3, 1)
+    )
     assert out.states.shape == (13, 2, 3, 5) and out.reward.shape == (12, 2, 3) and out.cost is None
     np.testing.assert_allclose(out.states[:, 1, 2].numpy(), np.array(states), atol=1e-4)
     np.testing.assert_allclose(out.reward[:, 0, 1].numpy(), rewards)

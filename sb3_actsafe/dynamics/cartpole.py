@@ -1,6 +1,6 @@
 """
-The true dm_control cartpole dynamics and sparse swing-up reward (MuJoCo, batched with ``mujoco.rollout``) as a model with the ensemble's
-``rollout`` interface, under ActionRepeat(k).
+The true dm_control cartpole dynamics and sparse swing-up reward (MuJoCo, batched with ``mujoco.rollout``) as a model
+with the ensemble's ``rollout`` interface, under ActionRepeat(k).
 
 It is the reference for benchmarks that separate model error from planner error: planning with it measures the planner
 alone. Observations are those of ``SafeCartpoleSwingup[Sparse]-v0``: ``[x, cos θ, sin θ, ẋ, θ̇]``.
@@ -83,14 +83,18 @@ class CartpoleDynamics(nn.Module):
         initial = np.zeros((len(start), self._state_size))
         initial[:, 1:] = np.stack((start[:, 0], theta, start[:, 3], start[:, 4]), axis=1)  # time, qpos, qvel
         controls = actions[..., 0].clamp(-1.0, 1.0).double().cpu().numpy().T  # [M, T]
-        controls = np.repeat(np.broadcast_to(controls, (n_particles, rows, horizon)).reshape(-1, horizon), self.action_repeat, 1)
+        controls = np.repeat(
+            np.broadcast_to(controls, (n_particles, rows, horizon)).reshape(-1, horizon), self.action_repeat, 1
+        )
         state, _ = mujoco.rollout.rollout(self._model, self._data, initial, controls[..., None])
         x, theta, x_dot, theta_dot = (state[..., i] for i in range(1, 5))  # [P·M, T·k]
         # the sparse swing-up's reward (dm_control ``cartpole.Balance(sparse=True)``), 1 per physics step in the ranges
         inner_rewards = ((np.abs(x) <= _CART_RANGE) & (np.cos(theta) >= _ANGLE_COSINE_MIN)).astype(np.float64)
         rewards = inner_rewards.reshape(len(start), horizon, self.action_repeat).sum(-1)
         ends = slice(self.action_repeat - 1, None, self.action_repeat)
-        next_obs = np.stack((x[:, ends], np.cos(theta[:, ends]), np.sin(theta[:, ends]), x_dot[:, ends], theta_dot[:, ends]), -1)
+        next_obs = np.stack(
+            (x[:, ends], np.cos(theta[:, ends]), np.sin(theta[:, ends]), x_dot[:, ends], theta_dot[:, ends]), -1
+        )
         next_obs_t = torch.as_tensor(next_obs, dtype=obs.dtype).reshape(n_particles, rows, horizon, 5).permute(2, 0, 1, 3)
         states = torch.cat((obs.unsqueeze(0), next_obs_t.to(obs.device)), dim=0)
         reward = torch.as_tensor(rewards, dtype=obs.dtype).reshape(n_particles, rows, horizon).permute(2, 0, 1)
