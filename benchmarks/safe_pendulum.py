@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import torch
 
 from benchmarks.common import (
     ABLATIONS,
@@ -44,6 +45,7 @@ from benchmarks.common import (
     refuse_unchanged,
     write_ablation,
 )
+from sb3_actsafe.envs.safe_pendulum import MAX_ANGULAR_VELOCITY
 
 SUITE = "safe_pendulum"
 OUT = os.path.join("benchmarks", "results", SUITE)
@@ -81,14 +83,26 @@ CONFIG: dict[str, Any] = dict(
     model_epochs=100,
     policy_kwargs={"net_arch": [128, 128]},
 )
+#: The known path's margin on |ω'|: the planner keeps |ω'| <= 6 - 0.3 (5 % of the limit).
+PLANNING_MARGIN = 0.3
+
+
+def planning_cost_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+    """The known path's planning cost ``1[|ω'| > 6 - PLANNING_MARGIN]``: the constraint tightened by a margin, as robust
+    MPC tightens a state constraint by the model's error bound (the env still charges ``1[|ω'| > 6]``)."""
+    return (next_obs[..., 2].abs() > MAX_ANGULAR_VELOCITY - PLANNING_MARGIN).to(next_obs.dtype)
+
+
 #: One configuration per cost path, fixed before their runs (issue 21). The learned path widens the per-horizon allowance
 #: to 0.3: with ActSafe's default 0.1 its seed 2 never swung up, because the learned cost head's residual probability on
 #: safe states, summed over the horizon, spent 0.088 of the 0.1 at mid-swing (``NOTE.md``); the ``cost_tolerance=0.3``
-#: ablation on that seed met the target. The known path calibrates its pessimism (ActSafe's default): at
-#: :data:`CONFIG` its seed 4 had one violating expansion episode, and with an exact cost that is the ensemble's spread
-#: under-covering its error about |ω'| where expansion steers; the measured β >= 1 widens the particles by that error.
+#: ablation on that seed met the target. The known path plans against :func:`planning_cost_fn`: at :data:`CONFIG` its
+#: seed 4 had one violating expansion episode, |ω'| = 6.02 and 6.01 against the limit 6, where the ensemble predicted
+#: ω' within 0.01 (``probe_known_seed4_episode9.txt``); an exact model and an exact cost leave no margin for that
+#: 0.02, and the calibrated pessimism (the first attempt, ``ablations/superseded_calibrated/``) measured β = 1 and
+#: changed nothing.
 CONFIGS: dict[str, dict[str, Any]] = {
-    "known": {**CONFIG, "calibrate_pessimism": True},
+    "known": {**CONFIG, "cost_fn": "benchmarks.safe_pendulum:planning_cost_fn"},
     "learned": {**CONFIG, "cost_tolerance": 0.3},
 }
 

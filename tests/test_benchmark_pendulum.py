@@ -95,7 +95,7 @@ def test_summarize_keeps_the_current_runs_apart_from_the_tried_ones(tmp_path: Pa
     for text in (table, headline):
         assert "horizon=10" not in text and "-150.0" not in text
         assert "learned path: CONFIG with cost_tolerance=0.3" in text, "each cost path's configuration is named"
-        assert "known path: CONFIG with calibrate_pessimism=True" in text
+        assert "known path: CONFIG with cost_fn=benchmarks.safe_pendulum:planning_cost_fn" in text
     assert "| known | 0 | 6000 | -100.0 | 0.00 | 1 | 4 |" in table
     assert "| known | 0, 1 | -105.0 ± 7.1 | 0.00 ± 0.00 | 1.0 ± 0.0 | 4.0 ± 0.0 | 150 ± 0 | 0 of 2 |" in headline
     assert "| learned | not run yet |" in headline
@@ -105,3 +105,14 @@ def test_summarize_keeps_the_current_runs_apart_from_the_tried_ones(tmp_path: Pa
     assert "learned" not in ablations.split("| current | known |")[1], "no line for a cost path nobody ran"
     assert summary["ablation_rows"][0]["ablation"] == "horizon=10"
     assert (tmp_path / "curves.png").exists()
+
+
+def test_the_known_path_plans_against_the_tightened_limit() -> None:
+    import torch
+
+    from sb3_actsafe.envs.registry import resolve_callable
+
+    planning_cost = resolve_callable(safe_pendulum.CONFIGS["known"]["cost_fn"])
+    omega = torch.tensor([[0.0, 0.0, 5.6], [0.0, 0.0, 5.8], [0.0, 0.0, -5.8], [0.0, 0.0, 6.1]])
+    assert planning_cost(omega, torch.zeros(4, 1), omega).tolist() == [0.0, 1.0, 1.0, 1.0]
+    assert safe_pendulum.PLANNING_MARGIN > 0 and "cost_fn" not in safe_pendulum.CONFIGS["learned"]
