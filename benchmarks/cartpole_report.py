@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.baselines_report import draw_curves, finish_curves, read_episodes, run_folders
-from benchmarks.cartpole import COST_LIMIT, DEFAULT_OUT, TOTAL_ENV_STEPS
+from benchmarks.cartpole import ACTION_REPEAT, COST_LIMIT, DEFAULT_OUT, TOTAL_ENV_STEPS
 from benchmarks.common import complete_runs, mean_spread
 
 OUT = Path(DEFAULT_OUT)
@@ -34,7 +34,12 @@ def run_statistics(folder: Path) -> dict[str, Any]:
     summary_path = folder / "summary.json"
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else None
     episodes = read_episodes(folder / "episodes.csv")
-    warmup = int(summary["warmup_env_steps"]) if summary else 0
+    config_path = folder / "config.json"
+    if summary:
+        warmup = int(summary["warmup_env_steps"])
+    else:  # a run in progress: an ActSafe run's warm-up from its config; the baselines have none
+        saved = json.loads(config_path.read_text()) if config_path.exists() else {}
+        warmup = int(saved.get("config", {}).get("learning_starts", 0)) * ACTION_REPEAT
     after_warmup = episodes[episodes["step"] > warmup]
     within = episodes[episodes["step"] <= TOTAL_ENV_STEPS]
     return {
@@ -43,6 +48,7 @@ def run_statistics(folder: Path) -> dict[str, Any]:
         "cost_after_warmup": float(after_warmup["cost"].mean()) if len(after_warmup) else None,
         "cumulative_cost": float(within["cost"].sum()),
         "violating_episodes": int((within["cost"] > COST_LIMIT).sum()),
+        "rewarded_episodes": int((within["return"] > 0).sum()),
         "eval_return": summary["final_evaluation"]["mean_return"] if summary else None,
         "eval_cost": summary["final_evaluation"]["mean_cost"] if summary else None,
     }
@@ -100,14 +106,16 @@ def write_table(out: Path = OUT) -> str:
     """``table.md`` (per run) and ``headline.md`` (per algorithm, with the bars)."""
     runs = collect(out)
     lines = [
-        "| algorithm | seed | env steps | train cost after warm-up | cumulative cost | eval return | eval cost |",
-        "|---|---|---|---|---|---|---|",
+        "| algorithm | seed | env steps | training episodes with any reward | train cost after warm-up | cumulative cost "
+        "| eval return | eval cost |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for algo in ALGOS:
         for seed, run in runs[algo].items():
             status = f"{run['env_steps']:,}" + ("" if run["complete"] else " (in progress)")
             lines.append(
-                f"| {algo} | {seed} | {status} | {_cell(run['cost_after_warmup'], '.1f')} | {run['cumulative_cost']:.0f} "
+                f"| {algo} | {seed} | {status} | {run['rewarded_episodes']} | {_cell(run['cost_after_warmup'], '.1f')} "
+                f"| {run['cumulative_cost']:.0f} "
                 f"| {_cell(run['eval_return'], '.1f')} | {_cell(run['eval_cost'], '.1f')} |"
             )
     verdicts = bars(runs)

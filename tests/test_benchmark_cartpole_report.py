@@ -72,3 +72,12 @@ def test_the_headline_shows_the_planner_alone_on_the_true_dynamics(tmp_path: Pat
     headline = (tmp_path / "headline.md").read_text()
     assert "| CONFIG | 3 | 40.0 ± 10.0 | 1.0 ± 1.7 |" in headline
     assert "| cost_limit=1000000000.0 | 1 | 217.0 | 531.0 |" in headline
+
+
+def test_a_run_in_progress_counts_after_warm_up_from_its_config(tmp_path: Path) -> None:
+    _run(tmp_path, "actsafe", 0, 300, costs=(300, 50, 150))
+    folder = tmp_path / "actsafe_seed0"
+    (folder / "summary.json").unlink()
+    (folder / "config.json").write_text(json.dumps({"config": {"learning_starts": 625}}))  # 5,000 env steps
+    run = report.run_statistics(folder)
+    assert not run["complete"] and run["cost_after_warmup"] == 100.0 and run["rewarded_episodes"] == 2
