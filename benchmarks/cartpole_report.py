@@ -162,7 +162,8 @@ def _reference_lines(out: Path) -> list[str]:
         "|---|---|---|---|",
     ]
     for result in results:
-        label = ", ".join(f"{k}={v}" for k, v in result["overrides"].items()) or "CONFIG"
+        label = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in result["overrides"].items())
+        label = label or "CONFIG"
         lines.append(
             f"| {label} | {result['episodes']} | {mean_spread(result['returns'], '.1f')} "
             f"| {mean_spread(result['costs'], '.1f')} |"

@@ -71,7 +71,7 @@ def test_the_headline_shows_the_planner_alone_on_the_true_dynamics(tmp_path: Pat
     report.write_table(tmp_path)
     headline = (tmp_path / "headline.md").read_text()
     assert "| CONFIG | 3 | 40.0 ± 10.0 | 1.0 ± 1.7 |" in headline
-    assert "| cost_limit=1000000000.0 | 1 | 217.0 | 531.0 |" in headline
+    assert "| cost_limit=1e+09 | 1 | 217.0 | 531.0 |" in headline
 
 
 def test_a_run_in_progress_counts_after_warm_up_from_its_config(tmp_path: Path) -> None:
