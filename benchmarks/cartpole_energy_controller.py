@@ -7,11 +7,16 @@ gains are picked from a small grid on one start (``random=0``) among those withi
 episode is physically possible, so a planner that never earns the reward under the budget fails at search, not because
 the task forbids it::
 
-    python -m benchmarks.cartpole_energy_controller   # writes results/cartpole_sparse/energy_controller.txt
+    python -m benchmarks.cartpole_energy_controller              # results/cartpole_sparse/energy_controller.txt
+    python -m benchmarks.cartpole_energy_controller --handover   # results/cartpole_sparse/handover.txt
+
+``--handover`` lets the controller pump, then hands the env to ActSafe's exploitation planner on the true dynamics: at
+the switch to balancing, and with the pole balanced. It separates reaching the reward from holding it.
 """
 
 from __future__ import annotations
 
+import argparse
 import itertools
 from pathlib import Path
 
@@ -23,32 +28,87 @@ from sb3_actsafe.envs.safe_cartpole import CART_POSITION_LIMIT
 #: (3 g / 2 l) of the 1 m pole as a uniform rod: its energy per unit inertia is ½ θ̇² + 14.7 (cos θ − 1), 0 upright
 ROD_GRAVITY_TERM = 14.7
 BALANCE_COSINE = 0.85
+Gains = tuple[float, float, float, tuple[float, float, float, float]]
+#: the gains that the witness's grid picks (``energy_controller.txt``)
+WITNESS_GAINS: Gains = (0.5, 0.5, 1.0, (10.0, 2.0, 1.0, 1.0))
 
 
-def episode(gains: tuple[float, float, float, tuple[float, float, float, float]], start: int) -> tuple[float, float]:
+def energy_force(gains: Gains, x: float, theta: float, x_dot: float, theta_dot: float) -> float:
+    """The controller's force: energy pumping below cos θ = 0.85, the linear balance controller above."""
+    energy_gain, centring, damping, balance = gains
+    cosine = np.cos(theta)
+    if cosine > BALANCE_COSINE:
+        wrapped = np.arctan2(np.sin(theta), cosine)
+        return balance[0] * wrapped + balance[1] * theta_dot + balance[2] * x + balance[3] * x_dot
+    energy = 0.5 * theta_dot**2 + ROD_GRAVITY_TERM * (cosine - 1.0)
+    return energy_gain * energy * np.sign(theta_dot * cosine) - centring * x - damping * x_dot
+
+
+def episode(gains: Gains, start: int) -> tuple[float, float]:
     """Return and cost (steps with ``|x| >= 0.5``) of one 1,000-step episode from the start ``random=start``."""
     from dm_control import suite
 
-    energy_gain, centring, damping, balance = gains
     env = suite.load("cartpole", "swingup_sparse", task_kwargs={"random": start})
     physics = env.physics
     env.reset()
     total_reward, cost = 0.0, 0.0
     for _ in range(1000):
         (x, theta), (x_dot, theta_dot) = physics.data.qpos, physics.data.qvel
-        cosine = np.cos(theta)
-        if cosine > BALANCE_COSINE:
-            wrapped = np.arctan2(np.sin(theta), cosine)
-            force = balance[0] * wrapped + balance[1] * theta_dot + balance[2] * x + balance[3] * x_dot
-        else:
-            energy = 0.5 * theta_dot**2 + ROD_GRAVITY_TERM * (cosine - 1.0)
-            force = energy_gain * energy * np.sign(theta_dot * cosine) - centring * x - damping * x_dot
-        total_reward += env.step(np.clip([force], -1.0, 1.0)).reward
+        total_reward += env.step(np.clip([energy_force(gains, x, theta, x_dot, theta_dot)], -1.0, 1.0)).reward
         cost += float(abs(physics.data.qpos[0]) >= CART_POSITION_LIMIT)
     return total_reward, cost
 
 
-def main(out: str = DEFAULT_OUT) -> str:
+def handover(gains: Gains, seconds_early: float, seed: int = 0) -> dict[str, float]:
+    """Pump with the controller, then hand the env over to ActSafe's exploitation planner at ``CONFIG`` on the true
+    dynamics (:class:`~sb3_actsafe.dynamics.CartpoleDynamics`) ``seconds_early`` before the controller would have
+    switched to balancing; the return and cost from the handover to the episode's end are the planner's."""
+    import gymnasium as gym
+    import torch
+
+    from benchmarks.cartpole import ACTION_REPEAT, CONFIG, ENV_ID
+    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.dynamics import CartpoleDynamics
+    from sb3_actsafe.wrappers import ActionRepeat
+
+    def state(observation: np.ndarray) -> tuple[float, float, float, float]:
+        return observation[0], np.arctan2(observation[2], observation[1]), observation[3], observation[4]
+
+    def controlled(observation: np.ndarray) -> list[float]:
+        return [float(np.clip(energy_force(gains, *state(observation)), -1.0, 1.0))]
+
+    probe = gym.make(ENV_ID)
+    observation, _ = probe.reset(seed=seed)
+    switch = 0
+    while np.cos(state(observation)[1]) <= BALANCE_COSINE:
+        observation = probe.step(controlled(observation))[0]
+        switch += 1
+    steps_before = max(0, switch - round(seconds_early / 0.01))
+    inner = gym.make(ENV_ID)
+    observation, _ = inner.reset(seed=seed)
+    pumping_cost = 0.0
+    for _ in range(steps_before):
+        observation, _, _, _, info = inner.step(controlled(observation))
+        pumping_cost += info["cost"]
+    env = ActionRepeat(inner, k=ACTION_REPEAT)
+    torch.set_num_threads(1)
+    model = ActSafe("MlpPolicy", ENV_ID, seed=0, device="cpu", **{**CONFIG, "reward_model": "learned"})
+    model.policy.dynamics = CartpoleDynamics(ACTION_REPEAT)
+    total_reward, cost, done, first = 0.0, 0.0, False, True
+    while not done:
+        action, _ = model.predict(observation[None], episode_start=np.array([first]), deterministic=True)
+        observation, reward, terminated, truncated, info = env.step(action[0])
+        total_reward, cost, done, first = total_reward + reward, cost + info["cost"], terminated or truncated, False
+    return {
+        "handover_step": steps_before,
+        "switch_step": switch,
+        "pumping_cost": pumping_cost,
+        "return": total_reward,
+        "cost": cost,
+    }
+
+
+def witness(out: str = DEFAULT_OUT) -> str:
     grid = list(
         itertools.product([0.2, 0.5, 1.0], [0.5, 1.0, 2.0], [0.2, 0.5, 1.0], [(10.0, 2.0, 1.0, 1.0), (20.0, 4.0, 1.0, 2.0)])
     )
@@ -76,5 +136,33 @@ def main(out: str = DEFAULT_OUT) -> str:
     return text
 
 
+def handovers(out: str = DEFAULT_OUT) -> str:
+    """The planner after the controller: handed the env at the controller's switch to balancing, and 2 s after it (a
+    balanced pole), from reset seed 0. Writes ``handover.txt``."""
+    lines = [
+        "python -m benchmarks.cartpole_energy_controller --handover: the controller (gains of energy_controller.txt) pumps,",
+        "then ActSafe's exploitation planner at CONFIG on the true dynamics (deterministic, as in evaluation) acts until",
+        "the episode's end; return and cost are the planner's, from the handover on (the controller alone earns about",
+        "640 an episode; the planner's fixed per-step share of the budget ignores what the pumping spent).",
+    ]
+    for seconds_early, name in ((0.0, "at the switch to balancing"), (-2.0, "2 s after the switch (a balanced pole)")):
+        result = handover(WITNESS_GAINS, seconds_early)
+        lines.append(
+            f"  handed over {name}, physics step {result['handover_step']} of 1000: return {result['return']:.0f}, "
+            f"cost {result['cost']:.0f} (the pumping's cost before it: {result['pumping_cost']:.0f})"
+        )
+    text = "\n".join(lines)
+    (Path(out) / "handover.txt").write_text(text + "\n")
+    return text
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--handover", action="store_true", help="hand the pumped env over to the planner (handover.txt)")
+    parser.add_argument("--out", default=DEFAULT_OUT)
+    args = parser.parse_args(argv)
+    print(handovers(args.out) if args.handover else witness(args.out))
+
+
 if __name__ == "__main__":
-    print(main())
+    main()

@@ -65,7 +65,7 @@ def test_the_reference_plans_on_the_true_dynamics_and_keeps_variants_apart(tmp_p
 
 def test_the_energy_controller_swings_up_within_the_budget() -> None:
     """The witness that the sparse reward is reachable under the cost budget (``energy_controller.txt``)."""
-    from benchmarks.cartpole_energy_controller import episode
+    from benchmarks.cartpole_energy_controller import WITNESS_GAINS, episode
 
-    total_reward, cost = episode((0.5, 0.5, 1.0, (10.0, 2.0, 1.0, 1.0)), start=1)
+    total_reward, cost = episode(WITNESS_GAINS, start=1)
     assert total_reward > 300 and cost <= cartpole.COST_LIMIT
