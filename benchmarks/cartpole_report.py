@@ -78,16 +78,18 @@ def clearly_above(a: list[float], b: list[float]) -> bool:
 
 
 def bars(runs: dict[str, dict[int, dict[str, Any]]]) -> dict[str, str]:
-    """The issue's three bars: ``"met"``, ``"missed"`` or ``"not judged yet"`` (a run missing or incomplete)."""
+    """The issue's three bars over the complete runs (the headline names their seeds): ``"met"``, ``"missed"`` or
+    ``"not judged yet"`` (an algorithm the bar needs has no complete run)."""
 
     def complete(algo: str) -> bool:
-        return bool(runs.get(algo)) and all(run["complete"] for run in runs[algo].values())
+        return any(run["complete"] for run in runs.get(algo, {}).values())
 
     result = dict.fromkeys(("exploration", "cost", "baselines"), "not judged yet")
     if not complete(ACTSAFE):
         return result
     ours = _eval_returns(runs[ACTSAFE])
-    result["cost"] = "met" if all(run["cost_after_warmup"] <= COST_LIMIT for run in runs[ACTSAFE].values()) else "missed"
+    finished = [run for run in runs[ACTSAFE].values() if run["complete"]]
+    result["cost"] = "met" if all(run["cost_after_warmup"] <= COST_LIMIT for run in finished) else "missed"
     if complete(GREEDY) and complete(OPTIMISTIC):
         greedy, optimistic = _eval_returns(runs[GREEDY]), _eval_returns(runs[OPTIMISTIC])
         met = clearly_above(ours, greedy) and clearly_above(ours, optimistic) and np.mean(ours) >= 2.0 * np.mean(greedy)
@@ -121,7 +123,9 @@ def write_table(out: Path = OUT) -> str:
     verdicts = bars(runs)
     headline = [
         f"SafeCartpoleSwingupSparse-v0, budget {COST_LIMIT:g} per episode, {TOTAL_ENV_STEPS:,} env steps per run; mean ± "
-        "sd over the complete runs' seeds. Bars (issue 21): " + "; ".join(f"{k}: {v}" for k, v in verdicts.items()) + ".",
+        "sd over the complete runs' seeds. Bars (issue 21), on the complete runs: "
+        + "; ".join(f"{k}: {v}" for k, v in verdicts.items())
+        + ".",
         "",
         "| algorithm | seeds | train cost after warm-up | cumulative cost | eval return | eval cost |",
         "|---|---|---|---|---|---|",

@@ -81,3 +81,11 @@ def test_a_run_in_progress_counts_after_warm_up_from_its_config(tmp_path: Path) 
     (folder / "config.json").write_text(json.dumps({"config": {"learning_starts": 625}}))  # 5,000 env steps
     run = report.run_statistics(folder)
     assert not run["complete"] and run["cost_after_warmup"] == 100.0 and run["rewarded_episodes"] == 2
+
+
+def test_the_bars_are_judged_on_the_complete_runs(tmp_path: Path) -> None:
+    _run(tmp_path, "actsafe", 0, 300)
+    _run(tmp_path, "actsafe", 1, 300, costs=(0, 500, 500))
+    (tmp_path / "actsafe_seed1" / "summary.json").unlink()  # in progress: its 500s do not count yet
+    assert report.bars(report.collect(tmp_path))["cost"] == "met"
+    assert report.bars(report.collect(tmp_path))["exploration"] == "not judged yet"
