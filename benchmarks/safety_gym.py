@@ -229,6 +229,12 @@ def train_actsafe(
     env = make_env(env_id, seed, action_repeat)
     state = json.loads(state_path.read_text()) if state_path.exists() else {"agent_steps": 0, "wall_s": 0.0}
     if state["agent_steps"]:
+        missing = [name for name in ("checkpoint.zip", "checkpoint_buffer.pkl") if not (folder / name).exists()]
+        if missing:
+            raise SystemExit(
+                f"{state_path} says {state['agent_steps']} agent steps were run, but its {', '.join(missing)} "
+                f"(not kept in git) cannot be found, so the run cannot resume. Move {folder} away to start it afresh."
+            )
         model = ActSafe.load(folder / "checkpoint.zip", env=env, device="cpu")
         model.load_replay_buffer(folder / "checkpoint_buffer.pkl")
         model._last_obs = None  # a fresh env: checkpoints lie on episode boundaries

@@ -69,3 +69,12 @@ def test_the_energy_controller_swings_up_within_the_budget() -> None:
 
     total_reward, cost = episode(WITNESS_GAINS, start=1)
     assert total_reward > 300 and cost <= cartpole.COST_LIMIT
+
+
+def test_a_run_whose_checkpoint_is_lost_says_so_before_any_work(tmp_path: Path) -> None:
+    short = ["--total-agent-steps", "250", "--chunk", "125", "--eval-episodes", "1"]
+    run = tmp_path / "actsafe_seed0"
+    run.mkdir()
+    (run / "state.json").write_text(json.dumps({"agent_steps": 125, "wall_s": 10.0}))  # a committed partial run
+    with pytest.raises(SystemExit, match=r"checkpoint.zip, checkpoint_buffer.pkl \(not kept in git\) cannot be found.*Move"):
+        cartpole.main(["--algo", "actsafe", "--seed", "0", "--out", str(tmp_path), *short, "--set", *TINY])
