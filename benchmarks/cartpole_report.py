@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.baselines_report import draw_curves, finish_curves, read_episodes, run_folders
-from benchmarks.cartpole import ACTION_REPEAT, COST_LIMIT, DEFAULT_OUT, TOTAL_ENV_STEPS
+from benchmarks.cartpole import ACTION_REPEAT, COST_LIMIT, DEFAULT_OUT, TOTAL_ENV_STEPS, reference_path
 from benchmarks.common import complete_runs, mean_spread
 
 OUT = Path(DEFAULT_OUT)
@@ -151,8 +151,6 @@ def write_table(out: Path = OUT) -> str:
 def _reference_lines(out: Path) -> list[str]:
     """The planner alone on the true dynamics (``python -m benchmarks.cartpole --reference``): CONFIG's, then its
     variants in ``ablations/``; nothing if none was run."""
-    from benchmarks.cartpole import reference_path
-
     paths = [reference_path(str(out), {}), *sorted((out / "ablations").glob("true_dynamics_*.json"))]
     results = [json.loads(path.read_text()) for path in paths if path.exists()]
     if not results:
