@@ -223,6 +223,20 @@ def test_predict_without_spent_uses_fixed_share():
     assert budget.item() == pytest.approx(1.0 * 5 / 5 + 0.1)
 
 
+def test_remaining_budget_allocation_and_its_fallback_without_spent():
+    with pytest.raises(ValueError, match="budget_allocation must be one of"):
+        small_model(budget_allocation="front")
+    model = small_model(cost_limit=4.0, budget_allocation="remaining")
+    state = model.policy.new_state(1, track_spent=True)
+    state.t[:] = 100
+    state.spent[:] = 1.5
+    budget, _ = model.policy.budget(state)
+    assert budget.item() == pytest.approx(4.0 - 1.5 + 0.1)
+    # unknown spent: the whole budget at every step would not bound the episode's cost, so the fixed share
+    budget, _ = model.policy.budget(model.policy.new_state(1, track_spent=False))
+    assert budget.item() == pytest.approx(4.0 * 5 / 200 + 0.1)
+
+
 class EarlyEndEnv(NoCostEnv):
     """Terminates after 5 steps, with a cost in its infos."""
 
@@ -233,6 +247,34 @@ class EarlyEndEnv(NoCostEnv):
     def step(self, action):
         self.t += 1
         return np.zeros(2, np.float32), 0.0, self.t >= 5, False, {"cost": 0.0}
+
+
+class ActionCostEnv(EarlyEndEnv):
+    """Terminates after 5 steps; each step costs |action|."""
+
+    def step(self, action):
+        observation, reward, terminated, truncated, _ = super().step(action)
+        return observation, reward, terminated, truncated, {"cost": float(np.abs(action).sum())}
+
+
+@pytest.mark.parametrize("n_envs", [1, 2])
+def test_cost_evaluation_reports_each_steps_cost_to_the_planner(n_envs):
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
+
+    model = small_model(ActionCostEnv(), cost_limit=1.0, episode_length=5, budget_allocation="remaining")
+    with pytest.raises(RuntimeError, match="call predict first"):
+        model.policy.record_cost(0, 1.0)
+    env = DummyVecEnv([ActionCostEnv] * n_envs)
+    _, _, costs = evaluate_policy_with_cost(
+        model, env, n_eval_episodes=n_envs, deterministic=True, return_episode_rewards=True, warn=False
+    )
+    assert min(costs) > 0
+    # each env ran one episode; nothing reset the spent since its end
+    assert sorted(model.policy.predict_state.spent.tolist()) == pytest.approx(sorted(costs))
+    model.predict(env.reset(), episode_start=np.ones(n_envs, dtype=bool), deterministic=True)
+    assert model.policy.predict_state.spent.tolist() == [0.0] * n_envs
 
 
 def is_done(obs, action, next_obs):

@@ -99,6 +99,21 @@ def test_horizon_budget_hand_values() -> None:
     assert torch.allclose(hard, torch.full((2,), 0.1))
 
 
+def test_horizon_budget_remaining_allocation_offers_the_whole_remaining_budget() -> None:
+    spent = torch.tensor([5.0, 30.0, 0.0])
+    horizon_left = torch.tensor([15, 15, 1])
+    steps_left = torch.tensor([200, 200, 1])
+    budget = horizon_budget(25.0, spent, horizon_left, steps_left, cost_tolerance=0.1, allocation="remaining")
+    # d - spent however many steps are left; overspent: the tolerance alone
+    assert torch.allclose(budget, torch.tensor([20.1, 0.1, 25.1]))
+    per_env = horizon_budget(
+        torch.tensor([10.0, 2.0]), torch.ones(2), torch.tensor([3, 3]), torch.tensor([9, 9]), 0.0, "remaining"
+    )
+    assert torch.allclose(per_env, torch.tensor([9.0, 1.0]))
+    with pytest.raises(ValueError, match="allocation must be one of"):
+        horizon_budget(25.0, spent, horizon_left, steps_left, 0.1, allocation="front")
+
+
 def test_pessimistic_cost_rises_with_member_disagreement() -> None:
     # Known-cost path: |x| > 1 is a violation; all particles share the mean state 0, only their spread differs.
     def cost_fn(obs: Tensor, action: Tensor, next_obs: Tensor) -> Tensor:

@@ -27,6 +27,7 @@ from sb3_actsafe.common.monitor import EpisodeCostTracker
 from sb3_actsafe.common.replay_buffer import CostReplayBuffer
 from sb3_actsafe.common.step_checks import check_finite_observation, check_finite_step
 from sb3_actsafe.envs.registry import callable_name, resolve_callable
+from sb3_actsafe.planning.objectives import BUDGET_ALLOCATIONS
 from sb3_actsafe.wrappers import ActionRepeat
 
 SelfActSafe = TypeVar("SelfActSafe", bound="ActSafe")
@@ -94,6 +95,9 @@ class ActSafe(OffPolicyAlgorithm):
         :meth:`~sb3_actsafe.dynamics.ProbabilisticEnsemble.spread_calibration` (ActSafe's calibrated-model assumption);
         False keeps β = 1
     :param cost_tolerance: absolute per-horizon allowance added to the budget d_H
+    :param budget_allocation: how the horizon budget d_H shares the episode's: ``"even"`` spreads what is left evenly over
+        the steps left, ``"remaining"`` lets a plan spend all of it (for tasks that must spend the budget in a burst,
+        such as a swing-up; :func:`~sb3_actsafe.planning.horizon_budget`)
     :param exploration_steps: end of the expansion phase (absolute env steps)
     :param warmup: ``"uniform"``, ``"zero"`` or an object with ``predict(obs)`` used until ``learning_starts``
     :param episode_length: T in agent steps, when the env's registration does not give it
@@ -157,6 +161,7 @@ class ActSafe(OffPolicyAlgorithm):
         pessimism: str = "mean_std",
         calibrate_pessimism: bool = True,
         cost_tolerance: float = 0.1,
+        budget_allocation: str = "even",
         exploration_steps: int = 10_000,
         warmup: str | Any = "uniform",
         episode_length: int | None = None,
@@ -227,6 +232,8 @@ class ActSafe(OffPolicyAlgorithm):
         for name, value in (("cost_model", cost_model), ("reward_model", reward_model)):
             if value not in ("auto", "learned", "known"):
                 raise ValueError(f"{name} must be 'auto', 'learned' or 'known', got {value!r}.")
+        if budget_allocation not in BUDGET_ALLOCATIONS:
+            raise ValueError(f"budget_allocation must be one of {BUDGET_ALLOCATIONS}, got {budget_allocation!r}.")
         if pessimism not in ("mean_std", "max"):
             raise ValueError(f"pessimism must be 'mean_std' or 'max', got {pessimism!r}.")
         if not (isinstance(warmup, str) and warmup in ("uniform", "zero")) and not hasattr(warmup, "predict"):
@@ -238,6 +245,7 @@ class ActSafe(OffPolicyAlgorithm):
         self.pessimism = pessimism
         self.calibrate_pessimism = calibrate_pessimism
         self.cost_tolerance = cost_tolerance
+        self.budget_allocation = budget_allocation
         self.exploration_steps = exploration_steps
         self.warmup = warmup
         self.planner_kwargs = dict(
@@ -394,6 +402,7 @@ class ActSafe(OffPolicyAlgorithm):
             termination_fn=self.termination_fn,
             planner_seed=self.seed if self.seed is not None else 0,
             reward_fn=self.reward_fn if self.reward_model != "learned" else None,
+            budget_allocation=self.budget_allocation,
         )
         self.policy.cost_clip_max.fill_(max(self.max_observed_cost, float(self.cost_upper or 1.0)))
 

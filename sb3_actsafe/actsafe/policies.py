@@ -55,7 +55,9 @@ class ActSafePolicy(BasePolicy):
     them otherwise, giving a Pendulum 1 N·m of torque instead of 2).
 
     ``predict`` always plans in exploitation mode (predicted reward under the pessimistic cost constraint). Without
-    infos it cannot know the cost spent in the episode, so it plans against the fixed per-step share ``d·H'/T``.
+    infos it cannot know the cost spent in the episode, so it plans against the fixed per-step share ``d·H'/T`` under
+    either budget allocation, unless the caller reports each step's cost with :meth:`record_cost`, as
+    :func:`~sb3_actsafe.common.evaluation.evaluate_policy_with_cost` does.
 
     :param observation_space: flat Box observation space
     :param action_space: bounded Box action space
@@ -99,6 +101,7 @@ class ActSafePolicy(BasePolicy):
         self.cost_limit = 0.0
         self.episode_length = 1
         self.cost_tolerance = 0.1
+        self.budget_allocation = "even"
         self.cost_fn: CostFn | None = None
         self.termination_fn: CostFn | None = None
         self.reward_fn: CostFn | None = None
@@ -114,6 +117,7 @@ class ActSafePolicy(BasePolicy):
         termination_fn: CostFn | None,
         planner_seed: int,
         reward_fn: CostFn | None = None,
+        budget_allocation: str = "even",
     ) -> None:
         """Set what the planner needs beyond its weights (done by ``ActSafe`` at set-up and after ``load``).
 
@@ -124,6 +128,8 @@ class ActSafePolicy(BasePolicy):
         :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool``, or None
         :param planner_seed: seed of the RNG reseeded at every deterministic call
         :param reward_fn: known vectorised reward function, or None for the learned reward
+        :param budget_allocation: how d_H shares the episode budget, ``"even"`` or ``"remaining"``
+            (:func:`~sb3_actsafe.planning.horizon_budget`)
         """
         self.cost_limit = float(cost_limit)
         self.episode_length = int(episode_length)
@@ -131,6 +137,7 @@ class ActSafePolicy(BasePolicy):
         self.cost_fn = cost_fn
         self.termination_fn = termination_fn
         self.reward_fn = reward_fn
+        self.budget_allocation = budget_allocation
         self.planner_seed = int(planner_seed)
         self.predict_state = None
 
@@ -157,9 +164,11 @@ class ActSafePolicy(BasePolicy):
         """The horizon budget d_H and H' of each env (DESIGN §5)."""
         steps_left = np.maximum(self.episode_length - state.t, 1)
         horizon_left = torch.as_tensor(self.horizon_left(state), device=self.device)
+        allocation = self.budget_allocation
         if state.spent is None:
-            # no infos: the fixed per-step share d·H'/T
+            # no infos: the fixed per-step share d·H'/T (the whole budget at every step would not bound the episode's)
             spent, steps_left = np.zeros_like(steps_left, dtype=np.float64), np.full_like(steps_left, self.episode_length)
+            allocation = "even"
         else:
             spent = state.spent
         budget = horizon_budget(
@@ -168,6 +177,7 @@ class ActSafePolicy(BasePolicy):
             horizon_left,
             torch.as_tensor(steps_left, device=self.device),
             self.cost_tolerance,
+            allocation,
         )
         return budget, horizon_left
 
@@ -227,6 +237,15 @@ class ActSafePolicy(BasePolicy):
         actions, state = super().predict(observation, state, episode_start, deterministic)
         self.predict_state.t += 1
         return actions, state
+
+    def record_cost(self, env_index: int, cost: float) -> None:
+        """Report the cost of the step that ``predict`` last planned in env ``env_index``, so that later plans in its
+        episode budget with the cost spent (``episode_start`` in ``predict`` resets it)."""
+        if self.predict_state is None:
+            raise RuntimeError("record_cost reports the cost of a predicted step: call predict first.")
+        if self.predict_state.spent is None:
+            self.predict_state.spent = np.zeros(len(self.predict_state.t))
+        self.predict_state.spent[env_index] += cost
 
     def _predict_state_for(self, n_envs: int) -> PlannerState:
         """The prediction state, fresh when there is none yet or the number of envs changed."""

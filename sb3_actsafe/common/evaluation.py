@@ -20,7 +20,8 @@ from sb3_actsafe.common.costs import read_cost
 
 
 class _EpisodeCostCounter:
-    """Per-step callback for ``evaluate_policy`` that adds up the cost of each counted episode."""
+    """Per-step callback for ``evaluate_policy`` that adds up the cost of each counted episode, and reports each step's
+    cost to a policy that budgets with it (ActSafe's ``record_cost``)."""
 
     def __init__(self, cost_key: str, inner: Callable[[dict[str, Any], dict[str, Any]], None] | None = None):
         self.cost_key = cost_key
@@ -30,7 +31,11 @@ class _EpisodeCostCounter:
 
     def __call__(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
         i = locals_["i"]
-        self.current[i] = self.current.get(i, 0.0) + read_cost(locals_["info"], self.cost_key, i)
+        cost = read_cost(locals_["info"], self.cost_key, i)
+        self.current[i] = self.current.get(i, 0.0) + cost
+        record_cost = getattr(getattr(locals_["model"], "policy", locals_["model"]), "record_cost", None)
+        if callable(record_cost):
+            record_cost(i, cost)
         if locals_["done"]:
             self.episode_costs.append(self.current.pop(i))
         if self.inner is not None:

@@ -42,23 +42,41 @@ def pessimistic_cost(costs: Tensor, kappa: float, mode: str = "mean_std") -> Ten
     raise ValueError(f"Unknown pessimism mode {mode!r}; use 'mean_std' or 'max'")
 
 
+BUDGET_ALLOCATIONS = ("even", "remaining")
+
+
 def horizon_budget(
-    cost_limit: float | Tensor, spent: Tensor, horizon_left: Tensor, steps_left: Tensor, cost_tolerance: float
+    cost_limit: float | Tensor,
+    spent: Tensor,
+    horizon_left: Tensor,
+    steps_left: Tensor,
+    cost_tolerance: float,
+    allocation: str = "even",
 ) -> Tensor:
     """
     Cost budget of one planning horizon (DESIGN §5).
 
-    ``d_H = max(0, d - spent) * H' / max(1, T - t) + cost_tolerance``: the remaining episode budget spread evenly over the
-    remaining steps, plus an absolute allowance (without it a hard constraint d = 0 makes every candidate infeasible).
+    - ``"even"``: ``d_H = max(0, d - spent) * H' / max(1, T - t) + cost_tolerance``, the remaining episode budget spread
+      evenly over the remaining steps;
+    - ``"remaining"``: ``d_H = max(0, d - spent) + cost_tolerance``, the whole remaining episode budget, which is the CMDP
+      constraint itself (the episode's cost stays within d while the plans' predicted costs hold) and lets a plan spend it
+      in one horizon, as a swing-up must.
+
+    The absolute allowance keeps a hard constraint d = 0 from making every candidate infeasible.
 
     :param cost_limit: per-episode budget d (scalar or ``[B]``)
     :param spent: ``[B]`` cost incurred so far in the episode
     :param horizon_left: ``[B]`` H' = min(H, T - t)
     :param steps_left: ``[B]`` T - t
     :param cost_tolerance: absolute per-horizon allowance
+    :param allocation: ``"even"`` or ``"remaining"``
     :return: ``[B]`` float budget
     """
+    if allocation not in BUDGET_ALLOCATIONS:
+        raise ValueError(f"allocation must be one of {BUDGET_ALLOCATIONS}, got {allocation!r}.")
     spent = spent.to(torch.get_default_dtype()) if not spent.is_floating_point() else spent
     remaining = (torch.as_tensor(cost_limit, dtype=spent.dtype, device=spent.device) - spent).clamp_min(0.0)
+    if allocation == "remaining":
+        return remaining.expand(spent.shape) + cost_tolerance
     share = horizon_left.to(spent.dtype) / steps_left.to(spent.dtype).clamp_min(1.0)
     return remaining * share + cost_tolerance
