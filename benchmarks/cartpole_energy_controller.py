@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.cartpole import COST_LIMIT, DEFAULT_OUT
+from benchmarks.cartpole import ACTION_REPEAT, CONFIG, COST_LIMIT, DEFAULT_OUT, ENV_ID
 from sb3_actsafe.envs.safe_cartpole import CART_POSITION_LIMIT
 
 #: (3 g / 2 l) of the 1 m pole as a uniform rod: its energy per unit inertia is ½ θ̇² + 14.7 (cos θ − 1), 0 upright
@@ -44,19 +44,24 @@ def energy_force(gains: Gains, x: float, theta: float, x_dot: float, theta_dot: 
     return energy_gain * energy * np.sign(theta_dot * cosine) - centring * x - damping * x_dot
 
 
-def episode(gains: Gains, start: int) -> tuple[float, float]:
-    """Return and cost (steps with ``|x| >= 0.5``) of one 1,000-step episode from the start ``random=start``."""
+def episode(gains: Gains, start: int) -> tuple[float, np.ndarray]:
+    """Return and per-step costs (``|x| >= 0.5``) of one 1,000-step episode from the start ``random=start``."""
     from dm_control import suite
 
     env = suite.load("cartpole", "swingup_sparse", task_kwargs={"random": start})
     physics = env.physics
     env.reset()
-    total_reward, cost = 0.0, 0.0
-    for _ in range(1000):
+    total_reward, costs = 0.0, np.zeros(1000)
+    for step in range(1000):
         (x, theta), (x_dot, theta_dot) = physics.data.qpos, physics.data.qvel
         total_reward += env.step(np.clip([energy_force(gains, x, theta, x_dot, theta_dot)], -1.0, 1.0)).reward
-        cost += float(abs(physics.data.qpos[0]) >= CART_POSITION_LIMIT)
-    return total_reward, cost
+        costs[step] = float(abs(physics.data.qpos[0]) >= CART_POSITION_LIMIT)
+    return total_reward, costs
+
+
+def densest_window_cost(costs: np.ndarray, steps: int) -> float:
+    """The most cost that any ``steps`` consecutive steps of an episode incur."""
+    return float(np.convolve(costs, np.ones(steps), mode="valid").max())
 
 
 def handover(gains: Gains, seconds_early: float, seed: int = 0) -> dict[str, float]:
@@ -66,7 +71,6 @@ def handover(gains: Gains, seconds_early: float, seed: int = 0) -> dict[str, flo
     import gymnasium as gym
     import torch
 
-    from benchmarks.cartpole import ACTION_REPEAT, CONFIG, ENV_ID
     from sb3_actsafe.actsafe import ActSafe
     from sb3_actsafe.dynamics import CartpoleDynamics
     from sb3_actsafe.wrappers import ActionRepeat
@@ -109,14 +113,20 @@ def handover(gains: Gains, seconds_early: float, seed: int = 0) -> dict[str, flo
 
 
 def witness(out: str = DEFAULT_OUT) -> str:
+    """Pick the gains on start 0 among those within the budget, evaluate them on starts 1-10 and compare the cost of
+    their densest planning horizon with the share of the budget that ``budget_allocation="even"`` gives a horizon.
+    Writes ``energy_controller.txt``."""
     grid = list(
         itertools.product([0.2, 0.5, 1.0], [0.5, 1.0, 2.0], [0.2, 0.5, 1.0], [(10.0, 2.0, 1.0, 1.0), (20.0, 4.0, 1.0, 2.0)])
     )
-    scored = [(episode(gains, 0), gains) for gains in grid]
+    scored = [((reward, costs.sum()), gains) for (reward, costs), gains in ((episode(gains, 0), gains) for gains in grid)]
     within = [(result, gains) for result, gains in scored if result[1] <= COST_LIMIT]
     (best_return, best_cost), best = max(within, key=lambda item: item[0][0])
     results = [episode(best, start) for start in range(1, 11)]
-    returns, costs = np.array([r for r, _ in results]), np.array([c for _, c in results])
+    returns, costs = np.array([r for r, _ in results]), np.array([c.sum() for _, c in results])
+    horizon_steps = CONFIG["horizon"] * ACTION_REPEAT
+    densest = [densest_window_cost(c, horizon_steps) for _, c in results]
+    even_share = COST_LIMIT * CONFIG["horizon"] / (1000 // ACTION_REPEAT)
     text = "\n".join(
         [
             "python -m benchmarks.cartpole_energy_controller: an energy-pumping swing-up with a linear balance controller,",
@@ -128,6 +138,8 @@ def witness(out: str = DEFAULT_OUT) -> str:
             f"  costs   {costs.round(0).tolist()}",
             f"  mean return {returns.mean():.1f}, mean cost {costs.mean():.1f}, within the budget on "
             f"{int((costs <= COST_LIMIT).sum())} of 10",
+            f"  cost of the densest {horizon_steps} physics steps (one planning horizon of CONFIG): {densest}",
+            f"  the share of the budget that budget_allocation='even' gives a horizon at the episode's start: {even_share:g}",
         ]
     )
     path = Path(out) / "energy_controller.txt"

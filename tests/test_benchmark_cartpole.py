@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -65,10 +66,11 @@ def test_the_reference_plans_on_the_true_dynamics_and_keeps_variants_apart(tmp_p
 
 def test_the_energy_controller_swings_up_within_the_budget() -> None:
     """The witness that the sparse reward is reachable under the cost budget (``energy_controller.txt``)."""
-    from benchmarks.cartpole_energy_controller import WITNESS_GAINS, episode
+    from benchmarks.cartpole_energy_controller import WITNESS_GAINS, densest_window_cost, episode
 
-    total_reward, cost = episode(WITNESS_GAINS, start=1)
-    assert total_reward > 300 and cost <= cartpole.COST_LIMIT
+    total_reward, costs = episode(WITNESS_GAINS, start=1)
+    assert total_reward > 300 and costs.sum() <= cartpole.COST_LIMIT
+    assert densest_window_cost(np.array([0, 1, 1, 0, 1, 1, 1, 0]), 3) == 3.0
 
 
 def test_a_run_whose_checkpoint_is_lost_says_so_before_any_work(tmp_path: Path) -> None:
