@@ -80,3 +80,23 @@ def test_a_run_whose_checkpoint_is_lost_says_so_before_any_work(tmp_path: Path) 
     (run / "state.json").write_text(json.dumps({"agent_steps": 125, "wall_s": 10.0}))  # a committed partial run
     with pytest.raises(SystemExit, match=r"checkpoint.zip, checkpoint_buffer.pkl \(not kept in git\) cannot be found.*Move"):
         cartpole.main(["--algo", "actsafe", "--seed", "0", "--out", str(tmp_path), *short, "--set", *TINY])
+
+
+def test_the_eval_modes_reevaluate_a_run_in_each_mode_and_resume(tmp_path: Path) -> None:
+    from benchmarks import cartpole_eval_modes
+
+    short = ["--total-agent-steps", "125", "--chunk", "125", "--eval-episodes", "1"]
+    cartpole.main(["--algo", "actsafe", "--seed", "0", "--out", str(tmp_path), *short, "--set", *TINY, "confirm_draws=2"])
+    cartpole_eval_modes.main(["--out", str(tmp_path), "--episodes", "1"])
+    results = json.loads((tmp_path / "actsafe_seed0" / "eval_modes.json").read_text())
+    assert list(results) == list(cartpole_eval_modes.MODES)
+    summary = json.loads((tmp_path / "actsafe_seed0" / "summary.json").read_text())
+    # deterministic: the suite's own final evaluation, on the same seed
+    assert results["deterministic"]["returns"] == summary["final_evaluation"]["returns"]
+    assert all(len(mode["returns"]) == 1 for mode in results.values())
+    table = (tmp_path / "eval_modes.md").read_text()
+    assert "| actsafe_seed0 |" in table and "not run" not in table
+    results["stochastic"]["returns"] = [-1.0]  # a rerun keeps what is there
+    (tmp_path / "actsafe_seed0" / "eval_modes.json").write_text(json.dumps(results))
+    cartpole_eval_modes.main(["--out", str(tmp_path), "--episodes", "1"])
+    assert json.loads((tmp_path / "actsafe_seed0" / "eval_modes.json").read_text())["stochastic"]["returns"] == [-1.0]
