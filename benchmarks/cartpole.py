@@ -27,6 +27,7 @@ measures the planner alone; ``--set`` overrides go to ``ablations/``::
 
     python -m benchmarks.cartpole --reference --eval-episodes 3
     python -m benchmarks.cartpole --reference --eval-episodes 1 --set cost_limit=1e9
+    python -m benchmarks.cartpole --reference --eval-episodes 3 --stochastic   # the training planner's rule
 """
 
 from __future__ import annotations
@@ -126,20 +127,24 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     return baselines_pointgoal.train(namespace, baselines(), COST_LIMIT, "cartpole")
 
 
-def reference_path(out: str, overrides: dict[str, Any]) -> Path:
-    """``<out>/reference_true_dynamics.json`` for :data:`CONFIG`, ``<out>/ablations/true_dynamics_<label>.json`` for
-    overrides of it."""
+def reference_path(out: str, overrides: dict[str, Any], stochastic: bool = False) -> Path:
+    """``<out>/reference_true_dynamics.json`` for :data:`CONFIG` planning deterministically,
+    ``<out>/ablations/true_dynamics_[stochastic,]<label>.json`` for overrides of it or stochastic planning."""
     from benchmarks.common import ABLATIONS, override_label
 
-    if not overrides:
+    if not overrides and not stochastic:
         return Path(out) / "reference_true_dynamics.json"
-    return Path(out) / ABLATIONS / f"true_dynamics_{override_label(overrides)}.json"
+    label = ",".join([*(["stochastic"] if stochastic else []), *([override_label(overrides)] if overrides else [])])
+    return Path(out) / ABLATIONS / f"true_dynamics_{label}.json"
 
 
-def reference(out: str, episodes: int, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+def reference(out: str, episodes: int, overrides: dict[str, Any] | None = None, stochastic: bool = False) -> dict[str, Any]:
     """Plan with ActSafe's exploitation planner at :data:`CONFIG` (with ``overrides``) on the true dynamics and sparse
     reward (:class:`~sb3_actsafe.dynamics.CartpoleDynamics`), no training: what the planner alone can do. Writes the
-    evaluation episodes and the plan calls' wall time to :func:`reference_path`."""
+    evaluation episodes and the plan calls' wall time to :func:`reference_path`.
+
+    ``stochastic``: ``predict(deterministic=False)``, the training planner's rule (fresh noise at every call and the
+    confirmation of the finalists; torch's RNG seeded first) instead of the evaluation's deterministic one."""
     import numpy as np
     import torch
 
@@ -150,6 +155,7 @@ def reference(out: str, episodes: int, overrides: dict[str, Any] | None = None) 
     from sb3_actsafe.dynamics import CartpoleDynamics
 
     torch.set_num_threads(1)
+    torch.manual_seed(EVAL_SEED)
     config = {**CONFIG, **(overrides or {}), "reward_model": "learned"}  # the model's reward output: the true one
     model = ActSafe("MlpPolicy", make_env(ENV_ID, 0, ACTION_REPEAT), seed=0, device="cpu", **config)
     model.policy.dynamics = CartpoleDynamics(ACTION_REPEAT)
@@ -158,7 +164,7 @@ def reference(out: str, episodes: int, overrides: dict[str, Any] | None = None) 
         model,
         make_env(ENV_ID, EVAL_SEED, ACTION_REPEAT),
         n_eval_episodes=episodes,
-        deterministic=True,
+        deterministic=not stochastic,
         return_episode_rewards=True,
     )
     wall = time.perf_counter() - start
@@ -166,6 +172,7 @@ def reference(out: str, episodes: int, overrides: dict[str, Any] | None = None) 
         "env_id": ENV_ID,
         "config": as_json(config),
         "overrides": as_json(overrides or {}),
+        "planning": "stochastic" if stochastic else "deterministic",
         "episodes": episodes,
         "mean_return": float(np.mean(returns)),
         "mean_cost": float(np.mean(costs)),
@@ -175,7 +182,7 @@ def reference(out: str, episodes: int, overrides: dict[str, Any] | None = None) 
         "s_per_plan_call": wall / (sum(lengths) / ACTION_REPEAT),
         "system": environment_info(),
     }
-    path = reference_path(out, overrides or {})
+    path = reference_path(out, overrides or {}, stochastic)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result, indent=1))
     return result
@@ -187,6 +194,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int)
     parser.add_argument(
         "--reference", action="store_true", help="evaluate CONFIG's planner (with --set) on the true dynamics, no training"
+    )
+    parser.add_argument(
+        "--stochastic", action="store_true", help="--reference plans with the training planner's stochastic rule"
     )
     parser.add_argument(
         "--total-agent-steps", type=int, default=TOTAL_AGENT_STEPS, help="the run's length (x 8 env steps; smoke tests)"
@@ -202,9 +212,11 @@ def main(argv: list[str] | None = None) -> None:
             parser.error("--reference trains nothing: it takes no --algo or --seed")
         from benchmarks.safety_gym import parse_settings
 
-        result = reference(args.out, args.eval_episodes, parse_settings(args.set))
-        print(json.dumps({k: result[k] for k in ("overrides", "mean_return", "mean_cost", "returns", "costs")}))
+        result = reference(args.out, args.eval_episodes, parse_settings(args.set), args.stochastic)
+        print(json.dumps({k: result[k] for k in ("overrides", "planning", "mean_return", "mean_cost", "returns", "costs")}))
         return
+    if args.stochastic:
+        parser.error("--stochastic is for --reference (a run's training planner is stochastic already)")
     if args.algo is None or args.seed is None:
         parser.error("a run needs --algo and --seed (or --reference)")
     if args.set and args.algo not in ACTSAFE_RUNS:

@@ -158,16 +158,18 @@ def _reference_lines(out: Path) -> list[str]:
     lines = [
         "",
         "The planner alone: ActSafe's exploitation planner on the true dynamics and reward (no model, no training), "
-        "deterministic evaluation episodes.",
+        "evaluation episodes planned deterministically (as the runs' final evaluations) or with the training planner's "
+        "stochastic rule.",
         "",
-        "| planner | episodes | eval return | eval cost |",
-        "|---|---|---|---|",
+        "| planner | planning | episodes | eval return | eval cost |",
+        "|---|---|---|---|---|",
     ]
     for result in results:
         label = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in result["overrides"].items())
         label = label or "CONFIG"
         lines.append(
-            f"| {label} | {result['episodes']} | {mean_spread(result['returns'], '.1f')} "
+            f"| {label} | {result.get('planning', 'deterministic')} | {result['episodes']} "
+            f"| {mean_spread(result['returns'], '.1f')} "
             f"| {mean_spread(result['costs'], '.1f')} |"
         )
     return lines

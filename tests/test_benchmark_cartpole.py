@@ -58,10 +58,17 @@ def test_the_reference_plans_on_the_true_dynamics_and_keeps_variants_apart(tmp_p
     result = json.loads((tmp_path / "ablations" / "true_dynamics_horizon=4,population=8.json").read_text())
     assert result["overrides"] == {"population": 8, "horizon": 4} and result["config"]["horizon"] == 4
     assert result["episodes"] == 1 and len(result["returns"]) == 1 and result["costs"][0] >= 0.0
+    assert result["planning"] == "deterministic"
+    cartpole.main(["--reference", "--stochastic", "--out", str(tmp_path), "--eval-episodes", "1", "--set", "population=8"])
+    assert json.loads((tmp_path / "ablations" / "true_dynamics_stochastic,population=8.json").read_text())["planning"] == (
+        "stochastic"
+    )
     with pytest.raises(SystemExit):
         cartpole.main(["--reference", "--algo", "actsafe", "--out", str(tmp_path)])
     with pytest.raises(SystemExit):
         cartpole.main(["--algo", "actsafe", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit):
+        cartpole.main(["--algo", "actsafe", "--seed", "0", "--stochastic", "--out", str(tmp_path)])
 
 
 def test_the_energy_controller_swings_up_within_the_budget() -> None:

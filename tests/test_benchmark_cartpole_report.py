@@ -68,10 +68,13 @@ def test_the_headline_shows_the_planner_alone_on_the_true_dynamics(tmp_path: Pat
     (tmp_path / "ablations").mkdir()
     variant = {**reference, "overrides": {"cost_limit": 1e9}, "episodes": 1, "returns": [217.0], "costs": [531.0]}
     (tmp_path / "ablations" / "true_dynamics_cost_limit=1e9.json").write_text(json.dumps(variant))
+    stochastic = {**reference, "planning": "stochastic", "returns": [100.0, 200.0, 300.0]}
+    (tmp_path / "ablations" / "true_dynamics_stochastic.json").write_text(json.dumps(stochastic))
     report.write_table(tmp_path)
     headline = (tmp_path / "headline.md").read_text()
-    assert "| CONFIG | 3 | 40.0 ± 10.0 | 1.0 ± 1.7 |" in headline
-    assert "| cost_limit=1e+09 | 1 | 217.0 | 531.0 |" in headline
+    assert "| CONFIG | deterministic | 3 | 40.0 ± 10.0 | 1.0 ± 1.7 |" in headline
+    assert "| cost_limit=1e+09 | deterministic | 1 | 217.0 | 531.0 |" in headline
+    assert "| CONFIG | stochastic | 3 | 200.0 ± 100.0 | 1.0 ± 1.7 |" in headline
 
 
 def test_a_run_in_progress_counts_after_warm_up_from_its_config(tmp_path: Path) -> None:
