@@ -36,7 +36,10 @@ import argparse
 import json
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from torch import Tensor
 
 ENV_ID = "SafeCartpoleSwingupSparse-v0"
 COST_LIMIT = 100.0
@@ -79,6 +82,16 @@ ACTSAFE_RUNS: dict[str, dict[str, Any]] = {
     "actsafe-optimistic": {**CONFIG, "exploration_steps": CONFIG["learning_starts"], "reward_optimism": REWARD_OPTIMISM},
 }
 BASELINE_ROLLOUT = 4000
+
+
+def planning_reward_fn(obs: Tensor, action: Tensor, next_obs: Tensor) -> Tensor:
+    """A known-reward path for the ablation ``ablations/known_reward/``: under ActionRepeat k, k x the sparse swing-up
+    reward of the end state (1 while ``|x| <= 0.25`` and ``cos θ >= 0.995``, dm_control's ranges), as the known cost is
+    charged. The learned reward head predicts about 0 on the few rewarded transitions a run sees (NOTE.md)."""
+    from sb3_actsafe.dynamics.cartpole import ANGLE_COSINE_MIN, CART_RANGE
+
+    inside = (next_obs[..., 0].abs() <= CART_RANGE) & (next_obs[..., 1] >= ANGLE_COSINE_MIN)
+    return ACTION_REPEAT * inside.to(next_obs.dtype)
 
 
 def baselines() -> dict[str, tuple[type, dict[str, Any]]]:

@@ -15,8 +15,8 @@ from torch import Tensor, nn
 from sb3_actsafe.dynamics.ensemble import Rollout
 
 #: dm_control cartpole's reward ranges (``cartpole.Balance``): the cart within ±0.25 m, the pole within cos θ >= 0.995
-_CART_RANGE = 0.25
-_ANGLE_COSINE_MIN = 0.995
+CART_RANGE = 0.25
+ANGLE_COSINE_MIN = 0.995
 
 
 class CartpoleDynamics(nn.Module):
@@ -89,7 +89,7 @@ class CartpoleDynamics(nn.Module):
         state, _ = mujoco.rollout.rollout(self._model, self._data, initial, controls[..., None])
         x, theta, x_dot, theta_dot = (state[..., i] for i in range(1, 5))  # [P·M, T·k]
         # the sparse swing-up's reward (dm_control ``cartpole.Balance(sparse=True)``), 1 per physics step in the ranges
-        inner_rewards = ((np.abs(x) <= _CART_RANGE) & (np.cos(theta) >= _ANGLE_COSINE_MIN)).astype(np.float64)
+        inner_rewards = ((np.abs(x) <= CART_RANGE) & (np.cos(theta) >= ANGLE_COSINE_MIN)).astype(np.float64)
         rewards = inner_rewards.reshape(len(start), horizon, self.action_repeat).sum(-1)
         ends = slice(self.action_repeat - 1, None, self.action_repeat)
         next_obs = np.stack(
