@@ -107,3 +107,24 @@ def test_the_eval_modes_reevaluate_a_run_in_each_mode_and_resume(tmp_path: Path)
     (tmp_path / "actsafe_seed0" / "eval_modes.json").write_text(json.dumps(results))
     cartpole_eval_modes.main(["--out", str(tmp_path), "--episodes", "1"])
     assert json.loads((tmp_path / "actsafe_seed0" / "eval_modes.json").read_text())["stochastic"]["returns"] == [-1.0]
+    cartpole_eval_modes.main(["--out", str(tmp_path), "--reward-head"])
+    row = next(line for line in (tmp_path / "reward_head.md").read_text().splitlines() if line.startswith("| actsafe_seed0 |"))
+    assert row.split(" | ")[1] == "125", "one episode of 125 agent steps in the buffer"
+
+
+def test_the_known_planning_reward_is_k_times_the_sparse_reward_of_the_end_state() -> None:
+    import torch
+
+    from sb3_actsafe.dynamics import CartpoleDynamics
+
+    inside, off_centre, tilted = [0.1, 0.999, 0.045, 0.0, 0.0], [0.3, 1.0, 0.0, 0.0, 0.0], [0.0, 0.99, 0.141, 0.0, 0.0]
+    next_obs = torch.tensor([inside, off_centre, tilted])
+    assert cartpole.planning_reward_fn(next_obs, torch.zeros(3, 1), next_obs).tolist() == [8.0, 0.0, 0.0]
+    # the true dynamics' summed reward of a balanced, resting pole at the centre: all 8 inner steps rewarded
+    upright = torch.tensor([[0.0, 1.0, 0.0, 0.0, 0.0]])
+    rollout = CartpoleDynamics(cartpole.ACTION_REPEAT).rollout(
+        upright[None], torch.zeros(1, 1, 1), deterministic=True, generator=None, learned_cost=False, workspace={}
+    )
+    assert (
+        rollout.reward.item() == cartpole.planning_reward_fn(upright, torch.zeros(1, 1), rollout.states[-1, 0]).item() == 8.0
+    )
