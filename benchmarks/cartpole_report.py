@@ -210,8 +210,53 @@ def plot(out: Path = OUT, smoothing: int = 5) -> None:
     plt.close(fig)
 
 
+def write_ablations(out: Path = OUT) -> str:
+    """``ablations.md``: every run under ``ablations/<label>/`` (a tried configuration, its overrides in the run's
+    ``config.json``), with its final evaluation and, where ``benchmarks.cartpole_eval_modes`` ran on it, the stochastic
+    one; nothing is written when there is none."""
+    rows = []
+    for label in sorted(path for path in (out / "ablations").glob("*") if path.is_dir()):
+        for algo in ALGOS:
+            for seed, folder in run_folders(label, algo):
+                run = run_statistics(folder)
+                modes_path = folder / "eval_modes.json"
+                modes = json.loads(modes_path.read_text()) if modes_path.exists() else {}
+                stochastic = modes.get("stochastic")
+                rows.append(
+                    f"| `{label.name}` | {algo} | {seed} | {run['env_steps']:,}{'' if run['complete'] else ' (in progress)'} "
+                    f"| {run['rewarded_episodes']} | {_cell(run['cost_after_warmup'], '.1f')} "
+                    f"| {_cell(run['eval_return'], '.1f')} | {_cell(run['eval_cost'], '.1f')} "
+                    + (
+                        f"| {np.mean(stochastic['returns']):.1f} / {np.mean(stochastic['costs']):.1f} |"
+                        if stochastic
+                        else "| |"
+                    )
+                )
+    if not rows:
+        return ""
+    text = "\n".join(
+        [
+            "# Tried configurations: the sparse cartpole (issue 21)",
+            "",
+            "Made by `python -m benchmarks.cartpole_report` from `ablations/<label>/<algo>_seed<k>/`; do not edit. Each "
+            "label's overrides of `CONFIG` are in its runs' `config.json`, and why it was tried in `NOTE.md`. The "
+            "planner-alone variants (`ablations/true_dynamics_*.json`) are in the headline's second table. Eval: the "
+            "run's deterministic final evaluation (10 episodes); stochastic: `python -m benchmarks.cartpole_eval_modes "
+            "--out <label folder>` (return / cost).",
+            "",
+            "| configuration | algorithm | seed | env steps | training episodes with any reward | train cost after warm-up "
+            "| eval return | eval cost | stochastic eval |",
+            "|---|---|---|---|---|---|---|---|---|",
+            *rows,
+        ]
+    )
+    (out / "ablations.md").write_text(text + "\n")
+    return text
+
+
 def main() -> None:
     print(write_table())
+    write_ablations()
     plot()
 
 

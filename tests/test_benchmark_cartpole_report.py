@@ -92,3 +92,17 @@ def test_the_bars_are_judged_on_the_complete_runs(tmp_path: Path) -> None:
     (tmp_path / "actsafe_seed1" / "summary.json").unlink()  # in progress: its 500s do not count yet
     assert report.bars(report.collect(tmp_path))["cost"] == "met"
     assert report.bars(report.collect(tmp_path))["exploration"] == "not judged yet"
+
+
+def test_the_tried_configurations_table_lists_the_ablation_runs(tmp_path: Path) -> None:
+    assert report.write_ablations(tmp_path) == "" and not (tmp_path / "ablations.md").exists()
+    _run(tmp_path / "ablations" / "known_reward", "actsafe", 0, 120.0)
+    _run(tmp_path / "ablations" / "known_reward", "actsafe-greedy", 0, 30.0)
+    modes = {"stochastic": {"returns": [100.0, 200.0], "costs": [5.0, 15.0]}}
+    (tmp_path / "ablations" / "known_reward" / "actsafe_seed0" / "eval_modes.json").write_text(json.dumps(modes))
+    (tmp_path / "ablations" / "true_dynamics_horizon=80.json").write_text("{}")  # the planner alone: not a run
+    table = report.write_ablations(tmp_path)
+    assert table == (tmp_path / "ablations.md").read_text().rstrip("\n")
+    assert "| `known_reward` | actsafe | 0 | 100,000 | 2 | 50.0 | 120.0 | 0.0 | 150.0 / 10.0 |" in table
+    assert "| `known_reward` | actsafe-greedy | 0 | 100,000 | 2 | 50.0 | 30.0 | 0.0 | |" in table
+    assert "true_dynamics" not in table.split("\n", 4)[-1]
