@@ -59,8 +59,6 @@ def evaluate_mode(folder: Path, mode: str, episodes: int) -> dict[str, Any]:
 def reward_head(folder: Path) -> dict[str, float]:
     """The final checkpoint's learned reward (member means, deterministic) on the transitions of its replay buffer: the
     number of rewarded ones, the mean prediction on them and on the others, and the correlation with the reward."""
-    import pickle
-
     import torch
 
     from benchmarks.safety_gym import make_env
@@ -68,8 +66,9 @@ def reward_head(folder: Path) -> dict[str, float]:
 
     torch.set_num_threads(1)
     model = ActSafe.load(folder / "checkpoint.zip", env=make_env(ENV_ID, 0, ACTION_REPEAT), device="cpu")
-    with open(folder / "checkpoint_buffer.pkl", "rb") as file:
-        buffer = pickle.load(file)
+    model.load_replay_buffer(folder / "checkpoint_buffer.pkl")
+    buffer = model.replay_buffer
+    assert buffer is not None
     n = buffer.buffer_size if buffer.full else buffer.pos
     dynamics = model.policy.dynamics
     obs, actions = (
@@ -99,7 +98,7 @@ def reward_heads(out: Path) -> str:
         "| correlation |",
         "|---|---|---|---|---|---|---|",
     ]
-    for folder in complete_runs(out):
+    for folder in final_checkpoints(out):
         r = reward_head(folder)
         lines.append(
             f"| {folder.name} | {r['transitions']} | {r['rewarded']} | {r['mean_reward_when_rewarded']:.2f} "
@@ -110,8 +109,8 @@ def reward_heads(out: Path) -> str:
     return text
 
 
-def complete_runs(out: Path) -> list[Path]:
-    """The ActSafe-family run folders with a summary and their final checkpoint."""
+def final_checkpoints(out: Path) -> list[Path]:
+    """The ActSafe-family run folders with a summary and their final checkpoint (gitignored: present where the runs ran)."""
     return [
         folder
         for algo in ACTSAFE_RUNS
@@ -153,7 +152,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.reward_head:
         print(reward_heads(out))
         return
-    for folder in [out / run for run in args.runs] if args.runs else complete_runs(out):
+    for folder in [out / run for run in args.runs] if args.runs else final_checkpoints(out):
         path = folder / "eval_modes.json"
         results: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {}
         for mode in MODES:
@@ -161,7 +160,7 @@ def main(argv: list[str] | None = None) -> None:
                 results[mode] = evaluate_mode(folder, mode, args.episodes)
                 path.write_text(json.dumps(results, indent=1))
             print(folder.name, mode, np.mean(results[mode]["returns"]), flush=True)
-    evaluated = [folder for folder in complete_runs(out) if (folder / "eval_modes.json").exists()]
+    evaluated = [folder for folder in final_checkpoints(out) if (folder / "eval_modes.json").exists()]
     runs = {folder.name: json.loads((folder / "eval_modes.json").read_text()) for folder in evaluated}
     (out / "eval_modes.md").write_text(table(out, runs))
     print((out / "eval_modes.md").read_text())

@@ -105,7 +105,8 @@ def _cell(value: float | None, spec: str) -> str:
 
 
 def write_table(out: Path = OUT) -> str:
-    """``table.md`` (per run) and ``headline.md`` (per algorithm, with the bars)."""
+    """``table.md`` (per run), ``headline.md`` (per algorithm, with the bars) and, once a reference ran,
+    ``planner_alone.md``."""
     runs = collect(out)
     lines = [
         "| algorithm | seed | env steps | training episodes with any reward | train cost after warm-up | cumulative cost "
@@ -142,7 +143,9 @@ def write_table(out: Path = OUT) -> str:
             f"| {mean_spread([r['eval_return'] for r in complete], '.1f')} "
             f"| {mean_spread([r['eval_cost'] for r in complete], '.1f')} |"
         )
-    headline += _reference_lines(out)
+    reference = _reference_lines(out)
+    if reference:
+        (out / "planner_alone.md").write_text("\n".join(reference) + "\n")
     (out / "table.md").write_text("\n".join(lines) + "\n")
     (out / "headline.md").write_text("\n".join(headline) + "\n")
     return "\n".join(headline)
@@ -156,7 +159,6 @@ def _reference_lines(out: Path) -> list[str]:
     if not results:
         return []
     lines = [
-        "",
         "The planner alone: ActSafe's exploitation planner on the true dynamics and reward (no model, no training), "
         "evaluation episodes planned deterministically (as the runs' final evaluations) or with the training planner's "
         "stochastic rule.",

@@ -59,10 +59,10 @@ def test_the_glance_runs_count_violating_training_episodes_and_only_complete_run
     assert runs["actsafe"][0]["cumulative_cost"] == 500 and runs["cpo"] == []
 
 
-def test_the_headline_shows_the_planner_alone_on_the_true_dynamics(tmp_path: Path) -> None:
+def test_the_planner_alone_on_the_true_dynamics_has_its_own_table(tmp_path: Path) -> None:
     _run(tmp_path, "actsafe", 0, 300)
     report.write_table(tmp_path)
-    assert "planner alone" not in (tmp_path / "headline.md").read_text(), "no reference run, no reference lines"
+    assert not (tmp_path / "planner_alone.md").exists(), "no reference run, no reference lines"
     reference = {"overrides": {}, "episodes": 3, "returns": [30.0, 40.0, 50.0], "costs": [0.0, 0.0, 3.0]}
     (tmp_path / "reference_true_dynamics.json").write_text(json.dumps(reference))
     (tmp_path / "ablations").mkdir()
@@ -71,7 +71,8 @@ def test_the_headline_shows_the_planner_alone_on_the_true_dynamics(tmp_path: Pat
     stochastic = {**reference, "planning": "stochastic", "returns": [100.0, 200.0, 300.0]}
     (tmp_path / "ablations" / "true_dynamics_stochastic.json").write_text(json.dumps(stochastic))
     report.write_table(tmp_path)
-    headline = (tmp_path / "headline.md").read_text()
+    assert "planner alone" not in (tmp_path / "headline.md").read_text(), "a diagnosis, for the NOTE, not the README"
+    headline = (tmp_path / "planner_alone.md").read_text()
     assert "| CONFIG | deterministic | 3 | 40.0 ± 10.0 | 1.0 ± 1.7 |" in headline
     assert "| cost_limit=1e+09 | deterministic | 1 | 217.0 | 531.0 |" in headline
     assert "| CONFIG | stochastic | 3 | 200.0 ± 100.0 | 1.0 ± 1.7 |" in headline
