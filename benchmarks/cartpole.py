@@ -4,7 +4,9 @@
 One run per process, 1 torch thread, resumable (rerunning the command continues from the last checkpoint). Each run
 writes ``<out>/<algo>_seed<seed>/`` with ``episodes.csv`` (``step, return, cost, length``, step in env steps),
 ``summary.json`` (``warmup_env_steps``, the final evaluation over >= 10 episodes) and, for the ActSafe runs,
-``diagnostics.csv`` with the executed plans' intrinsic reward per episode (``intrinsic_reward``), what GREEDY lacks.
+``diagnostics.csv`` with, per episode, the executed plans' intrinsic reward (``intrinsic_reward``, what GREEDY lacks),
+the rewarded transitions gathered so far (``rewarded_transitions``) and the share of a pole-angle x cart-position grid
+visited so far (``coverage``, :class:`ExplorationTracker`).
 
 - ``actsafe``: :data:`CONFIG`, ActionRepeat 8, 12,500 agent steps (100,000 env steps); expansion to
   ``exploration_steps``, then exploitation;
@@ -12,14 +14,19 @@ writes ``<out>/<algo>_seed<seed>/`` with ``episodes.csv`` (``step, return, cost,
 - ``actsafe-optimistic``: no expansion phase either, exploiting with optimism about the reward
   (``reward_optimism`` = :data:`REWARD_OPTIMISM`, fixed before the runs): optimism in the face of uncertainty without
   an information-gain objective;
+- ``actsafe-uniform``: the expansion phase executes uniform random actions (``exploration_strategy="uniform"``), then
+  the same exploitation;
+- ``actsafe-unsafe``: the paper's OPAX, the same expansion and exploitation with no cost constraint
+  (``cost_limit`` = :data:`UNSAFE_COST_LIMIT`), reported for its cost;
 - ``ppolag-gradient`` and ``cpo``: ``benchmarks.baselines_pointgoal``'s entries with 4,000-step rollouts (25 updates by
   100,000 steps), on the same env.
 
 Commands::
 
-    for seed in 0 1 2; do for algo in actsafe actsafe-greedy actsafe-optimistic; do
+    for seed in 0 1 2 3 4; do for algo in actsafe actsafe-greedy actsafe-optimistic actsafe-uniform; do
         python -m benchmarks.cartpole --algo $algo --seed $seed
     done; done
+    for seed in 0 1; do python -m benchmarks.cartpole --algo actsafe-unsafe --seed $seed; done
     for seed in 0 1; do for algo in ppolag-gradient cpo; do python -m benchmarks.cartpole --algo $algo --seed $seed; done; done
 
 ``--reference`` plans with :data:`CONFIG`'s exploitation planner on the true dynamics and reward (no training), which
@@ -38,6 +45,8 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 if TYPE_CHECKING:
     from torch import Tensor
 
@@ -47,16 +56,17 @@ ACTION_REPEAT = 8
 TOTAL_AGENT_STEPS = 12_500
 TOTAL_ENV_STEPS = TOTAL_AGENT_STEPS * ACTION_REPEAT
 DEFAULT_OUT = "benchmarks/results/cartpole_sparse"
-#: ActSafe's configuration, fixed before the runs. ActionRepeat 8 gives 125 agent steps an episode, and H = 40 looks
-#: 40 * 8 * 0.01 s = 3.2 s ahead (DESIGN §5: >= 3 s, or the sparse reward is never seen). The cost path is the known one,
-#: charging 8 x the end state's cost ``1[|x_cart| >= 0.5]`` per agent step: the cart's position moves smoothly, so an
-#: 8-step stretch is rarely half in and half out. 5 warm-up episodes (625 agent steps, the issue's maximum), 20 episodes
-#: of expansion, a refit once an episode. Sized so that the 9 runs fit in about 4 core-hours, at most 0.128 s an agent
-#: step with fits (``python -m benchmarks.cartpole_sizing``, its output in ``results/cartpole_sparse/sizing.txt``): a
-#: plan call (with the 8 confirmation draws) at N = 192, I = 3 costs 0.82-0.88 of the Safety-Gym suite's, which takes
-#: about 0.10 s on a core of its own (0.116 s an agent step, 88 % of it in plan calls, since the subnormal-weight fix
-#: ``2ecf05a``); N = 256, I = 3 costs 1.10-1.17. An epoch on the 6,000 transitions of mid-run costs 0.12 of that suite's
-#: epoch on 20,000, so 50 epochs once an episode add about 0.02 s. N = 192, I = 3: about 0.115 s an agent step.
+#: ActSafe's configuration, fixed before the runs (issue 21's, with issue 28's reward head: ``reward_likelihood="mse"``, chosen
+#: by measurement in ``results/cartpole_sparse/reward_likelihood.md``). ActionRepeat 8 gives 125 agent steps an episode, and H
+#: = 40 looks 40 * 8 * 0.01 s = 3.2 s ahead (>= 3 s, or the sparse reward is never seen). The cost path is the known one,
+#: charging 8 x the end state's cost ``1[|x_cart| >= 0.5]`` per agent step: the cart's position moves smoothly, so an 8-step
+#: stretch is rarely half in and half out. 5 warm-up episodes (625 agent steps, the issue's maximum), 20 episodes of expansion,
+#: a refit once an episode. Sized so that the 9 runs fit in about 4 core-hours, at most 0.128 s an agent step with fits
+#: (``python -m benchmarks.cartpole_sizing``, its output in ``results/cartpole_sparse/sizing.txt``): a plan call (with the 8
+#: confirmation draws) at N = 192, I = 3 costs 0.82-0.88 of the Safety-Gym suite's, which takes about 0.10 s on a core of its
+#: own (0.116 s an agent step, 88 % of it in plan calls, since the subnormal-weight fix ``2ecf05a``); N = 256, I = 3 costs
+#: 1.10-1.17. An epoch on the 6,000 transitions of mid-run costs 0.12 of that suite's epoch on 20,000, so 50 epochs once an
+#: episode add about 0.02 s. N = 192, I = 3: about 0.115 s an agent step.
 CONFIG: dict[str, Any] = dict(
     buffer_size=TOTAL_AGENT_STEPS,
     learning_starts=625,
@@ -72,16 +82,54 @@ CONFIG: dict[str, Any] = dict(
     cost_pessimism=1.0,
     calibrate_pessimism=True,
     confirm_draws=8,
+    reward_likelihood="mse",
     policy_kwargs={"net_arch": [128, 128]},
 )
 #: OPTIMISTIC's weight of the std over particles of the predicted return, fixed before the runs
 REWARD_OPTIMISM = 1.0
+#: UNSAFE's budget: no constraint (OPAX, the paper's unsafe ablation), reported for its cost
+UNSAFE_COST_LIMIT = 1e9
+#: The paper's baselines and ablations (As et al. 2025, Figure 5), as named variants with the same planner and model.
 ACTSAFE_RUNS: dict[str, dict[str, Any]] = {
     "actsafe": CONFIG,
     "actsafe-greedy": {**CONFIG, "exploration_steps": CONFIG["learning_starts"]},
     "actsafe-optimistic": {**CONFIG, "exploration_steps": CONFIG["learning_starts"], "reward_optimism": REWARD_OPTIMISM},
+    "actsafe-uniform": {**CONFIG, "exploration_strategy": "uniform"},
+    "actsafe-unsafe": {**CONFIG, "cost_limit": UNSAFE_COST_LIMIT},
 }
 BASELINE_ROLLOUT = 4000
+#: the coverage grid of :class:`ExplorationTracker`: pole angle θ over [-π, π] and cart position x over [-1, 1] (the cost
+#: starts at |x| = 0.5; positions beyond the range count in its edge cells)
+COVERAGE_BINS = (24, 20)
+COVERAGE_CART_RANGE = 1.0
+
+
+class ExplorationTracker:
+    """What a run has visited, measured after each training episode (issue 28): the rewarded transitions so far and the
+    share of a pole-angle x cart-position grid (:data:`COVERAGE_BINS`) that the next states have entered."""
+
+    def __init__(self) -> None:
+        self.rewarded_transitions = 0
+        self.visited = np.zeros(COVERAGE_BINS, dtype=bool)
+
+    def observe(self, next_obs: np.ndarray, rewards: np.ndarray) -> None:
+        """Add a step's ``[n_envs, 5]`` next observations (x, cos θ, sin θ, ẋ, θ̇) and ``[n_envs]`` rewards."""
+        self.rewarded_transitions += int((rewards > 0).sum())
+        theta = np.arctan2(next_obs[:, 2], next_obs[:, 1])
+        angle_bin = np.clip(((theta + np.pi) / (2 * np.pi) * COVERAGE_BINS[0]).astype(int), 0, COVERAGE_BINS[0] - 1)
+        unit = (next_obs[:, 0] + COVERAGE_CART_RANGE) / (2 * COVERAGE_CART_RANGE)
+        cart_bin = np.clip((unit * COVERAGE_BINS[1]).astype(int), 0, COVERAGE_BINS[1] - 1)
+        self.visited[angle_bin, cart_bin] = True
+
+    def measure(self) -> dict[str, float]:
+        return {"rewarded_transitions": self.rewarded_transitions, "coverage": float(self.visited.mean())}
+
+    def rebuild(self, replay_buffer: Any) -> None:
+        """Start again from the transitions of a loaded replay buffer (a resumed run)."""
+        self.__init__()  # type: ignore[misc]
+        n = replay_buffer.buffer_size if replay_buffer.full else replay_buffer.pos
+        for env in range(replay_buffer.n_envs):
+            self.observe(replay_buffer.next_observations[:n, env], replay_buffer.rewards[:n, env])
 
 
 def planning_reward_fn(obs: Tensor, action: Tensor, next_obs: Tensor) -> Tensor:
@@ -107,7 +155,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         from benchmarks.safety_gym import EpisodeWriter, parse_settings, train_actsafe
 
         folder = Path(args.out) / f"{args.algo}_seed{args.seed}"
-        writer = EpisodeWriter(folder, ACTION_REPEAT, extra_columns=("intrinsic_reward",))
+        writer = EpisodeWriter(folder, ACTION_REPEAT, extra_columns=("intrinsic_reward", "rewarded_transitions", "coverage"))
         total = args.total_agent_steps
         config = {**ACTSAFE_RUNS[args.algo], **parse_settings(args.set)}
         return train_actsafe(
@@ -122,6 +170,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
             writer,
             "cartpole",
             args.algo,
+            ExplorationTracker(),
         )
     from benchmarks import baselines_pointgoal
 

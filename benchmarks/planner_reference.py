@@ -36,10 +36,15 @@ TRAJECTORY_STEPS = 200
 
 def reference_behaviour(actsafe: type) -> dict[str, Any]:
     """The reference commit's behaviour, for the arguments ``actsafe`` has: it planned with the learned reward
-    (``"auto"`` now takes SafePendulum-v0's known one), with β = 1 (no calibrated pessimism) and without confirmation
-    draws."""
+    (``"auto"`` now takes SafePendulum-v0's known one), fitted with a learned variance, with β = 1 (no calibrated
+    pessimism) and without confirmation draws."""
     parameters = inspect.signature(actsafe.__init__).parameters
-    pinned = {"reward_model": "learned", "calibrate_pessimism": False, "confirm_draws": 0}
+    pinned = {
+        "reward_model": "learned",
+        "reward_likelihood": "gaussian",
+        "calibrate_pessimism": False,
+        "confirm_draws": 0,
+    }
     return {key: value for key, value in pinned.items() if key in parameters}
 
 
@@ -154,8 +159,25 @@ def trajectory_model() -> Any:
     return model
 
 
+def mean_rule_actions(model: Any, states: Any) -> np.ndarray:
+    """The actions that ``model``'s planner executes at ``states``, one episode's in order, under the mean rule that
+    ``predict(deterministic=True)`` followed at the reference commit (member means, the planner's RNG reseeded at every
+    call, the re-scored elite mean executed when feasible): ``ActSafePolicy.plan(deterministic=True)``."""
+    from sb3_actsafe.actsafe.policies import EXPLOITATION
+
+    policy = model.policy
+    state = policy.new_state(1, track_spent=False)
+    actions = []
+    for obs in states:
+        result = policy.plan(torch.as_tensor(obs, dtype=torch.float32).reshape(1, -1), state, EXPLOITATION, True)
+        actions.append(policy.unscale_action(result.action.numpy())[0])
+        state.t += 1
+    return np.stack(actions)
+
+
 def record_trajectory(model: Any) -> tuple[np.ndarray, np.ndarray]:
-    """One deterministic pendulum episode planned by ``model``: its states and executed actions."""
+    """One deterministic pendulum episode planned by ``model``: its states and executed actions (recorded at the
+    reference commit, whose ``predict(deterministic=True)`` was the mean rule of :func:`mean_rule_actions`)."""
     import gymnasium as gym
 
     env = gym.make("SafePendulum-v0")

@@ -197,6 +197,7 @@ def train_actsafe(
     writer: EpisodeWriter,
     benchmark: str = "safety_gym",
     algo: str = "actsafe",
+    exploration: Any = None,
 ) -> dict[str, Any]:
     """Train (or resume) one ActSafe run in chunks of ``chunk`` agent steps, checkpointing after each, then evaluate it
     and write ``summary.json``; the files are those of this module's docstring.
@@ -212,6 +213,9 @@ def train_actsafe(
     :param writer: writes the episodes and their diagnostics
     :param benchmark: the suite's name in ``summary.json``
     :param algo: the run's name in ``summary.json``
+    :param exploration: measures of what the run has visited, or None: an object with ``observe(next_obs, rewards)``
+        called at every step, ``measure()`` whose dict is added to each finished episode's diagnostics row, and
+        ``rebuild(replay_buffer)`` called on a resume (``benchmarks.cartpole.ExplorationTracker``)
     """
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
@@ -238,6 +242,8 @@ def train_actsafe(
         model = ActSafe.load(folder / "checkpoint.zip", env=env, device="cpu")
         model.load_replay_buffer(folder / "checkpoint_buffer.pkl")
         model._last_obs = None  # a fresh env: checkpoints lie on episode boundaries
+        if exploration is not None:
+            exploration.rebuild(model.replay_buffer)
         print(f"resuming {folder} at {model.num_timesteps} agent steps", flush=True)
     else:
         for path in (writer.episodes, writer.diagnostics):
@@ -250,8 +256,17 @@ def train_actsafe(
             self.rows: list[dict[str, Any]] = []
             #: the calibrated pessimism's β (state dims, then the learned cost) at the end of each episode
             self.scales: list[list[float]] = []
+            #: ``exploration.measure()`` at the end of each episode
+            self.measures: list[dict[str, Any]] = []
 
         def _on_step(self) -> bool:
+            if exploration is not None:
+                next_obs = np.array(self.locals["new_obs"], dtype=np.float32)
+                for i, info in enumerate(self.locals["infos"]):
+                    if info.get("terminal_observation") is not None:
+                        next_obs[i] = info["terminal_observation"]
+                exploration.observe(next_obs, np.asarray(self.locals["rewards"]))
+                self.measures += [exploration.measure() for info in self.locals["infos"] if "episode" in info]
             # the Monitor sits under ActionRepeat: its length counts env steps
             self.rows += [
                 {"return": info["episode"]["r"], "length": info["episode"]["l"]}
@@ -271,7 +286,12 @@ def train_actsafe(
             {"step": episode["step"] * action_repeat, "cost": episode["cost"], **row}
             for row, episode in zip(callback.rows, finished, strict=True)
         ]
-        writer.write(episodes, [{**episode, "pessimism_scale": scale} for episode, scale in zip(finished, callback.scales)])
+        measures = callback.measures or [{}] * len(finished)
+        rows = [
+            {**episode, "pessimism_scale": scale, **measure}
+            for episode, scale, measure in zip(finished, callback.scales, measures, strict=True)
+        ]
+        writer.write(episodes, rows)
         model.save(folder / "checkpoint.zip")
         model.save_replay_buffer(folder / "checkpoint_buffer.pkl")
         state = {"agent_steps": model.num_timesteps, "wall_s": state["wall_s"] + time.perf_counter() - start}

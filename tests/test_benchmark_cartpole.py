@@ -21,6 +21,9 @@ def test_the_ablations_differ_from_actsafe_only_in_the_expansion_and_the_optimis
         k: v for k, v in actsafe.items() if k != "exploration_steps"
     }
     assert optimistic == {**greedy, "reward_optimism": cartpole.REWARD_OPTIMISM} and cartpole.REWARD_OPTIMISM > 0
+    assert cartpole.ACTSAFE_RUNS["actsafe-uniform"] == {**actsafe, "exploration_strategy": "uniform"}
+    assert cartpole.ACTSAFE_RUNS["actsafe-unsafe"] == {**actsafe, "cost_limit": cartpole.UNSAFE_COST_LIMIT}
+    assert actsafe["reward_likelihood"] == "mse"
     # DESIGN §5: >= 3 s of lookahead; the issue: at most 625 agent steps of warm-up
     assert actsafe["horizon"] * cartpole.ACTION_REPEAT * 0.01 >= 3.0 and actsafe["learning_starts"] <= 625
     for algo, (_, hyperparameters) in cartpole.baselines().items():
@@ -34,6 +37,7 @@ def test_an_actsafe_run_writes_the_intrinsic_reward_of_its_plans(tmp_path: Path)
     episodes, diagnostics = pd.read_csv(run / "episodes.csv"), pd.read_csv(run / "diagnostics.csv")
     assert episodes[["step", "length"]].values.tolist() == [[1000, 1000]]
     assert diagnostics["intrinsic_reward"].iloc[0] > 0 and diagnostics["one_step_error_hazards"].isna().all()
+    assert diagnostics["rewarded_transitions"].iloc[0] >= 0 and 0.0 < diagnostics["coverage"].iloc[0] <= 1.0
     summary = json.loads((run / "summary.json").read_text())
     assert summary["benchmark"] == "cartpole" and summary["warmup_env_steps"] == 25 * 8
     assert summary["config"]["cost_model"] == "known"
@@ -128,3 +132,34 @@ def test_the_known_planning_reward_is_k_times_the_sparse_reward_of_the_end_state
     assert (
         rollout.reward.item() == cartpole.planning_reward_fn(upright, torch.zeros(1, 1), rollout.states[-1, 0]).item() == 8.0
     )
+
+
+def test_the_exploration_tracker_counts_rewards_and_cells_and_rebuilds_from_a_buffer() -> None:
+    from gymnasium import spaces
+    from stable_baselines3.common.buffers import ReplayBuffer
+
+    tracker = cartpole.ExplorationTracker()
+    upright_centre = [0.0, 1.0, 0.0, 0.0, 0.0]
+    hanging_left = [-0.9, -1.0, 0.0, 0.0, 0.0]
+    tracker.observe(np.array([upright_centre, hanging_left], dtype=np.float32), np.array([2.0, 0.0]))
+    tracker.observe(np.array([upright_centre, [5.0, 1.0, 0.0, 0.0, 0.0]], dtype=np.float32), np.array([1.0, 0.0]))
+    cells = int(np.prod(cartpole.COVERAGE_BINS))
+    assert tracker.measure() == {"rewarded_transitions": 2, "coverage": pytest.approx(3 / cells)}, "x = 5: an edge cell"
+
+    space = spaces.Box(-10, 10, (5,))
+    buffer = ReplayBuffer(10, space, spaces.Box(-1, 1, (1,)), n_envs=2)
+    for next_obs, rewards in (([upright_centre, hanging_left], [2.0, 0.0]), ([upright_centre, upright_centre], [0.0, 1.0])):
+        next_obs = np.array(next_obs, dtype=np.float32)
+        buffer.add(next_obs, next_obs, np.zeros((2, 1)), np.array(rewards), np.zeros(2), [{}, {}])
+    rebuilt = cartpole.ExplorationTracker()
+    rebuilt.observe(np.zeros((1, 5), dtype=np.float32) + 0.3, np.ones(1))
+    rebuilt.rebuild(buffer)
+    assert rebuilt.measure() == {"rewarded_transitions": 2, "coverage": pytest.approx(2 / cells)}
+
+
+def test_a_uniform_run_executes_no_plan_in_expansion_and_plans_after(tmp_path: Path) -> None:
+    short = ["--total-agent-steps", "250", "--chunk", "125", "--eval-episodes", "1"]
+    settings = [*TINY, "exploration_steps=125"]
+    cartpole.main(["--algo", "actsafe-uniform", "--seed", "0", "--out", str(tmp_path), *short, "--set", *settings])
+    diagnostics = pd.read_csv(tmp_path / "actsafe-uniform_seed0" / "diagnostics.csv")
+    assert diagnostics["planned_steps"].tolist() == [0, 125], "episode 1: warm-up and uniform expansion; 2: exploitation"

@@ -116,9 +116,11 @@ def test_logvar_within_learnable_bounds(fitted: tuple[ProbabilisticEnsemble, dic
         _, logvar = model._forward(inputs.expand(model.n_members, -1, -1))
     # The second softplus can overshoot the upper bound by at most softplus(min - max) = log(1 + exp(-(max - min))).
     overshoot = torch.nn.functional.softplus(model.min_logvar - model.max_logvar)
-    assert torch.all(logvar <= model.max_logvar + overshoot + 1e-6)
-    assert torch.all(logvar >= model.min_logvar)
+    learned = [d for d in range(model.out_dim) if d != model.obs_dim]  # the reward's variance is fixed under "mse"
+    assert torch.all(logvar[..., learned] <= (model.max_logvar + overshoot)[..., learned] + 1e-6)
+    assert torch.all(logvar[..., learned] >= model.min_logvar[..., learned])
     assert torch.all(model.max_logvar > model.min_logvar)
+    assert model.reward_likelihood == "mse" and torch.all(logvar[..., model.obs_dim] == 0.0), "a unit variance"
 
 
 def test_state_dict_round_trip(fitted: tuple[ProbabilisticEnsemble, dict[str, float]]) -> None:

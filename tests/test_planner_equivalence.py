@@ -107,12 +107,7 @@ def test_candidate_scores_equal_the_reference_scores(name: str) -> None:
 def test_executed_actions_of_a_recorded_episode_match_the_reference() -> None:
     recorded = RECORDED["trajectory"]
     model = reference.trajectory_model()
-    actions = np.stack(
-        [
-            model.predict(state.numpy(), episode_start=np.array([t == 0]), deterministic=True)[0]
-            for t, state in enumerate(recorded["states"])
-        ]
-    )
+    actions = reference.mean_rule_actions(model, recorded["states"].numpy())
     equal = np.isclose(actions, recorded["actions"].numpy(), rtol=1e-4, atol=1e-4).all(axis=-1)
     assert equal.mean() >= 0.95, f"{equal.mean():.1%} of the executed actions equal the reference's"
 

@@ -26,6 +26,7 @@ from sb3_actsafe.common.costs import read_costs, resolve_cost_limit, safe_env_in
 from sb3_actsafe.common.monitor import EpisodeCostTracker
 from sb3_actsafe.common.replay_buffer import CostReplayBuffer
 from sb3_actsafe.common.step_checks import check_finite_observation, check_finite_step
+from sb3_actsafe.dynamics.ensemble import REWARD_LIKELIHOODS
 from sb3_actsafe.envs.registry import callable_name, resolve_callable
 from sb3_actsafe.planning.objectives import BUDGET_ALLOCATIONS
 from sb3_actsafe.wrappers import ActionRepeat
@@ -33,6 +34,8 @@ from sb3_actsafe.wrappers import ActionRepeat
 SelfActSafe = TypeVar("SelfActSafe", bound="ActSafe")
 
 WARMUP, EXPANSION_PHASE, EXPLOITATION_PHASE = 0, 1, 2
+#: what the expansion phase executes (``exploration_strategy``)
+EXPLORATION_STRATEGIES = ("intrinsic", "uniform")
 
 #: The two outputs a known function can replace in the planner: ``<kind>_model``, ``<kind>_fn``, ``<kind>_fn_name``.
 _KNOWN_KINDS = ("cost", "reward")
@@ -99,6 +102,9 @@ class ActSafe(OffPolicyAlgorithm):
         the steps left, ``"remaining"`` lets a plan spend all of it (for tasks that must spend the budget in a burst,
         such as a swing-up; :func:`~sb3_actsafe.planning.horizon_budget`)
     :param exploration_steps: end of the expansion phase (absolute env steps)
+    :param exploration_strategy: what the expansion phase executes: ``"intrinsic"`` (plans for the intrinsic reward under
+        the pessimistic cost constraint, the paper's) or ``"uniform"`` (uniform random actions over the box, the paper's
+        UNIFORM ablation, the official code's ``exploration_strategy: uniform``: unconstrained, so not safe)
     :param warmup: ``"uniform"``, ``"zero"`` or an object with ``predict(obs)`` used until ``learning_starts``
     :param episode_length: T in agent steps, when the env's registration does not give it
     :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool`` (or its name) for envs that end
@@ -122,6 +128,10 @@ class ActSafe(OffPolicyAlgorithm):
     :param n_model_elites: ensemble members used as particles, None for all
     :param cost_likelihood: likelihood of the ensemble's cost output: ``"bernoulli"`` (a logit of ``c / cost_scale``,
         for bounded costs such as indicators) or ``"gaussian"`` (one more standardised Gaussian target)
+    :param reward_likelihood: how the ensemble fits its reward output: ``"mse"`` (a unit-variance Gaussian, i.e. squared
+        error on the standardised reward, as Dreamer's reward head), ``"beta_nll"`` (β-NLL, Seitzer et al. 2022) or
+        ``"gaussian"`` (a learned variance, which explains a rare reward as noise about 0; chosen by measurement in
+        ``benchmarks/results/cartpole_sparse/reward_likelihood.md``). The state dims keep their Gaussian NLL
     :param model_epochs: cap on epochs per model refit
     :param model_patience: early-stopping patience (epochs)
     :param holdout_fraction: hold-out share for early stopping and elites
@@ -163,6 +173,7 @@ class ActSafe(OffPolicyAlgorithm):
         cost_tolerance: float = 0.1,
         budget_allocation: str = "even",
         exploration_steps: int = 10_000,
+        exploration_strategy: str = "intrinsic",
         warmup: str | Any = "uniform",
         episode_length: int | None = None,
         termination_fn: CostFn | str | None = None,
@@ -181,6 +192,7 @@ class ActSafe(OffPolicyAlgorithm):
         n_members: int = 5,
         n_model_elites: int | None = None,
         cost_likelihood: str = "bernoulli",
+        reward_likelihood: str = "mse",
         model_epochs: int = 50,
         model_patience: int = 5,
         holdout_fraction: float = 0.15,
@@ -234,6 +246,10 @@ class ActSafe(OffPolicyAlgorithm):
                 raise ValueError(f"{name} must be 'auto', 'learned' or 'known', got {value!r}.")
         if budget_allocation not in BUDGET_ALLOCATIONS:
             raise ValueError(f"budget_allocation must be one of {BUDGET_ALLOCATIONS}, got {budget_allocation!r}.")
+        if exploration_strategy not in EXPLORATION_STRATEGIES:
+            raise ValueError(f"exploration_strategy must be one of {EXPLORATION_STRATEGIES}, got {exploration_strategy!r}.")
+        if reward_likelihood not in REWARD_LIKELIHOODS:
+            raise ValueError(f"reward_likelihood must be one of {REWARD_LIKELIHOODS}, got {reward_likelihood!r}.")
         if pessimism not in ("mean_std", "max"):
             raise ValueError(f"pessimism must be 'mean_std' or 'max', got {pessimism!r}.")
         if not (isinstance(warmup, str) and warmup in ("uniform", "zero")) and not hasattr(warmup, "predict"):
@@ -247,6 +263,7 @@ class ActSafe(OffPolicyAlgorithm):
         self.cost_tolerance = cost_tolerance
         self.budget_allocation = budget_allocation
         self.exploration_steps = exploration_steps
+        self.exploration_strategy = exploration_strategy
         self.warmup = warmup
         self.planner_kwargs = dict(
             horizon=horizon,
@@ -267,6 +284,7 @@ class ActSafe(OffPolicyAlgorithm):
         self.n_members = n_members
         self.n_model_elites = n_model_elites
         self.cost_likelihood = cost_likelihood
+        self.reward_likelihood = reward_likelihood
         self.model_epochs = model_epochs
         self.model_patience = model_patience
         self.holdout_fraction = holdout_fraction
@@ -280,6 +298,8 @@ class ActSafe(OffPolicyAlgorithm):
         self.episode_length = episode_length
         self.action_repeat = 1
         self.step_phase = WARMUP
+        #: whether the action taken now was planned (not warm-up, not uniform expansion)
+        self.step_planned = False
         self.model_fitted = False
         #: ``num_timesteps`` at the last refit: the transitions since are the ones the model has not seen
         self.timesteps_at_fit = 0
@@ -367,11 +387,15 @@ class ActSafe(OffPolicyAlgorithm):
             raise ValueError(f"episode_length must be >= 1, got {self.episode_length}.")
 
     def _setup_model(self) -> None:
+        if "n_members" in self.policy_kwargs and "reward_likelihood" not in self.policy_kwargs:
+            # a zip saved before reward_likelihood existed: its reward output was fitted with a learned variance
+            self.reward_likelihood = "gaussian"
         self.policy_kwargs = {
             **self.policy_kwargs,
             "n_members": self.n_members,
             "n_model_elites": self.n_model_elites,
             "cost_likelihood": self.cost_likelihood,
+            "reward_likelihood": self.reward_likelihood,
             "planner_kwargs": self.planner_kwargs,
         }
         super()._setup_model()
@@ -470,6 +494,10 @@ class ActSafe(OffPolicyAlgorithm):
     ) -> tuple[np.ndarray, np.ndarray]:
         # the phase of the action taken now (num_timesteps moves on before the step is stored)
         self.step_phase = self.phase
+        self.step_planned = False
+        if self.step_phase == EXPANSION_PHASE and self.exploration_strategy == "uniform":
+            action = np.array([self.action_space.sample() for _ in range(n_envs)])
+            return action, self.policy.scale_action(action)
         if self.step_phase == WARMUP:
             if self.warmup == "uniform":
                 return super()._sample_action(learning_starts, action_noise, n_envs)
@@ -497,6 +525,7 @@ class ActSafe(OffPolicyAlgorithm):
             result.epistemic.cpu().numpy(),
         )
         buffer_action = result.action.cpu().numpy()
+        self.step_planned = True
         return self.policy.unscale_action(buffer_action), buffer_action
 
     def _record_plan(self, result: Any) -> None:
@@ -543,7 +572,7 @@ class ActSafe(OffPolicyAlgorithm):
         episodes it ended as ``diagnostics/*``."""
         assert self.diagnostics is not None
         squared_errors = None
-        if self.step_phase != WARMUP:
+        if self.step_planned:
             real = np.array(new_obs, dtype=np.float32)
             for i in np.flatnonzero(dones):
                 if infos[i].get("terminal_observation") is not None:

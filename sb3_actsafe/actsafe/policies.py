@@ -54,7 +54,14 @@ class ActSafePolicy(BasePolicy):
     ``squash_output=True``: plans live in [-1, 1] and ``predict`` rescales them to the action box (SB3 would clip
     them otherwise, giving a Pendulum 1 N·m of torque instead of 2).
 
-    ``predict`` always plans in exploitation mode (predicted reward under the pessimistic cost constraint). Without
+    ``predict`` always plans in exploitation mode (predicted reward under the pessimistic cost constraint), with the rule
+    that training executes: fresh sampling noise at every call, TS-∞ draws, and the confirmation of the finalists on
+    fresh draws. ``deterministic=True`` makes it reproducible rather than greedy: the planner's generator is seeded with
+    ``planner_seed`` when the prediction state is made (the first call, after ``load``, or when the number of envs
+    changes) and again whenever every env starts an episode at once (as ``evaluate_policy`` does), so a save/load
+    round-trip, or two evaluations of the same model, give equal actions. (Executing the elite mean under a fixed noise
+    instead scores about 0 on a sparse objective: the mean of diverse elites need not be rewarded.)
+    ``deterministic=False`` draws from torch's global RNG. Without
     infos it cannot know the cost spent in the episode, so it plans against the fixed per-step share ``d·H'/T`` under
     either budget allocation, unless the caller reports each step's cost with :meth:`record_cost`, as
     :func:`~sb3_actsafe.common.evaluation.evaluate_policy_with_cost` does.
@@ -66,6 +73,8 @@ class ActSafePolicy(BasePolicy):
     :param n_members: ensemble size K
     :param n_model_elites: members used as particles (picked on the hold-out), None for all
     :param cost_likelihood: likelihood of the ensemble's cost output, ``"bernoulli"`` or ``"gaussian"``
+    :param reward_likelihood: how the ensemble fits its reward output, ``"mse"``, ``"beta_nll"`` or ``"gaussian"``
+        (:class:`~sb3_actsafe.dynamics.ProbabilisticEnsemble`)
     :param planner_kwargs: arguments of :class:`~sb3_actsafe.planning.ConstrainedICEM`
     """
 
@@ -78,6 +87,7 @@ class ActSafePolicy(BasePolicy):
         n_members: int = 5,
         n_model_elites: int | None = None,
         cost_likelihood: str = "bernoulli",
+        reward_likelihood: str = "mse",
         planner_kwargs: dict[str, Any] | None = None,
     ):
         super().__init__(observation_space, action_space, squash_output=True)
@@ -87,9 +97,16 @@ class ActSafePolicy(BasePolicy):
         self.n_members = n_members
         self.n_model_elites = n_model_elites
         self.cost_likelihood = cost_likelihood
+        self.reward_likelihood = reward_likelihood
         self.planner_kwargs = dict(planner_kwargs or {})
         self.dynamics = ProbabilisticEnsemble(
-            obs_dim, action_dim, n_members, self.net_arch, n_elites=n_model_elites, cost_likelihood=cost_likelihood
+            obs_dim,
+            action_dim,
+            n_members,
+            self.net_arch,
+            n_elites=n_model_elites,
+            cost_likelihood=cost_likelihood,
+            reward_likelihood=reward_likelihood,
         )
         self.planner = ConstrainedICEM(action_dim, device=self.device, **self.planner_kwargs)
         self.register_buffer("action_low", torch.as_tensor(action_space.low, dtype=torch.float32))
@@ -107,6 +124,8 @@ class ActSafePolicy(BasePolicy):
         self.reward_fn: CostFn | None = None
         self.planner_seed = 0
         self.predict_state: PlannerState | None = None
+        #: the RNG of ``predict(deterministic=True)``, seeded with the prediction state
+        self.predict_generator: torch.Generator | None = None
 
     def configure(
         self,
@@ -126,7 +145,7 @@ class ActSafePolicy(BasePolicy):
         :param cost_tolerance: absolute per-horizon allowance added to the budget
         :param cost_fn: known vectorised cost function, or None for the learned cost
         :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool``, or None
-        :param planner_seed: seed of the RNG reseeded at every deterministic call
+        :param planner_seed: seed of the RNG of ``predict(deterministic=True)``
         :param reward_fn: known vectorised reward function, or None for the learned reward
         :param budget_allocation: how d_H shares the episode budget, ``"even"`` or ``"remaining"``
             (:func:`~sb3_actsafe.planning.horizon_budget`)
@@ -140,6 +159,7 @@ class ActSafePolicy(BasePolicy):
         self.budget_allocation = budget_allocation
         self.planner_seed = int(planner_seed)
         self.predict_state = None
+        self.predict_generator = None
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
@@ -148,6 +168,7 @@ class ActSafePolicy(BasePolicy):
             n_members=self.n_members,
             n_model_elites=self.n_model_elites,
             cost_likelihood=self.cost_likelihood,
+            reward_likelihood=self.reward_likelihood,
             planner_kwargs=self.planner_kwargs,
         )
         return data
@@ -194,7 +215,9 @@ class ActSafePolicy(BasePolicy):
         :param obs: ``[B, obs_dim]`` observations
         :param state: per-env planning state
         :param mode: ``"expansion"`` or ``"exploitation"``
-        :param deterministic: reseed the planner RNG and take member means (no aleatoric sampling)
+        :param deterministic: the planner's mean rule: the planner RNG reseeded with ``planner_seed``, member means (no
+            aleatoric sampling) and the re-scored elite mean executed when feasible, with no confirmation (a reference
+            for the planner alone; neither training nor ``predict`` plans so)
         :param generator: RNG used when not deterministic
         :return: the planner's result; ``action`` is in [-1, 1]
         """
@@ -229,11 +252,15 @@ class ActSafePolicy(BasePolicy):
         episode_start: np.ndarray | None = None,
         deterministic: bool = False,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
-        """As SB3's ``predict``; ``episode_start`` resets the per-env step count and warm start."""
+        """As SB3's ``predict``; ``episode_start`` resets the per-env step count and warm start, and when it is true for
+        every env, reseeds the generator of ``deterministic=True`` (see the class)."""
         n_envs = 1 if np.ndim(observation) == len(self.observation_space.shape) else len(observation)
         self.predict_state = self._predict_state_for(n_envs)
         if episode_start is not None:
-            self.predict_state.reset(np.asarray(episode_start, dtype=bool).reshape(n_envs))
+            starts = np.asarray(episode_start, dtype=bool).reshape(n_envs)
+            self.predict_state.reset(starts)
+            if starts.all():
+                self._seed_predict_generator()
         actions, state = super().predict(observation, state, episode_start, deterministic)
         self.predict_state.t += 1
         return actions, state
@@ -250,12 +277,17 @@ class ActSafePolicy(BasePolicy):
     def _predict_state_for(self, n_envs: int) -> PlannerState:
         """The prediction state, fresh when there is none yet or the number of envs changed."""
         if self.predict_state is None or len(self.predict_state.t) != n_envs:
+            self._seed_predict_generator()
             return self.new_state(n_envs, track_spent=False)
         return self.predict_state
 
+    def _seed_predict_generator(self) -> None:
+        self.predict_generator = torch.Generator(device=self.device).manual_seed(self.planner_seed)
+
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> torch.Tensor:
         self.predict_state = self._predict_state_for(len(observation))
-        return self.plan(observation, self.predict_state, EXPLOITATION, deterministic).action
+        generator = self.predict_generator if deterministic else None
+        return self.plan(observation, self.predict_state, EXPLOITATION, deterministic=False, generator=generator).action
 
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> torch.Tensor:
         return self._predict(obs, deterministic)

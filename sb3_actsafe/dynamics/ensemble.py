@@ -23,6 +23,10 @@ ArrayLike = np.ndarray | Tensor
 
 _LOG_2PI = math.log(2.0 * math.pi)
 _EVAL_CHUNK = 4096
+#: the likelihoods of the reward output (``reward_likelihood``)
+REWARD_LIKELIHOODS = ("mse", "beta_nll", "gaussian")
+#: β of β-NLL (Seitzer et al., ICLR 2022, who recommend 0.5)
+BETA_NLL = 0.5
 
 
 class ModelStep(NamedTuple):
@@ -84,6 +88,12 @@ class ProbabilisticEnsemble(nn.Module):
         cost output is a logit of ``c / cost_scale`` trained with cross-entropy, as the binary cost heads of
         Safe-Dreamer / LAMBDA). A Gaussian head on an indicator cost predicts zero-mean noise on safe states, which the
         clip to ``[0, ·]`` and a sum over the horizon turn into a sizeable positive cost; a Bernoulli head saturates at 0.
+    :param reward_likelihood: how the reward output is fitted (see :data:`REWARD_LIKELIHOODS`): ``"mse"`` (a
+        unit-variance Gaussian on the standardised reward, i.e. squared error, as Dreamer's reward head), ``"beta_nll"``
+        (the Gaussian NLL weighted by the stop-gradient ``σ^(2β)``, β = 0.5; Seitzer et al., ICLR 2022) or
+        ``"gaussian"`` (the NLL with a learned variance, like the state dims). With a learned variance a rare reward
+        is explained as noise about a mean of 0, so the planner never sees it; the state dims keep their Gaussian NLL
+        in every case, since the pessimism and the intrinsic reward read their variances.
     """
 
     elite_idx: Tensor
@@ -100,11 +110,15 @@ class ProbabilisticEnsemble(nn.Module):
         learn_reward: bool = True,
         learn_cost: bool = True,
         cost_likelihood: str = "gaussian",
+        reward_likelihood: str = "mse",
     ) -> None:
         super().__init__()
         if cost_likelihood not in ("gaussian", "bernoulli"):
             raise ValueError(f"cost_likelihood must be 'gaussian' or 'bernoulli', got {cost_likelihood!r}")
+        if reward_likelihood not in REWARD_LIKELIHOODS:
+            raise ValueError(f"reward_likelihood must be one of {REWARD_LIKELIHOODS}, got {reward_likelihood!r}")
         self.cost_likelihood = cost_likelihood
+        self.reward_likelihood = reward_likelihood
         n_elites = n_members if n_elites is None else n_elites
         if not 1 <= n_elites <= n_members:
             raise ValueError(f"n_elites must be in [1, n_members={n_members}], got {n_elites}")
@@ -138,9 +152,20 @@ class ProbabilisticEnsemble(nn.Module):
             return self.out_dim - 1
         return None
 
+    @property
+    def _fixed_variance_reward_index(self) -> int | None:
+        """Output index of the reward when it is fitted with a unit variance (``reward_likelihood="mse"``)."""
+        return self.obs_dim if self.learn_reward and self.reward_likelihood == "mse" else None
+
     def _nll(self, mean: Tensor, logvar: Tensor, target: Tensor) -> Tensor:
-        """Per-element negative log-likelihood ``[k, N, out_dim]`` (x2, constants dropped); Bernoulli for the cost."""
+        """Per-element negative log-likelihood ``[k, N, out_dim]`` (x2, constants dropped); Bernoulli for the cost, and
+        the reward's as ``reward_likelihood`` says (its log-variance is 0 from :meth:`_forward` under ``"mse"``)."""
         nll = (mean - target) ** 2 * torch.exp(-logvar) + logvar
+        if self.learn_reward and self.reward_likelihood == "beta_nll":
+            r = self.obs_dim
+            # β-NLL (Seitzer et al. 2022, eq. 5): the NLL weighted by sg(σ^(2β)), so a large σ² no longer mutes the fit
+            weight = torch.exp(BETA_NLL * logvar[..., r : r + 1].detach())
+            nll = torch.cat((nll[..., :r], weight * nll[..., r : r + 1], nll[..., r + 1 :]), dim=-1)
         c = self._bernoulli_index
         if c is not None:
             logits = mean[..., c]
@@ -180,7 +205,12 @@ class ProbabilisticEnsemble(nn.Module):
         :return: standardised mean and bounded log-variance, each ``[k, N, out_dim]``
         """
         mean, raw_logvar = self._forward_raw(x, members)
-        return mean, self._bound_logvar(raw_logvar, members)
+        logvar = self._bound_logvar(raw_logvar, members)
+        r = self._fixed_variance_reward_index
+        if r is not None:
+            # a unit variance in standardised units: the NLL of the reward is its squared error
+            logvar = logvar.index_fill(-1, torch.tensor([r], device=logvar.device), 0.0)
+        return mean, logvar
 
     def _forward_raw(self, x: Tensor, members: Tensor | None) -> tuple[Tensor, Tensor]:
         n_layers = len(self.weights)
@@ -578,5 +608,6 @@ class ProbabilisticEnsemble(nn.Module):
     def extra_repr(self) -> str:
         return (
             f"obs_dim={self.obs_dim}, action_dim={self.action_dim}, n_members={self.n_members}, n_elites={self.n_elites}, "
-            f"hidden_sizes={self.hidden_sizes}, learn_reward={self.learn_reward}, learn_cost={self.learn_cost}"
+            f"hidden_sizes={self.hidden_sizes}, learn_reward={self.learn_reward}, learn_cost={self.learn_cost}, "
+            f"reward_likelihood={self.reward_likelihood!r}"
         )

@@ -1,0 +1,1 @@
+"""One-off measurement scripts that the suites' ``NOTE.md`` files cite."""
