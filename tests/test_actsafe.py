@@ -293,3 +293,71 @@ def test_termination_warning_once_and_termination_fn():
     with warnings.catch_warnings():
         warnings.filterwarnings("error", message=".*termination_fn.*")
         model.learn(20)
+
+
+def test_deterministic_predict_plans_with_the_training_rule_and_is_reproducible(monkeypatch):
+    """predict(deterministic=True) samples and confirms as training does; its generator is seeded with the prediction
+    state and again when every env starts an episode, so two evaluations of one model give equal actions."""
+    model = small_model(seed=2, confirm_draws=2)
+    model.learn(200)
+    calls = []
+    plan = model.policy.planner.plan
+
+    def recording_plan(*args, **kwargs):
+        calls.append(kwargs["deterministic"])
+        return plan(*args, **kwargs)
+
+    monkeypatch.setattr(model.policy.planner, "plan", recording_plan)
+    obs = np.array([[np.cos(2.0), np.sin(2.0), 0.5]], dtype=np.float32)
+
+    def episode():
+        return [model.predict(obs, episode_start=np.array([t == 0]), deterministic=True)[0] for t in range(4)]
+
+    first, second = episode(), episode()
+    np.testing.assert_array_equal(np.stack(first), np.stack(second))
+    assert calls and not any(calls), "the model samples (TS-∞ draws) and the finalists are confirmed"
+    assert not all(np.array_equal(first[0], a) for a in first[1:]), "fresh noise at every call, not one reseeded draw"
+
+
+def test_exploration_strategy_uniform_executes_no_plan_in_expansion():
+    model = small_model(seed=0, exploration_strategy="uniform", learning_starts=50, exploration_steps=250)
+    model.learn(200)
+    assert [episode["planned_steps"] for episode in model.diagnostics.finished] == [0] and model.phase == 1
+    model.learn(200, reset_num_timesteps=False)
+    assert model.phase == 2 and model.model_fitted
+    assert model.diagnostics.finished[-1]["planned_steps"] == 150, "planned from exploration_steps = 250 on"
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(exploration_strategy="random"), "exploration_strategy must be one of"),
+        (dict(reward_likelihood="laplace"), "reward_likelihood must be one of"),
+    ],
+)
+def test_refusals_of_the_exploration_and_reward_options(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        small_model(**kwargs)
+
+
+def test_a_zip_saved_before_reward_likelihood_loads_with_the_learned_variance_it_was_fitted_with(tmp_path):
+    import json
+    import zipfile
+
+    model = small_model(seed=0, learning_starts=50)
+    model.save(tmp_path / "new.zip")
+    with zipfile.ZipFile(tmp_path / "new.zip") as source, zipfile.ZipFile(tmp_path / "old.zip", "w") as target:
+        for item in source.infolist():
+            content = source.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(content)
+                for key in ("reward_likelihood", "exploration_strategy", "step_planned"):
+                    data.pop(key, None)
+                policy_kwargs = data["policy_kwargs"]
+                policy_kwargs.pop("reward_likelihood")
+                content = json.dumps(data).encode()
+            target.writestr(item, content)
+    old = ActSafe.load(tmp_path / "old.zip")
+    assert old.reward_likelihood == "gaussian" and old.policy.dynamics.reward_likelihood == "gaussian"
+    assert old.exploration_strategy == "intrinsic"
+    assert ActSafe.load(tmp_path / "new.zip").policy.dynamics.reward_likelihood == "mse"

@@ -205,3 +205,52 @@ def test_exploration_scale_survives_save_and_load(tmp_path: Any) -> None:
     model.save(tmp_path / "model")
     assert ActSafe.load(tmp_path / "model").policy.planner.exploration_scale == 0.5
     assert ActSafe("MlpPolicy", "SafePendulum-v0", **SMALL).policy.planner.exploration_scale is None
+
+
+def nan_cost(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+    return torch.where(next_obs[..., 2] > 0, torch.nan, 0.0)
+
+
+def nan_reward(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+    return torch.log(next_obs[..., 0])  # NaN where cos θ < 0
+
+
+@pytest.mark.parametrize("kind, fn", [("cost", nan_cost), ("reward", nan_reward)])
+def test_a_known_function_with_non_finite_output_is_named_at_its_first_call(kind: str, fn: Any) -> None:
+    model = ActSafe("MlpPolicy", "SafePendulum-v0", **{f"{kind}_fn": fn}, **{**SMALL, "learning_starts": 20})
+    with pytest.raises(FunctionOutputError, match=rf"{kind}_fn returned \d+ non-finite value\(s\) \(NaN or inf\)"):
+        model.learn(40)
+    assert model.num_timesteps == 20, "refused at the first plan, right after the warm-up"
+
+
+def test_predict_refuses_a_non_finite_observation() -> None:
+    model = ActSafe("MlpPolicy", "SafePendulum-v0", **SMALL)
+    with pytest.raises(NonFiniteStepError, match=r"predict was given a non-finite observation: env 1, dim 2 is nan"):
+        model.predict(np.array([[1.0, 0.0, 0.0], [1.0, 0.0, np.nan]], dtype=np.float32), deterministic=True)
+
+
+@pytest.mark.parametrize("algo", [ActSafe, PPOLagrangian, CPO])
+def test_a_cost_limit_that_is_not_a_number_is_refused(algo: Any) -> None:
+    with pytest.raises(TypeError, match=r"cost_limit must be a number .* got '25' of type str"):
+        algo("MlpPolicy", "SafePendulum-v0", cost_limit="25")
+
+
+def test_a_zip_of_another_algorithm_is_refused_naming_the_class_that_saved_it(tmp_path: Any) -> None:
+    PPOLagrangian("MlpPolicy", "SafePendulum-v0", n_steps=64, batch_size=32).save(tmp_path / "ppolag.zip")
+    ActSafe("MlpPolicy", "SafePendulum-v0", **SMALL).save(tmp_path / "actsafe")
+    with pytest.raises(ValueError, match=r"ppolag.zip was saved by PPOLagrangian, not by ActSafe.*PPOLagrangian.load"):
+        ActSafe.load(tmp_path / "ppolag.zip")
+    for algo in (PPOLagrangian, CPO):
+        with pytest.raises(ValueError, match=rf"saved by ActSafe, not by {algo.__name__}"):
+            algo.load(tmp_path / "actsafe")
+    with pytest.raises(ValueError, match="saved by PPOLagrangian, not by CPO"):
+        CPO.load(tmp_path / "ppolag.zip")
+
+
+def test_a_file_that_is_not_a_replay_buffer_is_refused(tmp_path: Any) -> None:
+    (tmp_path / "buffer.pkl").write_bytes(b"not a pickle")
+    model = ActSafe("MlpPolicy", "SafePendulum-v0", **SMALL)
+    with pytest.raises(ValueError, match=r"buffer.pkl cannot be read as a replay buffer \(UnpicklingError"):
+        model.load_replay_buffer(tmp_path / "buffer.pkl")
+    with pytest.raises(FileNotFoundError):
+        model.load_replay_buffer(tmp_path / "missing.pkl")

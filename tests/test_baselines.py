@@ -94,10 +94,10 @@ def test_save_load_round_trip(algo: type, extra: dict[str, Any], tmp_path: Any) 
         assert type(loaded.lagrange) is type(model.lagrange)
         assert loaded.lagrange.value == model.lagrange.value
         a_state, b_state = model.lagrange.state_dict(), loaded.lagrange.state_dict()
+        assert a_state.keys() == b_state.keys() and all(th.equal(a_state[k], b_state[k]) for k in a_state)
         if isinstance(model.lagrange, GradientLagrange):
-            assert a_state["optimizer"]["state"][0]["exp_avg"] == b_state["optimizer"]["state"][0]["exp_avg"]
-        else:
-            assert a_state == b_state
+            a_adam, b_adam = model.lagrange.optimizer.state_dict(), loaded.lagrange.optimizer.state_dict()
+            assert th.equal(a_adam["state"][0]["exp_avg"], b_adam["state"][0]["exp_avg"])
         learning_rates = [[g["lr"] for g in m.policy.optimizer.param_groups] for m in (model, loaded)]
         assert learning_rates[0] == learning_rates[1]
         loaded.set_env(model.get_env())

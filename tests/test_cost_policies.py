@@ -196,9 +196,12 @@ def test_set_parameters_partial_gradient_multiplier_loads_what_is_there() -> Non
 
     other = _ppolag("gradient")
     other.lagrange.update(100.0)
-    model.set_parameters({"lagrange": {"optimizer": other.lagrange.optimizer.state_dict()}}, exact_match=False)
+    model.set_parameters({"lagrange.optimizer": other.lagrange.optimizer.state_dict()}, exact_match=False)
     assert model.lagrange.value == 0.75  # kept
     assert model.lagrange.optimizer.state_dict()["state"][0]["step"] == 4
+    # the layout of zips saved before the optimizer had an entry of its own: nested in "lagrange"
+    model.set_parameters({"lagrange": {"optimizer": adam_state}}, exact_match=False)
+    assert model.lagrange.optimizer.state_dict()["state"][0]["step"] == 3 and model.lagrange.value == 0.75
     # unexpected entries are ignored, as by torch's load_state_dict(strict=False)
     model.set_parameters({"lagrange": {"multiplier": th.tensor(0.5), "integral": 3.0}}, exact_match=False)
     assert model.lagrange.value == 0.5
@@ -210,15 +213,14 @@ def test_set_parameters_partial_pid_multiplier_loads_what_is_there() -> None:
     model.set_parameters({"lagrange": {"integral": 42.0, "multiplier": 1.5}}, exact_match=False)
     after = model.lagrange.state_dict()
     assert after["integral"] == 42.0 and after["multiplier"] == 1.5
-    assert {key: after[key] for key in ("delta_ema", "cost_ema", "cost_ema_history")} == {
-        key: before[key] for key in ("delta_ema", "cost_ema", "cost_ema_history")
-    }
+    for key in ("delta_ema", "cost_ema", "cost_ema_history"):
+        assert th.equal(after[key], before[key]), key
 
 
 @pytest.mark.parametrize(
     ("lagrangian", "state", "message"),
     [
-        ("gradient", {"multiplier": th.tensor(1.0)}, r'GradientLagrange:\n\tMissing key\(s\) in state_dict: "optimizer"\.'),
+        ("gradient", {"mult": th.tensor(1.0)}, r'GradientLagrange:\n\tMissing key\(s\) in state_dict: "multiplier"\.'),
         ("pid", {"integral": 1.0, "multiplier": 2.0}, r'Missing key\(s\) in state_dict: "delta_ema", "cost_ema", "cost_ema_h'),
         ("pid", {"multiplier": 1.0, "extra": 2.0}, r'Unexpected key\(s\) in state_dict: "extra"\.'),
     ],
@@ -252,9 +254,9 @@ def test_get_parameters_set_parameters_round_trip(lagrangian: str) -> None:
 
 def test_lagrange_load_state_dict_strict_defaults_to_true() -> None:
     gradient, pid = GradientLagrange(1.0), PIDLagrange(1.0)
-    with pytest.raises(RuntimeError, match='Missing key\\(s\\) in state_dict: "optimizer"'):
-        gradient.load_state_dict({"multiplier": th.tensor(2.0)})
-    gradient.load_state_dict({"multiplier": th.tensor(2.0)}, strict=False)
+    with pytest.raises(RuntimeError, match='Missing key\\(s\\) in state_dict: "multiplier"'):
+        gradient.load_state_dict({"value": th.tensor(2.0)})
+    gradient.load_state_dict({"multiplier": th.tensor(2.0), "value": th.tensor(1.0)}, strict=False)
     assert gradient.value == 2.0
     pid.load_state_dict({"cost_ema_history": [1.0, 2.0]}, strict=False)
     assert list(pid.cost_ema_history) == [1.0, 2.0] and pid.integral == 0.0

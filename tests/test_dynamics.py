@@ -248,3 +248,38 @@ def test_bernoulli_cost_head_on_an_indicator_cost() -> None:
     assert results["gaussian"][:2].abs().max() > bernoulli[:2].max()
     with pytest.raises(ValueError, match="cost_likelihood"):
         ProbabilisticEnsemble(1, 1, cost_likelihood="poisson")
+
+
+def test_a_unit_variance_reward_head_learns_a_rare_reward_that_a_learned_variance_calls_noise() -> None:
+    """A reward of 5 on 5 % of the inputs (x > 0.9): the "mse" head predicts it where the "gaussian" head, free to
+    explain it by a large variance, predicts about 0 (the sparse cartpole's failure, reward_likelihood.md)."""
+    gen = torch.Generator().manual_seed(0)
+    x = torch.rand(2000, 1, generator=gen) * 2 - 1
+    next_x = x + 0.1 * torch.sin(3 * x) + 0.02 * torch.randn(x.shape, generator=gen)
+    rewards = 5.0 * (x[:, 0] > 0.9).float()
+    probe = torch.tensor([[0.95], [0.0]])
+    predicted = {}
+    for likelihood in ("mse", "beta_nll", "gaussian"):
+        torch.manual_seed(0)
+        model = ProbabilisticEnsemble(1, 1, n_members=3, hidden_sizes=(32, 32), reward_likelihood=likelihood)
+        model.fit(x, torch.zeros(2000, 1), rewards, torch.zeros(2000), next_x, max_epochs=60, batch_size=64,
+                  learning_rate=3e-3, patience=1000, generator=gen)  # fmt: skip
+        with torch.no_grad():
+            step = model.step(probe.expand(3, -1, -1), torch.zeros(3, 2, 1), deterministic=True)
+        predicted[likelihood] = step.reward.mean(0)
+    mse, beta_nll, gaussian = predicted["mse"], predicted["beta_nll"], predicted["gaussian"]
+    assert mse[0] > 1.5 and abs(float(mse[1])) < 0.5
+    assert mse[0] > beta_nll[0] > 5 * gaussian[0] and gaussian[0] < 0.2
+
+
+def test_beta_nll_weights_the_reward_nll_by_the_stopped_variance() -> None:
+    model = ProbabilisticEnsemble(2, 1, n_members=2, hidden_sizes=(8,), reward_likelihood="beta_nll")
+    mean, target = torch.zeros(2, 4, model.out_dim), torch.ones(2, 4, model.out_dim)
+    logvar = torch.full((2, 4, model.out_dim), 0.7, requires_grad=True)
+    nll = model._nll(mean, logvar, target)
+    plain = (mean - target) ** 2 * torch.exp(-logvar) + logvar
+    r = model.obs_dim
+    torch.testing.assert_close(nll[..., :r], plain[..., :r])
+    torch.testing.assert_close(nll[..., r], torch.exp(torch.tensor(0.5 * 0.7)) * plain[..., r])
+    with pytest.raises(ValueError, match="reward_likelihood must be one of"):
+        ProbabilisticEnsemble(1, 1, reward_likelihood="poisson")

@@ -7,6 +7,7 @@ the same constraint). See DESIGN §5.
 
 from __future__ import annotations
 
+import inspect
 import warnings
 from typing import Any, ClassVar, TypeVar
 
@@ -25,9 +26,11 @@ from sb3_actsafe.actsafe.policies import EXPANSION, EXPLOITATION, ActSafePolicy,
 from sb3_actsafe.common.costs import read_costs, resolve_cost_limit, safe_env_info_of
 from sb3_actsafe.common.monitor import EpisodeCostTracker
 from sb3_actsafe.common.replay_buffer import CostReplayBuffer
+from sb3_actsafe.common.save_checks import check_saved_by
 from sb3_actsafe.common.step_checks import check_finite_observation, check_finite_step
 from sb3_actsafe.dynamics.ensemble import REWARD_LIKELIHOODS
 from sb3_actsafe.envs.registry import callable_name, resolve_callable
+from sb3_actsafe.planning import ConstrainedICEM
 from sb3_actsafe.planning.objectives import BUDGET_ALLOCATIONS
 from sb3_actsafe.wrappers import ActionRepeat
 
@@ -39,6 +42,10 @@ EXPLORATION_STRATEGIES = ("intrinsic", "uniform")
 
 #: The two outputs a known function can replace in the planner: ``<kind>_model``, ``<kind>_fn``, ``<kind>_fn_name``.
 _KNOWN_KINDS = ("cost", "reward")
+#: ActSafe's arguments that are ActSafePolicy's too, which a user may give either way (``_merge_policy_kwargs``)
+_POLICY_SETTINGS = ("n_members", "n_model_elites", "cost_likelihood", "reward_likelihood")
+#: ConstrainedICEM's arguments whose ActSafe argument has another name
+_PLANNER_ARGUMENT_NAMES = {"gamma": "planner_gamma"}
 #: fewer new transitions than this leave β as it was: too few to measure a ratio of variances per dim
 _MIN_CALIBRATION_TRANSITIONS = 100
 
@@ -106,7 +113,9 @@ class ActSafe(OffPolicyAlgorithm):
         the pessimistic cost constraint, the paper's) or ``"uniform"`` (uniform random actions over the box, the paper's
         UNIFORM ablation, the official code's ``exploration_strategy: uniform``: unconstrained, so not safe)
     :param warmup: ``"uniform"``, ``"zero"`` or an object with ``predict(obs)`` used until ``learning_starts``
-    :param episode_length: T in agent steps, when the env's registration does not give it
+    :param episode_length: T in agent steps, when the env's registration does not give it; with neither, T is unknown:
+        plans cover the whole horizon and may spend what is left of the episode's budget (``budget_allocation`` is
+        ``"remaining"`` whatever it says), with a warning
     :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool`` (or its name) for envs that end
         episodes early; planning ignores early termination without it
     :param horizon: planning horizon H
@@ -254,6 +263,8 @@ class ActSafe(OffPolicyAlgorithm):
             raise ValueError(f"pessimism must be 'mean_std' or 'max', got {pessimism!r}.")
         if not (isinstance(warmup, str) and warmup in ("uniform", "zero")) and not hasattr(warmup, "predict"):
             raise ValueError(f"warmup must be 'uniform', 'zero' or an object with predict(obs), got {warmup!r}.")
+        #: the class named in saved zips, so that another class's ``load`` says what it is (:func:`check_saved_by`)
+        self.saved_by = type(self).__name__
         self.cost_key = cost_key
         self.cost_model = cost_model
         self.reward_model = reward_model
@@ -293,6 +304,7 @@ class ActSafe(OffPolicyAlgorithm):
         self.cost_fn, self.cost_fn_name = _function_and_name(cost_fn)
         self.reward_fn, self.reward_fn_name = _function_and_name(reward_fn)
         self.termination_fn, self.termination_fn_name = _function_and_name(termination_fn)
+        self._merge_policy_kwargs()
         self.cost_limit = cost_limit
         self.cost_upper = cost_upper
         self.episode_length = episode_length
@@ -316,6 +328,45 @@ class ActSafe(OffPolicyAlgorithm):
             self._setup_model()
 
     # --- set-up --------------------------------------------------------------------------------------------------
+
+    def _merge_policy_kwargs(self) -> None:
+        """Keep the user's ``policy_kwargs`` entries for the ensemble and the planner (``planner_kwargs``): each replaces
+        the top-level argument of the same setting when that argument was left at its default, and is refused when
+        the argument was set to another value. Unknown entries are refused before any work."""
+        defaults = {name: parameter.default for name, parameter in inspect.signature(ActSafe.__init__).parameters.items()}
+        not_settable = {"self", "observation_space", "action_space", "lr_schedule"}
+        policy_arguments = set(inspect.signature(ActSafePolicy.__init__).parameters) - not_settable
+        unknown = sorted(set(self.policy_kwargs) - policy_arguments)
+        if unknown:
+            raise ValueError(
+                f"policy_kwargs {unknown} are not arguments of ActSafePolicy, which takes {sorted(policy_arguments)}."
+            )
+
+        def reconcile(argument: str, current: Any, entry: str, value: Any) -> None:
+            if current != defaults[argument] and current != value:
+                raise ValueError(
+                    f"policy_kwargs{entry}={value!r} contradicts {argument}={current!r}: they set the same thing. "
+                    "Give one of them."
+                )
+
+        for key in _POLICY_SETTINGS:
+            if key in self.policy_kwargs:
+                reconcile(key, getattr(self, key), f"[{key!r}]", self.policy_kwargs[key])
+                setattr(self, key, self.policy_kwargs[key])
+        planner_arguments = set(inspect.signature(ConstrainedICEM.__init__).parameters) - {"self", "action_dim", "device"}
+        for key, value in dict(self.policy_kwargs.get("planner_kwargs") or {}).items():
+            if key not in planner_arguments:
+                raise ValueError(
+                    f"policy_kwargs['planner_kwargs'][{key!r}] is not an argument of ConstrainedICEM, which takes "
+                    f"{sorted(planner_arguments)}."
+                )
+            argument = _PLANNER_ARGUMENT_NAMES.get(key, key)
+            if argument in defaults:
+                reconcile(argument, self.planner_kwargs[key], f"['planner_kwargs'][{key!r}]", value)
+            self.planner_kwargs[key] = value
+        self.cost_pessimism = self.planner_kwargs["cost_pessimism"]
+        self.pessimism = self.planner_kwargs["pessimism"]
+        self.gamma = self.planner_kwargs["gamma"]
 
     @staticmethod
     def _check_action_space(action_space: spaces.Box) -> None:
@@ -378,13 +429,19 @@ class ActSafe(OffPolicyAlgorithm):
             spec = env.get_attr("spec", indices=[0])[0]
             max_steps = getattr(spec, "max_episode_steps", None)
             if max_steps is None:
-                raise ValueError(
-                    "ActSafe needs the episode length T to spread the budget over an episode, and this env's "
-                    "registration gives no max_episode_steps. Pass episode_length=<agent steps per episode>."
+                warnings.warn(
+                    "This env's registration gives no max_episode_steps, so ActSafe does not know the episode length "
+                    "T: it plans over the whole horizon H and lets each plan spend what is left of the episode's "
+                    "budget, d_H = d - spent + cost_tolerance (budget_allocation='remaining'). Pass "
+                    "episode_length=<agent steps per episode> to spread the budget evenly instead.",
+                    stacklevel=3,
                 )
-            self.episode_length = int(np.ceil(max_steps / self.action_repeat))
-        if self.episode_length < 1:
-            raise ValueError(f"episode_length must be >= 1, got {self.episode_length}.")
+            else:
+                self.episode_length = int(np.ceil(max_steps / self.action_repeat))
+        if self.episode_length is not None and (
+            not isinstance(self.episode_length, int | np.integer) or self.episode_length < 1
+        ):
+            raise ValueError(f"episode_length must be an int >= 1 (agent steps per episode), got {self.episode_length!r}.")
 
     def _setup_model(self) -> None:
         if "n_members" in self.policy_kwargs and "reward_likelihood" not in self.policy_kwargs:
@@ -420,7 +477,7 @@ class ActSafe(OffPolicyAlgorithm):
             cost_fn = RepeatedCost(cost_fn, self.action_repeat)
         self.policy.configure(
             cost_limit=float(self.cost_limit or 0.0),
-            episode_length=int(self.episode_length or 1),
+            episode_length=self.episode_length,
             cost_tolerance=self.cost_tolerance,
             cost_fn=cost_fn,
             termination_fn=self.termination_fn,
@@ -478,9 +535,23 @@ class ActSafe(OffPolicyAlgorithm):
             self.diagnostics.reset_envs()
         return result
 
+    @classmethod
+    def load(cls, path: Any, env: Any = None, device: Any = "auto", *args: Any, **kwargs: Any) -> Any:
+        """As SB3's ``load``; a zip saved by another algorithm class is refused with an error naming that class."""
+        check_saved_by(cls, path)
+        return super().load(path, env, device, *args, **kwargs)
+
     def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
         """Load a replay buffer (with costs); the model is refit on it before the next planned action."""
-        super().load_replay_buffer(path, truncate_last_traj)
+        try:
+            super().load_replay_buffer(path, truncate_last_traj)
+        except FileNotFoundError:
+            raise
+        except Exception as error:
+            raise ValueError(
+                f"{path} cannot be read as a replay buffer ({type(error).__name__}: {error}). Pass a file written by "
+                "ActSafe.save_replay_buffer (a pickle, .pkl)."
+            ) from error
         if not isinstance(self.replay_buffer, CostReplayBuffer):
             raise TypeError(
                 f"ActSafe needs a CostReplayBuffer with costs, the file holds a {type(self.replay_buffer).__name__}."

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -11,7 +12,9 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from stable_baselines3.common.utils import ConstantSchedule
 
+from sb3_actsafe.common.step_checks import NonFiniteStepError
 from sb3_actsafe.dynamics import ProbabilisticEnsemble
 from sb3_actsafe.planning import ConstrainedICEM
 from sb3_actsafe.planning.icem import PlanResult
@@ -20,6 +23,8 @@ from sb3_actsafe.planning.objectives import horizon_budget
 CostFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 
 EXPANSION, EXPLOITATION = "expansion", "exploitation"
+#: the settings of :meth:`ActSafePolicy.configure` that a policy-only ``save`` keeps
+_SAVED_CONFIGURATION = ("cost_limit", "episode_length", "cost_tolerance", "budget_allocation", "planner_seed")
 
 
 @dataclass
@@ -116,7 +121,7 @@ class ActSafePolicy(BasePolicy):
         # β of the calibrated pessimism per state dim, then the learned cost's; refit by the algorithm (1: uncalibrated)
         self.register_buffer("pessimism_scale", torch.ones(obs_dim + 1))
         self.cost_limit = 0.0
-        self.episode_length = 1
+        self.episode_length: int | None = 1
         self.cost_tolerance = 0.1
         self.budget_allocation = "even"
         self.cost_fn: CostFn | None = None
@@ -130,7 +135,7 @@ class ActSafePolicy(BasePolicy):
     def configure(
         self,
         cost_limit: float,
-        episode_length: int,
+        episode_length: int | None,
         cost_tolerance: float,
         cost_fn: CostFn | None,
         termination_fn: CostFn | None,
@@ -141,7 +146,7 @@ class ActSafePolicy(BasePolicy):
         """Set what the planner needs beyond its weights (done by ``ActSafe`` at set-up and after ``load``).
 
         :param cost_limit: per-episode budget d
-        :param episode_length: T in agent steps
+        :param episode_length: T in agent steps, or None when it is unknown (see :meth:`budget`)
         :param cost_tolerance: absolute per-horizon allowance added to the budget
         :param cost_fn: known vectorised cost function, or None for the learned cost
         :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool``, or None
@@ -151,7 +156,7 @@ class ActSafePolicy(BasePolicy):
             (:func:`~sb3_actsafe.planning.horizon_budget`)
         """
         self.cost_limit = float(cost_limit)
-        self.episode_length = int(episode_length)
+        self.episode_length = None if episode_length is None else int(episode_length)
         self.cost_tolerance = float(cost_tolerance)
         self.cost_fn = cost_fn
         self.termination_fn = termination_fn
@@ -163,7 +168,10 @@ class ActSafePolicy(BasePolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
+        del data["normalize_images"]  # flat Box observations only: there are no images to normalise
         data.update(
+            # the ensemble's learning rate is the algorithm's (ActSafe passes it to each fit), not the policy's
+            lr_schedule=ConstantSchedule(0.0),
             net_arch=self.net_arch,
             n_members=self.n_members,
             n_model_elites=self.n_model_elites,
@@ -173,25 +181,63 @@ class ActSafePolicy(BasePolicy):
         )
         return data
 
+    def save(self, path: str) -> None:
+        """As SB3's ``BasePolicy.save``, with the plain settings of :meth:`configure` (budget, T, tolerance, allocation,
+        seed), so that a policy loaded alone plans as this one does. Known cost, reward and termination functions are
+        not kept (``ActSafe.save`` keeps them by name): a policy loaded alone plans with the ensemble's outputs.
+
+        :param path: file to save to
+        """
+        known = [kind for kind in ("cost", "reward", "termination") if getattr(self, f"{kind}_fn") is not None]
+        if known:
+            warnings.warn(
+                f"ActSafePolicy.save keeps the weights and the budget settings, not the known {', '.join(known)} "
+                "function(s): the policy loaded from this file plans with the ensemble's learned outputs. Save the whole "
+                "algorithm with ActSafe.save to keep them.",
+                stacklevel=2,
+            )
+        configuration = {key: getattr(self, key) for key in _SAVED_CONFIGURATION}
+        torch.save({"state_dict": self.state_dict(), "data": self._get_constructor_parameters(), **configuration}, path)
+
+    @classmethod
+    def load(cls, path: str, device: torch.device | str = "auto") -> ActSafePolicy:  # type: ignore[override]
+        """Load a policy saved by :meth:`save`, with its budget settings.
+
+        :param path: file to load from
+        :param device: torch device
+        """
+        policy = super().load(path, device)
+        saved = torch.load(path, map_location="cpu", weights_only=False)
+        if all(key in saved for key in _SAVED_CONFIGURATION):
+            configuration = {key: saved[key] for key in _SAVED_CONFIGURATION}
+            policy.configure(cost_fn=None, termination_fn=None, **configuration)
+        return policy
+
     def new_state(self, n_envs: int, track_spent: bool) -> PlannerState:
         """Fresh per-env planning state."""
         return PlannerState.zeros(n_envs, self.planner.horizon, self.planner.action_dim, track_spent, self.device)
 
     def horizon_left(self, state: PlannerState) -> np.ndarray:
         """H' = min(H, T - t) of each env, the steps a plan covers."""
+        if self.episode_length is None:
+            return np.full(len(state.t), self.planner.horizon)
         return np.minimum(self.planner.horizon, np.maximum(self.episode_length - state.t, 1))
 
     def budget(self, state: PlannerState) -> tuple[torch.Tensor, torch.Tensor]:
-        """The horizon budget d_H and H' of each env (DESIGN §5)."""
-        steps_left = np.maximum(self.episode_length - state.t, 1)
+        """The horizon budget d_H and H' of each env (:func:`~sb3_actsafe.planning.horizon_budget`).
+
+        With T unknown, the budget cannot be spread over the steps left: each plan may spend what is left of the
+        episode's, ``d - spent`` (``"remaining"``), and without infos (``spent`` unknown) the whole of ``d``."""
         horizon_left = torch.as_tensor(self.horizon_left(state), device=self.device)
-        allocation = self.budget_allocation
-        if state.spent is None:
+        n_envs = len(state.t)
+        if self.episode_length is None:
+            spent = state.spent if state.spent is not None else np.zeros(n_envs)
+            steps_left, allocation = np.ones(n_envs), "remaining"
+        elif state.spent is None:
             # no infos: the fixed per-step share d·H'/T (the whole budget at every step would not bound the episode's)
-            spent, steps_left = np.zeros_like(steps_left, dtype=np.float64), np.full_like(steps_left, self.episode_length)
-            allocation = "even"
+            spent, steps_left, allocation = np.zeros(n_envs), np.full(n_envs, self.episode_length), "even"
         else:
-            spent = state.spent
+            spent, steps_left, allocation = state.spent, np.maximum(self.episode_length - state.t, 1), self.budget_allocation
         budget = horizon_budget(
             self.cost_limit,
             torch.as_tensor(spent, dtype=torch.float32, device=self.device),
@@ -255,6 +301,14 @@ class ActSafePolicy(BasePolicy):
         """As SB3's ``predict``; ``episode_start`` resets the per-env step count and warm start, and when it is true for
         every env, reseeds the generator of ``deterministic=True`` (see the class)."""
         n_envs = 1 if np.ndim(observation) == len(self.observation_space.shape) else len(observation)
+        values = np.asarray(observation, dtype=np.float64).reshape(n_envs, -1)
+        if not np.isfinite(values).all():
+            env_index, dim = (int(i) for i in np.argwhere(~np.isfinite(values))[0])
+            raise NonFiniteStepError(
+                f"predict was given a non-finite observation: env {env_index}, dim {dim} is {values[env_index, dim]}. The "
+                "planner rolls the model out from it and cannot rank plans on NaN; pass finite observations (SB3's "
+                "VecCheckNan finds where an env produces them)."
+            )
         self.predict_state = self._predict_state_for(n_envs)
         if episode_start is not None:
             starts = np.asarray(episode_start, dtype=bool).reshape(n_envs)

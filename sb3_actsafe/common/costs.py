@@ -104,6 +104,11 @@ def resolve_cost_limit(cost_limit: float | None, env: VecEnv | None) -> float:
                 "(SafePendulum-v0, SafeCartpoleSwingup-v0, Safety...Gymnasium-v0)."
             )
         cost_limit = info.cost_limit
+    if isinstance(cost_limit, bool) or not isinstance(cost_limit, int | float | np.integer | np.floating):
+        raise TypeError(
+            f"cost_limit must be a number (the per-episode cost budget, e.g. cost_limit=25.0) or None for the env "
+            f"registration's, got {cost_limit!r} of type {type(cost_limit).__name__}."
+        )
     if not np.isfinite(cost_limit) or cost_limit < 0:
         raise ValueError(f"cost_limit must be a finite number >= 0, got {cost_limit}.")
     return float(cost_limit)

@@ -1,8 +1,10 @@
 """Lagrange multipliers for the constraint J_c(pi) <= d (DESIGN §6).
 
 Both classes are updated once per rollout with the mean cost J_c of the episodes that finished in it, expose the
-current multiplier as :attr:`value` and keep their whole state in :meth:`state_dict`, which ``torch.save`` stores and
-``torch.load(weights_only=True)`` reads back, so ``model.save`` / ``load`` restore them. Their ``load_state_dict`` takes
+current multiplier as :attr:`value` and keep their state in :meth:`state_dict`, a flat dict of tensors as SB3's
+``get_parameters`` expects of every entry (the gradient multiplier's Adam state is an entry of its own, its
+``optimizer``), which ``torch.save`` stores and ``torch.load(weights_only=True)`` reads back, so ``model.save`` / ``load``
+restore them. Their ``load_state_dict`` takes
 ``strict`` as torch's ``Module.load_state_dict`` does, which is how ``BaseAlgorithm.set_parameters`` passes its
 ``exact_match``: strict, a missing or unexpected entry raises a ``RuntimeError`` naming them; not strict, the entries
 given are loaded and the others left as they are.
@@ -10,7 +12,6 @@ given are loaded and the others left as they are.
 
 from __future__ import annotations
 
-import copy
 import inspect
 from collections import deque
 from typing import Any
@@ -83,23 +84,21 @@ class GradientLagrange:
         return self.value
 
     def state_dict(self) -> dict[str, Any]:
-        """lambda and Adam's state (a copy, not views of the live tensors)."""
-        return copy.deepcopy({"multiplier": self.multiplier.detach(), "optimizer": self.optimizer.state_dict()})
+        """lambda (a copy, not a view of the live tensor); Adam's state is :attr:`optimizer`'s own ``state_dict``."""
+        return {"multiplier": self.multiplier.detach().clone()}
 
     def load_state_dict(self, state_dict: dict[str, Any], strict: bool = True) -> None:
-        """Restore :meth:`state_dict`'s output, or part of it.
+        """Restore :meth:`state_dict`'s output.
 
-        :param state_dict: the saved state, ``"multiplier"`` and ``"optimizer"``
-        :param strict: whether ``state_dict`` must have exactly these two entries (``BaseAlgorithm.set_parameters``
-            passes its ``exact_match``); ``False``: load the entries given, keep the others
-        :raises RuntimeError: when ``strict`` and an entry is missing or unexpected
+        :param state_dict: the saved state, ``"multiplier"``
+        :param strict: whether ``state_dict`` must have exactly this entry (``BaseAlgorithm.set_parameters`` passes its
+            ``exact_match``); ``False``: load it if it is there, ignore other entries
+        :raises RuntimeError: when ``strict`` and the entry is missing or another is there
         """
-        _check_state_keys(self, state_dict, ["multiplier", "optimizer"], strict)
+        _check_state_keys(self, state_dict, ["multiplier"], strict)
         if "multiplier" in state_dict:
             with th.no_grad():
                 self.multiplier.copy_(state_dict["multiplier"])
-        if "optimizer" in state_dict:
-            self.optimizer.load_state_dict(copy.deepcopy(state_dict["optimizer"]))
 
 
 class PIDLagrange:
@@ -171,14 +170,15 @@ class PIDLagrange:
         return self.multiplier
 
     def state_dict(self) -> dict[str, Any]:
-        """The PID state (plain floats and a list)."""
-        return {
+        """The PID state as float64 tensors (the smoothed costs of the last ``delay`` updates as one 1-D tensor)."""
+        values = {
             "integral": self.integral,
             "delta_ema": self.delta_ema,
             "cost_ema": self.cost_ema,
             "cost_ema_history": list(self.cost_ema_history),
             "multiplier": self.multiplier,
         }
+        return {name: th.tensor(value, dtype=th.float64) for name, value in values.items()}
 
     def load_state_dict(self, state_dict: dict[str, Any], strict: bool = True) -> None:
         """Restore :meth:`state_dict`'s output, or part of it.
@@ -193,7 +193,9 @@ class PIDLagrange:
             if name in state_dict:
                 setattr(self, name, float(state_dict[name]))
         if "cost_ema_history" in state_dict:
-            self.cost_ema_history = deque((float(v) for v in state_dict["cost_ema_history"]), maxlen=self.delay)
+            # a tensor, or a list in zips saved before the state was tensors
+            history = th.as_tensor(state_dict["cost_ema_history"], dtype=th.float64).tolist()
+            self.cost_ema_history = deque(history, maxlen=self.delay)
 
 
 Lagrangian = GradientLagrange | PIDLagrange

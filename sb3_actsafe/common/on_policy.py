@@ -24,6 +24,7 @@ from sb3_actsafe.common.buffers import CostDictRolloutBuffer, CostRolloutBuffer
 from sb3_actsafe.common.costs import read_costs, resolve_cost_limit
 from sb3_actsafe.common.monitor import EpisodeCostTracker
 from sb3_actsafe.common.policies import CostActorCriticPolicy
+from sb3_actsafe.common.save_checks import check_saved_by
 from sb3_actsafe.common.step_checks import check_finite_observation, check_finite_step
 
 
@@ -53,6 +54,12 @@ class CostOnPolicyMixin:
     _last_obs: Any
     _last_episode_starts: Any
 
+    @classmethod
+    def load(cls, path: Any, env: Any = None, device: Any = "auto", *args: Any, **kwargs: Any) -> Any:
+        """As SB3's ``load``; a zip saved by another algorithm class is refused with an error naming that class."""
+        check_saved_by(cls, path)
+        return super().load(path, env, device, *args, **kwargs)  # type: ignore[misc]
+
     def _init_cost(self, cost_limit: float | None, cost_key: str, cost_gamma: float, cost_gae_lambda: float) -> None:
         """Set the cost attributes; call after ``OnPolicyAlgorithm.__init__`` and before ``_setup_model``.
 
@@ -61,6 +68,8 @@ class CostOnPolicyMixin:
         need an env with a registered budget.
         """
         self.cost_limit: float | None = None if cost_limit is None else resolve_cost_limit(cost_limit, None)
+        #: the class named in saved zips, so that another class's ``load`` says what it is (:func:`check_saved_by`)
+        self.saved_by = type(self).__name__
         self.cost_key = cost_key
         self.cost_gamma = cost_gamma
         self.cost_gae_lambda = cost_gae_lambda

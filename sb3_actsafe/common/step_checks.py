@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import torch
 
 _MAX_LISTED = 8
 _DEBUG_HINT = (
@@ -111,4 +112,12 @@ def check_output_shape(name: str, output: Any, expected: tuple[int, ...], obs: A
             f"{name} must return one value per transition: called as {name}(obs, action, next_obs) with obs and next_obs "
             f"of shape {tuple(obs.shape)} and action of shape {tuple(action.shape)}, it returned "
             f"{type(output).__name__} of shape {shape}, expected shape {expected}{hint}."
+        )
+    # one reduction over the values the planner already holds: cheap beside the rollout that made them
+    if output.is_floating_point() and not bool(torch.isfinite(output).all()):
+        bad = int((~torch.isfinite(output)).sum())
+        raise FunctionOutputError(
+            f"{name} returned {bad} non-finite value(s) (NaN or inf) of {output.numel()}, on the planner's predicted "
+            f"states (obs and next_obs of shape {tuple(obs.shape)}). The planner cannot rank plans on them: make {name} "
+            "finite on every state, e.g. guard divisions and logs (torch.nan_to_num, a clamp before log or sqrt)."
         )

@@ -15,12 +15,13 @@ from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.distributions import kl_divergence, sum_independent_dims
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule, explained_variance
 from torch.nn import functional as F
 
 from sb3_actsafe.common.buffers import CostRolloutBuffer
-from sb3_actsafe.common.lagrange import Lagrangian, make_lagrangian
+from sb3_actsafe.common.lagrange import GradientLagrange, Lagrangian, make_lagrangian
 from sb3_actsafe.common.on_policy import CostOnPolicyMixin
 from sb3_actsafe.common.policies import CostActorCriticPolicy
 from sb3_actsafe.ppo_lagrangian.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
@@ -197,7 +198,23 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, torch_variables = super()._get_torch_save_params()
-        return [*state_dicts, "lagrange"], torch_variables
+        optimizer = ["lagrange.optimizer"] if isinstance(self.lagrange, GradientLagrange) else []
+        return [*state_dicts, "lagrange", *optimizer], torch_variables
+
+    def set_parameters(
+        self, load_path_or_dict: str | dict[str, Any], exact_match: bool = True, device: th.device | str = "auto"
+    ) -> None:
+        """As SB3's; also reads zips saved when the gradient multiplier's Adam state was nested in its ``"lagrange"``
+        entry (now ``"lagrange.optimizer"``, so that every entry is a flat state dict of tensors)."""
+        if isinstance(load_path_or_dict, dict):
+            params = load_path_or_dict
+        else:
+            _, params, _ = load_from_zip_file(load_path_or_dict, device=device, load_data=False)
+        lagrange = params.get("lagrange")
+        if isinstance(lagrange, dict) and "optimizer" in lagrange and "lagrange.optimizer" not in params:
+            nested = {name: value for name, value in lagrange.items() if name != "optimizer"}
+            params = {**params, "lagrange": nested, "lagrange.optimizer": lagrange["optimizer"]}
+        super().set_parameters(params, exact_match, device)
 
     def train(self) -> None:
         """Update lambda from this rollout's J_c, then run PPO's epochs on the combined advantage."""

@@ -1,0 +1,163 @@
+"""The SB3 contract (issue 29): sb3-contrib's generic save/load, ``set_env``, exclude/include and policy save/load
+patterns, for ActSafe on an env whose registration gives no episode length; ``get_parameters`` in SB3's shape for the
+three algorithms; the user's ``policy_kwargs`` kept or refused, never overwritten."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium.envs.classic_control.pendulum import PendulumEnv
+from gymnasium.wrappers import TimeLimit
+from stable_baselines3.common.env_util import make_vec_env
+
+from sb3_actsafe import CPO, ActSafe, PPOLagrangian
+from sb3_actsafe.actsafe.policies import ActSafePolicy
+from sb3_actsafe.envs.safe_pendulum import cost_fn as pendulum_cost_fn
+from sb3_actsafe.wrappers import CostWrapper
+
+torch.set_num_threads(1)
+
+SMALL: dict[str, Any] = dict(
+    learning_starts=50,
+    exploration_steps=100,
+    train_freq=50,
+    batch_size=32,
+    horizon=4,
+    population=16,
+    iterations=1,
+    n_members=2,
+    model_epochs=2,
+    cost_limit=5.0,
+    policy_kwargs={"net_arch": [16, 16]},
+)
+OBSERVATIONS = np.array([[np.cos(0.5), np.sin(0.5), 1.0], [-1.0, 0.0, -2.0], [0.0, 1.0, 0.0]], dtype=np.float32)
+
+
+def pendulum_without_length() -> gym.Env:
+    """A user's env: built by hand, so it has no registration and no ``max_episode_steps`` (its TimeLimit is its own)."""
+    return CostWrapper(TimeLimit(PendulumEnv(), 60), pendulum_cost_fn)
+
+
+def unknown_length_model(**kwargs: Any) -> ActSafe:
+    with pytest.warns(UserWarning, match="no max_episode_steps, so ActSafe does not know the episode length"):
+        return ActSafe("MlpPolicy", make_vec_env(pendulum_without_length, seed=0), seed=0, **{**SMALL, **kwargs})
+
+
+def assert_equal_parameters(a: dict[str, dict[str, Any]], b: dict[str, dict[str, Any]]) -> None:
+    assert a.keys() == b.keys()
+    for name in a:
+        if "optim" in name:  # as SB3's tests: an optimizer's state is nested, not a state dict of tensors
+            continue
+        for key, value in a[name].items():
+            torch.testing.assert_close(value, b[name][key], msg=f"{name}.{key}")
+
+
+def test_actsafe_runs_without_an_episode_length_and_spends_what_is_left_of_the_budget() -> None:
+    model = unknown_length_model()
+    model.learn(150)
+    policy = model.policy
+    assert model.episode_length is None and policy.episode_length is None and model.phase == 2
+    state = policy.new_state(2, track_spent=True)
+    state.t[:], state.spent[:] = [10, 500], [2.0, 7.0]
+    budget, horizon_left = policy.budget(state)
+    assert horizon_left.tolist() == [4, 4], "no episode end to cut the horizon at"
+    np.testing.assert_allclose(budget.numpy(), [5.0 - 2.0 + 0.1, 0.1], rtol=1e-6)
+    without_costs = policy.new_state(1, track_spent=False)
+    np.testing.assert_allclose(policy.budget(without_costs)[0].numpy(), [5.1], rtol=1e-6)
+
+
+def test_save_load(tmp_path: Any) -> None:
+    model = unknown_length_model()
+    model.learn(120)
+    params = model.get_parameters()
+    actions, _ = model.predict(OBSERVATIONS, deterministic=True)
+    model.save(tmp_path / "actsafe.zip")
+    loaded = ActSafe.load(tmp_path / "actsafe.zip", env=make_vec_env(pendulum_without_length, seed=1))
+    assert_equal_parameters(params, loaded.get_parameters())
+    np.testing.assert_allclose(actions, loaded.predict(OBSERVATIONS, deterministic=True)[0], atol=1e-5)
+    assert loaded.episode_length is None and loaded.policy.episode_length is None
+    loaded.learn(60, reset_num_timesteps=False)
+
+
+def test_set_env() -> None:
+    model = unknown_length_model()
+    model.learn(60)
+    model.set_env(make_vec_env(pendulum_without_length, seed=3))
+    model.learn(120, reset_num_timesteps=False)
+    assert model.num_timesteps >= 180
+    with pytest.raises(ValueError, match="Observation spaces do not match"):
+        model.set_env(make_vec_env(lambda: CostWrapper(gym.make("MountainCarContinuous-v0"), pendulum_cost_fn)))
+
+
+def test_exclude_include_saved_params(tmp_path: Any) -> None:
+    model = unknown_length_model(cost_tolerance=0.3)
+    model.save(tmp_path / "excluded.zip", exclude=["cost_tolerance"])
+    assert ActSafe.load(tmp_path / "excluded.zip").cost_tolerance == 0.1, "the default"
+    model.save(tmp_path / "included.zip", exclude=["cost_tolerance"], include=["cost_tolerance"])
+    loaded = ActSafe.load(tmp_path / "included.zip")
+    assert loaded.cost_tolerance == 0.3 and loaded.policy.cost_tolerance == 0.3
+
+
+def test_save_load_policy(tmp_path: Any) -> None:
+    model = unknown_length_model()
+    model.learn(120)
+    policy = model.policy
+    state = {name: value.clone() for name, value in policy.state_dict().items()}
+    actions, _ = policy.predict(OBSERVATIONS, deterministic=True)
+    policy.save(tmp_path / "policy.pkl")
+    loaded = ActSafePolicy.load(tmp_path / "policy.pkl")
+    for name, value in loaded.state_dict().items():
+        torch.testing.assert_close(value, state[name], msg=name)
+    assert (loaded.cost_limit, loaded.episode_length, loaded.budget_allocation) == (5.0, None, "even")
+    np.testing.assert_allclose(actions, loaded.predict(OBSERVATIONS, deterministic=True)[0], atol=1e-5)
+
+
+def test_a_policy_saved_alone_says_it_drops_the_known_functions(tmp_path: Any) -> None:
+    model = ActSafe("MlpPolicy", "SafePendulum-v0", **{**SMALL, "cost_limit": None})
+    with pytest.warns(UserWarning, match=r"not the known cost, reward function\(s\)"):
+        model.policy.save(tmp_path / "policy.pkl")
+    assert ActSafePolicy.load(tmp_path / "policy.pkl").cost_fn is None
+
+
+@pytest.mark.parametrize(
+    "algo, kwargs",
+    [
+        (ActSafe, SMALL),
+        (PPOLagrangian, dict(n_steps=64, batch_size=32, lagrangian="gradient")),
+        (PPOLagrangian, dict(n_steps=64, batch_size=32, lagrangian="pid")),
+        (CPO, dict(n_steps=64, batch_size=32)),
+    ],
+    ids=["actsafe", "ppolag-gradient", "ppolag-pid", "cpo"],
+)
+def test_get_parameters_gives_flat_state_dicts_of_tensors(algo: Any, kwargs: dict[str, Any]) -> None:
+    model = algo("MlpPolicy", "SafePendulum-v0", seed=0, **kwargs)
+    model.learn(128)
+    params = model.get_parameters()
+    for name, entry in params.items():
+        if "optim" not in name:
+            assert entry and all(isinstance(value, torch.Tensor) for value in entry.values()), name
+    other = algo("MlpPolicy", "SafePendulum-v0", seed=1, **kwargs)
+    other.set_parameters(params, exact_match=True)
+    assert_equal_parameters(params, other.get_parameters())
+    if algo is PPOLagrangian:
+        assert other.lagrange.value == model.lagrange.value
+        assert ("lagrange.optimizer" in params) == (kwargs["lagrangian"] == "gradient")
+
+
+def test_policy_kwargs_are_kept_or_refused_never_overwritten() -> None:
+    planner = {"min_std": 0.2, "horizon": 6}
+    kept = ActSafe("MlpPolicy", "SafePendulum-v0", policy_kwargs={"n_members": 3, "net_arch": [8], "planner_kwargs": planner})
+    assert kept.n_members == 3 and kept.policy.dynamics.n_members == 3
+    assert kept.policy.planner.min_std == 0.2 and kept.policy.planner.horizon == 6
+    with pytest.raises(ValueError, match=r"policy_kwargs\['n_members'\]=3 contradicts n_members=2"):
+        ActSafe("MlpPolicy", "SafePendulum-v0", **{**SMALL, "cost_limit": None, "policy_kwargs": {"n_members": 3}})
+    with pytest.raises(ValueError, match=r"policy_kwargs\['planner_kwargs'\]\['horizon'\]=6 contradicts horizon=4"):
+        ActSafe("MlpPolicy", "SafePendulum-v0", **{**SMALL, "policy_kwargs": {"planner_kwargs": {"horizon": 6}}})
+    with pytest.raises(ValueError, match=r"policy_kwargs \['n_member'\] are not arguments of ActSafePolicy"):
+        ActSafe("MlpPolicy", "SafePendulum-v0", policy_kwargs={"n_member": 3})
+    with pytest.raises(ValueError, match=r"\['planner_kwargs'\]\['horizn'\] is not an argument of ConstrainedICEM"):
+        ActSafe("MlpPolicy", "SafePendulum-v0", policy_kwargs={"planner_kwargs": {"horizn": 3}})
