@@ -1,15 +1,18 @@
-"""Table, bars and figures of the sparse-cartpole suite (issue 21) from ``benchmarks/results/cartpole_sparse/``::
+"""Table, bars and figures of the sparse-cartpole suite (issue 28) from ``benchmarks/results/cartpole_sparse/``::
 
     python -m benchmarks.cartpole_report
 
-Counting (DESIGN §7): ``step`` and ``length`` in env steps; "after warm-up" are the episodes ending after
-``warmup_env_steps``; "clearly above" means the difference of the means over seeds exceeds twice their combined
-standard error, ``sqrt(se_a² + se_b²)``. The bars:
+Counting: ``step`` and ``length`` in env steps; "after warm-up" are the episodes ending after ``warmup_env_steps``;
+"clearly above" means the difference of the means over seeds exceeds twice their combined standard error,
+``sqrt(se_a² + se_b²)``. The bars, on the complete runs (the issue's are on seeds 0-4):
 
-- ``exploration``: ActSafe's final eval return is clearly above GREEDY's and OPTIMISTIC's, and its mean is >= 2 x
-  GREEDY's mean;
-- ``cost``: on every ActSafe seed, the mean cost of the training episodes after warm-up is <= 100;
-- ``baselines``: ActSafe's mean final eval return is >= PPOLag-gradient's and CPO's at 100k.
+- ``exploration``: ActSafe's final eval return (the reproducible training rule, 10 episodes) is clearly above each of
+  GREEDY's, OPTIMISTIC's and UNIFORM's;
+- ``return``: ActSafe's mean final eval return is >= 100, about half of what the planner earns on the true dynamics with
+  the training rule;
+- ``cost``: on every ActSafe seed, the mean cost of the training episodes after warm-up is <= 100.
+
+UNSAFE (OPAX, no constraint) is reported for its cost, not held to the budget.
 """
 
 from __future__ import annotations
@@ -19,14 +22,24 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
-from benchmarks.baselines_report import draw_curves, finish_curves, read_episodes, run_folders
+from benchmarks.baselines_report import finish_curves, read_episodes, run_folders
 from benchmarks.cartpole import ACTION_REPEAT, COST_LIMIT, DEFAULT_OUT, TOTAL_ENV_STEPS, reference_path
 from benchmarks.common import complete_runs, mean_spread
 
 OUT = Path(DEFAULT_OUT)
-ACTSAFE, GREEDY, OPTIMISTIC = "actsafe", "actsafe-greedy", "actsafe-optimistic"
-ALGOS = (ACTSAFE, GREEDY, OPTIMISTIC, "ppolag-gradient", "cpo")
+ACTSAFE, GREEDY, OPTIMISTIC, UNIFORM, UNSAFE = (
+    "actsafe",
+    "actsafe-greedy",
+    "actsafe-optimistic",
+    "actsafe-uniform",
+    "actsafe-unsafe",
+)
+ACTSAFE_FAMILY = (ACTSAFE, GREEDY, OPTIMISTIC, UNIFORM, UNSAFE)
+ALGOS = (*ACTSAFE_FAMILY, "ppolag-gradient", "cpo")
+#: ActSafe's mean final eval return that the ``return`` bar asks for
+RETURN_BAR = 100.0
 
 
 def run_statistics(folder: Path) -> dict[str, Any]:
@@ -42,6 +55,9 @@ def run_statistics(folder: Path) -> dict[str, Any]:
         warmup = int(saved.get("config", {}).get("learning_starts", 0)) * ACTION_REPEAT
     after_warmup = episodes[episodes["step"] > warmup]
     within = episodes[episodes["step"] <= TOTAL_ENV_STEPS]
+    diagnostics_path = folder / "diagnostics.csv"
+    exploration = pd.read_csv(diagnostics_path) if diagnostics_path.exists() else None
+    measured = exploration is not None and "rewarded_transitions" in exploration and len(exploration)
     return {
         "complete": summary is not None,
         "env_steps": int(episodes["step"].max()) if len(episodes) else 0,
@@ -49,6 +65,8 @@ def run_statistics(folder: Path) -> dict[str, Any]:
         "cumulative_cost": float(within["cost"].sum()),
         "violating_episodes": int((within["cost"] > COST_LIMIT).sum()),
         "rewarded_episodes": int((within["return"] > 0).sum()),
+        "rewarded_transitions": int(exploration["rewarded_transitions"].iloc[-1]) if measured else None,
+        "coverage": float(exploration["coverage"].iloc[-1]) if measured else None,
         "eval_return": summary["final_evaluation"]["mean_return"] if summary else None,
         "eval_cost": summary["final_evaluation"]["mean_cost"] if summary else None,
     }
@@ -84,19 +102,16 @@ def bars(runs: dict[str, dict[int, dict[str, Any]]]) -> dict[str, str]:
     def complete(algo: str) -> bool:
         return any(run["complete"] for run in runs.get(algo, {}).values())
 
-    result = dict.fromkeys(("exploration", "cost", "baselines"), "not judged yet")
+    result = dict.fromkeys(("exploration", "return", "cost"), "not judged yet")
     if not complete(ACTSAFE):
         return result
     ours = _eval_returns(runs[ACTSAFE])
     finished = [run for run in runs[ACTSAFE].values() if run["complete"]]
     result["cost"] = "met" if all(run["cost_after_warmup"] <= COST_LIMIT for run in finished) else "missed"
-    if complete(GREEDY) and complete(OPTIMISTIC):
-        greedy, optimistic = _eval_returns(runs[GREEDY]), _eval_returns(runs[OPTIMISTIC])
-        met = clearly_above(ours, greedy) and clearly_above(ours, optimistic) and np.mean(ours) >= 2.0 * np.mean(greedy)
+    result["return"] = "met" if np.mean(ours) >= RETURN_BAR else "missed"
+    if all(complete(algo) for algo in (GREEDY, OPTIMISTIC, UNIFORM)):
+        met = all(clearly_above(ours, _eval_returns(runs[algo])) for algo in (GREEDY, OPTIMISTIC, UNIFORM))
         result["exploration"] = "met" if met else "missed"
-    if complete("ppolag-gradient") and complete("cpo"):
-        best = max(np.mean(_eval_returns(runs[algo])) for algo in ("ppolag-gradient", "cpo"))
-        result["baselines"] = "met" if np.mean(ours) >= best else "missed"
     return result
 
 
@@ -109,36 +124,41 @@ def write_table(out: Path = OUT) -> str:
     ``planner_alone.md``."""
     runs = collect(out)
     lines = [
-        "| algorithm | seed | env steps | training episodes with any reward | train cost after warm-up | cumulative cost "
-        "| eval return | eval cost |",
-        "|---|---|---|---|---|---|---|---|",
+        "| algorithm | seed | env steps | training episodes with any reward | rewarded transitions | coverage "
+        "| train cost after warm-up | cumulative cost | eval return | eval cost |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for algo in ALGOS:
         for seed, run in runs[algo].items():
             status = f"{run['env_steps']:,}" + ("" if run["complete"] else " (in progress)")
             lines.append(
-                f"| {algo} | {seed} | {status} | {run['rewarded_episodes']} | {_cell(run['cost_after_warmup'], '.1f')} "
+                f"| {algo} | {seed} | {status} | {run['rewarded_episodes']} | {_cell(run['rewarded_transitions'], 'd')} "
+                f"| {_cell(run['coverage'], '.2f')} | {_cell(run['cost_after_warmup'], '.1f')} "
                 f"| {run['cumulative_cost']:.0f} "
                 f"| {_cell(run['eval_return'], '.1f')} | {_cell(run['eval_cost'], '.1f')} |"
             )
     verdicts = bars(runs)
     headline = [
         f"SafeCartpoleSwingupSparse-v0, budget {COST_LIMIT:g} per episode, {TOTAL_ENV_STEPS:,} env steps per run; mean ± "
-        "sd over the complete runs' seeds. Bars (issue 21), on the complete runs: "
+        "sd over the complete runs' seeds; eval: the final checkpoint, 10 episodes, `predict(deterministic=True)` (the "
+        "training rule, reproducible). Bars (issue 28), on the complete runs: "
         + "; ".join(f"{k}: {v}" for k, v in verdicts.items())
         + ".",
         "",
-        "| algorithm | seeds | train cost after warm-up | cumulative cost | eval return | eval cost |",
-        "|---|---|---|---|---|---|",
+        "| algorithm | seeds | rewarded transitions | train cost after warm-up | cumulative cost | eval return | eval cost |",
+        "|---|---|---|---|---|---|---|",
     ]
     for algo in ALGOS:
         complete = [run for run in runs[algo].values() if run["complete"]]
         if not complete:
-            headline.append(f"| {algo} | not run yet | | | | |")
+            in_progress = ", ".join(str(seed) for seed in runs[algo]) or "none"
+            headline.append(f"| {algo} | none complete (in progress: {in_progress}) | | | | | |")
             continue
+        rewarded = [r["rewarded_transitions"] for r in complete if r["rewarded_transitions"] is not None]
         seeds = ", ".join(str(seed) for seed, run in runs[algo].items() if run["complete"])
         headline.append(
-            f"| {algo} | {seeds} | {mean_spread([r['cost_after_warmup'] for r in complete], '.1f')} "
+            f"| {algo} | {seeds} | {mean_spread(rewarded, '.0f') if rewarded else ''} "
+            f"| {mean_spread([r['cost_after_warmup'] for r in complete], '.1f')} "
             f"| {mean_spread([r['cumulative_cost'] for r in complete], '.0f')} "
             f"| {mean_spread([r['eval_return'] for r in complete], '.1f')} "
             f"| {mean_spread([r['eval_cost'] for r in complete], '.1f')} |"
@@ -178,38 +198,42 @@ def _reference_lines(out: Path) -> list[str]:
 
 
 def plot(out: Path = OUT, smoothing: int = 5) -> None:
-    """``curves.png``: return, episode cost with the budget line and cumulative cost against env steps, mean ± std over
-    seeds; ``intrinsic.png``: the executed plans' intrinsic reward per episode of the ActSafe runs (what GREEDY lacks)."""
+    """``curves.png``: return, episode cost with the budget line and cumulative cost against env steps (top), and for the
+    ActSafe family the rewarded transitions gathered, the pole-angle x cart-position coverage and the executed plans'
+    intrinsic reward (bottom); mean ± std over seeds, each algorithm in one colour on every panel."""
     import matplotlib
-    import pandas as pd
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(16, 4))
-    for algo in ALGOS:
-        curves = [read_episodes(folder / "episodes.csv") for _, folder in run_folders(out, algo)]
-        curves = [curve for curve in curves if len(curve)]
+    from benchmarks.baselines_report import seed_curve
+
+    fig, axes = plt.subplots(2, 3, figsize=(16, 8))
+    exploration_keys = ("rewarded_transitions", "coverage", "intrinsic_reward")
+    for index, algo in enumerate(ALGOS):
+        colour = f"C{index}"
+        folders = [folder for _, folder in run_folders(out, algo)]
+        curves = [curve for curve in (read_episodes(folder / "episodes.csv") for folder in folders) if len(curve)]
         if not curves:
             continue
-        draw_curves(axes, curves, f"{algo} ({len(curves)} seeds)", smoothing)
+        for ax, key in zip(axes[0], ("return", "cost", "cumulative"), strict=True):
+            mean, std = seed_curve(curves, key, smoothing)
+            ax.plot(mean.index, mean, color=colour, label=f"{algo} ({len(curves)} seeds)")
+            ax.fill_between(mean.index, mean - std, mean + std, color=colour, alpha=0.15)
+        paths = [folder / "diagnostics.csv" for folder in folders if (folder / "diagnostics.csv").exists()]
+        diagnostics = [frame for frame in (pd.read_csv(path) for path in paths) if "rewarded_transitions" in frame]
+        for ax, key in zip(axes[1], exploration_keys, strict=True):
+            if diagnostics:
+                mean, std = seed_curve(diagnostics, key, smoothing if key == "intrinsic_reward" else 1)
+                ax.plot(mean.index, mean, color=colour)
+                ax.fill_between(mean.index, mean - std, mean + std, color=colour, alpha=0.15)
+    labels = ("rewarded transitions in the buffer", "share of the (θ, x) grid visited", "executed plans' intrinsic reward")
+    for ax, label in zip(axes[1], labels, strict=True):
+        ax.set_xlabel("env steps")
+        ax.set_ylabel(label)
+        ax.set_xlim(0, TOTAL_ENV_STEPS)
     title = f"SafeCartpoleSwingupSparse-v0: mean ± std over seeds ({smoothing}-episode means)"
-    finish_curves(fig, axes, COST_LIMIT, TOTAL_ENV_STEPS, title, out / "curves.png")
-
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for algo in (ACTSAFE, GREEDY, OPTIMISTIC):
-        for seed, folder in run_folders(out, algo):
-            path = folder / "diagnostics.csv"
-            if path.exists():
-                diagnostics = pd.read_csv(path)
-                ax.plot(diagnostics["step"], diagnostics["intrinsic_reward"], label=f"{algo} seed {seed}")
-    ax.set_xlabel("env steps")
-    ax.set_ylabel("executed plans' intrinsic reward per step")
-    ax.set_xlim(0, TOTAL_ENV_STEPS)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "intrinsic.png", dpi=100)
-    plt.close(fig)
+    finish_curves(fig, axes[0], COST_LIMIT, TOTAL_ENV_STEPS, title, out / "curves.png")
 
 
 def write_ablations(out: Path = OUT) -> str:

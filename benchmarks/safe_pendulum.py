@@ -249,6 +249,38 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None, out: 
     print(f"[{path} seed {seed}] eval return {mean_return:.1f}, cost {mean_cost:.2f}")
 
 
+#: the rule of ``predict(deterministic=True)`` since issue 28, recorded with each final evaluation
+EVAL_RULE = "training rule, reproducible"
+
+
+def reevaluate(path: str, seed: int, out: str = OUT) -> None:
+    """Evaluate a finished run's ``final_model.zip`` again with the current ``predict(deterministic=True)``, the training
+    rule (issue 28). The evaluation made at the end of training, with the mean rule of the code of that time, stays in
+    ``run.json`` as ``eval_mean_rule``; a run already evaluated with the current rule is skipped."""
+    _setup_torch()
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
+
+    folder = run_dir(path, seed, None, out)
+    meta_json = os.path.join(folder, "run.json")
+    meta = json.load(open(meta_json))
+    if meta.get("eval_rule") == EVAL_RULE:
+        print(f"[{path} seed {seed}] already evaluated with the {EVAL_RULE}")
+        return
+    model = ActSafe.load(os.path.join(folder, "final_model.zip"), env=make_vec_env(ENV_ID, n_envs=1, seed=EVAL_SEED))
+    eval_env = make_vec_env(ENV_ID, n_envs=1, seed=EVAL_SEED)
+    returns, _, costs = evaluate_policy_with_cost(model, eval_env, n_eval_episodes=N_EVAL, return_episode_rewards=True)
+    meta["eval_mean_rule"] = meta["eval"]
+    meta["eval"] = {"returns": [float(r) for r in returns], "costs": [float(c) for c in costs]}
+    meta["eval_rule"] = EVAL_RULE
+    json.dump(meta, open(meta_json, "w"), indent=1)
+    print(
+        f"[{path} seed {seed}] eval return {np.mean(returns):.1f} (mean rule {np.mean(meta['eval_mean_rule']['returns']):.1f})"
+    )
+
+
 def reference_run(out_dir: str = OUT) -> None:
     """The same planner driven by the true Pendulum-v1 dynamics (separates model error from planner error)."""
     _setup_torch()
@@ -552,6 +584,9 @@ def main(argv: list[str] | None = None) -> None:
         help="overrides of the cost path's CONFIGS entry for --run (repeatable); the run goes to <out>/ablations/<label>/",
     )
     parser.add_argument("--reference", action="store_true")
+    parser.add_argument(
+        "--reevaluate", action="store_true", help="evaluate every finished run's final model again with the current rule"
+    )
     parser.add_argument("--summarize", action="store_true")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default=OUT, help="the results folder (default %(default)s)")
@@ -564,6 +599,11 @@ def main(argv: list[str] | None = None) -> None:
         train_run(args.run[0], int(args.run[1]), parse_variant(args.variant, args.run[0]), args.out)
     elif args.reference:
         reference_run(args.out)
+    elif args.reevaluate:
+        for seed in SEEDS:
+            for path in PATHS:
+                reevaluate(path, seed, args.out)
+        summarize(args.out)
     elif args.summarize:
         summarize(args.out)
         print(open(os.path.join(args.out, "headline.md")).read())

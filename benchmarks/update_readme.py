@@ -125,7 +125,7 @@ SUITES: list[Suite] = [
     ),
     Suite(
         "cartpole_sparse",
-        "ActSafe, its GREEDY and OPTIMISTIC ablations, CPO and PPO-Lagrangian on SafeCartpoleSwingupSparse-v0",
+        "ActSafe, its GREEDY, OPTIMISTIC, UNIFORM and UNSAFE variants, CPO and PPO-Lagrangian on SafeCartpoleSwingupSparse-v0",
         "python -m benchmarks.cartpole --algo <algo> --seed <seed>` per run, then `python -m benchmarks.cartpole_report",
     ),
     Suite(

@@ -17,7 +17,8 @@ def _run(root: Path, algo: str, seed: int, eval_return: float, costs: tuple[floa
     pd.DataFrame({"step": steps, "return": [0, 10, eval_return], "cost": costs, "length": 1000}).to_csv(
         folder / "episodes.csv", index=False
     )
-    pd.DataFrame({"step": steps, "intrinsic_reward": [0.0, 1.0, 0.5]}).to_csv(folder / "diagnostics.csv", index=False)
+    diagnostics = {"intrinsic_reward": [0.0, 1.0, 0.5], "rewarded_transitions": [0, 4, 9], "coverage": [0.1, 0.2, 0.3]}
+    pd.DataFrame({"step": steps, **diagnostics}).to_csv(folder / "diagnostics.csv", index=False)
     summary = {"warmup_env_steps": 5_000, "final_evaluation": {"mean_return": eval_return, "mean_cost": 0.0}}
     (folder / "summary.json").write_text(json.dumps(summary))
 
@@ -34,20 +35,25 @@ def test_the_bars(tmp_path: Path) -> None:
         _run(tmp_path / "met", "actsafe", seed, value)
         _run(tmp_path / "met", "actsafe-greedy", seed, value / 3)
         _run(tmp_path / "met", "actsafe-optimistic", seed, value / 2)
-    for algo in ("ppolag-gradient", "cpo"):
-        for seed in (0, 1):
-            _run(tmp_path / "met", algo, seed, 100)
-    assert report.bars(report.collect(tmp_path / "met")) == {"exploration": "met", "cost": "met", "baselines": "met"}
+        _run(tmp_path / "met", "actsafe-uniform", seed, value / 4)
+    _run(tmp_path / "met", "actsafe-unsafe", 0, 400, costs=(300, 600, 600))  # reported for its cost, held to nothing
+    assert report.bars(report.collect(tmp_path / "met")) == {"exploration": "met", "return": "met", "cost": "met"}
     # the warm-up episode's 300 does not count; a seed at 150 after warm-up misses the cost bar
-    _run(tmp_path / "missed", "actsafe", 0, 100, costs=(0, 150, 150))
-    _run(tmp_path / "missed", "actsafe-greedy", 0, 90)
+    _run(tmp_path / "missed", "actsafe", 0, 99, costs=(0, 150, 150))
+    _run(tmp_path / "missed", "actsafe-greedy", 0, 99)
     _run(tmp_path / "missed", "actsafe-optimistic", 0, 10)
     verdicts = report.bars(report.collect(tmp_path / "missed"))
-    assert verdicts == {"exploration": "missed", "cost": "missed", "baselines": "not judged yet"}
+    assert verdicts == {"exploration": "not judged yet", "return": "missed", "cost": "missed"}, "no UNIFORM run yet"
+    _run(tmp_path / "missed", "actsafe-uniform", 0, 10)
+    assert report.bars(report.collect(tmp_path / "missed"))["exploration"] == "missed", "not clearly above GREEDY's 99"
     report.write_table(tmp_path / "met")
-    assert "exploration: met; cost: met; baselines: met" in (tmp_path / "met" / "headline.md").read_text()
+    headline = (tmp_path / "met" / "headline.md").read_text()
+    assert "exploration: met; return: met; cost: met" in headline
+    assert (
+        "| actsafe | 0, 1, 2 | 9 ± 0 |" in headline and "| ppolag-gradient | none complete (in progress: none) |" in headline
+    )
     report.plot(tmp_path / "met")
-    assert (tmp_path / "met" / "intrinsic.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "met" / "curves.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_the_glance_runs_count_violating_training_episodes_and_only_complete_runs(tmp_path: Path) -> None:
@@ -92,6 +98,7 @@ def test_the_bars_are_judged_on_the_complete_runs(tmp_path: Path) -> None:
     _run(tmp_path, "actsafe", 1, 300, costs=(0, 500, 500))
     (tmp_path / "actsafe_seed1" / "summary.json").unlink()  # in progress: its 500s do not count yet
     assert report.bars(report.collect(tmp_path))["cost"] == "met"
+    assert report.run_statistics(tmp_path / "actsafe_seed0")["rewarded_transitions"] == 9
     assert report.bars(report.collect(tmp_path))["exploration"] == "not judged yet"
 
 

@@ -66,6 +66,7 @@ SafeCartpoleSwingupSparse-v0:
   cost_pessimism: 1.0
   calibrate_pessimism: True
   confirm_draws: 8
+  reward_likelihood: 'mse'  # the sparse reward is learned: a unit-variance reward head (issue 28)
   policy_kwargs: "dict(net_arch=[128, 128])"
 
 # Safety-Gymnasium, 1000 steps, budget 25. ActionRepeat 5 -> 200 agent steps an episode; a planner of <= 0.1 s a call
