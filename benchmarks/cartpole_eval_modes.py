@@ -1,11 +1,12 @@
 """How much of a trained ActSafe planner does the final evaluation see? (issue 21's diagnosis)
 
-The suite's final evaluation plans with ``deterministic=True``: member means, the planner's RNG reseeded at every call
-and, with no aleatoric draws, no confirmation of the finalists. Training plans with the stochastic rule (TS-∞ sampling
-and ``confirm_draws``). This re-evaluates each complete ActSafe-family run's final checkpoint in three modes, on the
-suite's evaluation seed and at the current code (each step's cost reported to the planner):
+Issue 21's final evaluations planned with the mean rule of ``predict(deterministic=True)`` of that time: member means,
+the planner's RNG reseeded at every call and no confirmation of the finalists; training plans with the stochastic rule
+(TS-∞ sampling and ``confirm_draws``). Since issue 28, ``deterministic=True`` plans with the training rule, from a
+generator seeded with the prediction state. This re-evaluates each complete ActSafe-family run's final checkpoint in
+three modes, on the suite's evaluation seed and at the current code (each step's cost reported to the planner):
 
-- ``deterministic``: as the suite's final evaluation;
+- ``deterministic``: ``predict(deterministic=True)`` of the current code;
 - ``stochastic``: ``deterministic=False``, the training planner's exploitation rule (torch's RNG seeded first);
 - ``stochastic, no confirmation``: the same with ``confirm_draws=0``, which isolates the confirmation step.
 

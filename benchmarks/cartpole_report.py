@@ -262,13 +262,14 @@ def write_ablations(out: Path = OUT) -> str:
         return ""
     text = "\n".join(
         [
-            "# Tried configurations: the sparse cartpole (issue 21)",
+            "# Tried configurations: the sparse cartpole (issues 21 and 28)",
             "",
             "Made by `python -m benchmarks.cartpole_report` from `ablations/<label>/<algo>_seed<k>/`; do not edit. Each "
             "label's overrides of `CONFIG` are in its runs' `config.json`, and why it was tried in `NOTE.md`. The "
-            "planner-alone variants (`ablations/true_dynamics_*.json`) are in the headline's second table. Eval: the "
-            "run's deterministic final evaluation (10 episodes); stochastic: `python -m benchmarks.cartpole_eval_modes "
-            "--out <label folder>` (return / cost).",
+            "planner-alone variants (`ablations/true_dynamics_*.json`) are in `planner_alone.md`. Eval: the run's final "
+            "evaluation (10 episodes) with the `predict(deterministic=True)` of its time (before issue 28, the mean rule: "
+            "member means, the noise reseeded at every call, no confirmation); stochastic: `python -m "
+            "benchmarks.cartpole_eval_modes --out <label folder>`, the training rule (return / cost).",
             "",
             "| configuration | algorithm | seed | env steps | training episodes with any reward | train cost after warm-up "
             "| eval return | eval cost | stochastic eval |",

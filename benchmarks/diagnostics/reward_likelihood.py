@@ -175,9 +175,13 @@ def table(results: list[dict[str, Any]]) -> str:
             return float(np.mean([r[key] for r in rows]))
 
         share_cell = f"{100 * share:.1f} %" if share else "dense"
+        rewarded = m("mean_prediction_when_rewarded")
+        rewarded_cell = (
+            "no positive reward" if np.isnan(rewarded) else f"{rewarded:.2f} ({m('mean_reward_when_rewarded'):.2f})"
+        )
         lines.append(
-            f"| {task} | {share_cell} | {likelihood} | {m('mean_prediction_when_rewarded'):.2f} "
-            f"({m('mean_reward_when_rewarded'):.2f}) | {m('mean_prediction_otherwise'):.3f} | {m('correlation'):.2f} "
+            f"| {task} | {share_cell} | {likelihood} | {rewarded_cell} | {m('mean_prediction_otherwise'):.3f} "
+            f"| {m('correlation'):.2f} "
             f"| {m('reward_rmse'):.3f} | {m('state_mse'):.4f} | {m('state_nll'):.2f} |"
         )
     return "\n".join(lines) + "\n"
