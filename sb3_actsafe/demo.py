@@ -15,14 +15,17 @@ from stable_baselines3.common.env_util import make_vec_env
 from sb3_actsafe.actsafe import ActSafe
 from sb3_actsafe.common.callbacks import EpisodeLogCallback
 
-# The demo's own config (DESIGN §5 "CPU budgets"): a smaller planner and ensemble than the defaults.
+# The demo's own config: a smaller planner and ensemble than the defaults, sized to finish in about 10 minutes on 2 cores.
+# H = 25 (1.25 s ahead): with H = 15 the planner, even on the true dynamics and with no constraint, swung up from a
+# start near the bottom (θ = 2.73, ω = -0.28, the demo's last episode) on 3 of 10 seeds, and H = 25 with N = 128 on 10
+# of 10, for a plan of about the same cost (benchmarks/results/demo/NOTE.md).
 DEMO_CONFIG: dict[str, Any] = dict(
     learning_starts=1000,
     exploration_steps=1600,
     train_freq=200,
     batch_size=256,
-    horizon=15,
-    population=192,
+    horizon=25,
+    population=128,
     iterations=3,
     n_members=5,
     model_epochs=30,
