@@ -333,6 +333,7 @@ def run_row(folder: str) -> dict[str, Any] | None:
         "steps": steps,
         "complete": "eval" in meta,
         "changes": config_changes(meta["config"], CONFIGS[path]),
+        "eval_rule": meta.get("eval_rule", "mean rule"),
     }
     if "eval" in meta:
         safety = meta["safety"]
@@ -401,6 +402,17 @@ def summarize(out: str = OUT) -> dict[str, Any]:
     return summary
 
 
+def _eval_rule_text(rows: list[dict[str, Any]]) -> str:
+    """How the final evaluations of ``rows`` planned: the training rule (re-evaluated for issue 28), or the mean rule."""
+    rules = {row["eval_rule"] for row in rows if row["complete"]}
+    if rules == {EVAL_RULE}:
+        return (
+            "`predict(deterministic=True)` with the training rule (re-evaluated with `--reevaluate`; the mean rule's "
+            "evaluations stay in each run.json as `eval_mean_rule`)"
+        )
+    return "`predict(deterministic=True)` with " + " and ".join(sorted(rules))
+
+
 def _path_configs() -> str:
     """How each cost path's configuration differs from the known path's, for the tables' headers."""
     differences = {path: ", ".join(config_changes(config, CONFIG)) for path, config in CONFIGS.items()}
@@ -448,7 +460,8 @@ def write_headline(summary: dict[str, Any], out: str = OUT) -> None:
     the true dynamics."""
     lines = [
         f"{ENV_ID}, {TOTAL_STEPS:,} steps per run ({CONFIG['learning_starts']:,} of warm-up), budget d = {COST_LIMIT:g}; "
-        f"{_path_configs()}; mean ± sd over seeds. Eval: {N_EVAL} episodes after training; train: all training episodes, "
+        f"{_path_configs()}; mean ± sd over seeds. Eval: {N_EVAL} episodes after training, "
+        f"{_eval_rule_text(summary['rows'])}; train: all training episodes, "
         "warm-up included "
         "unless said. "
         f"Target (issue 3): {TARGET}.",

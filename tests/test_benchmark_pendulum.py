@@ -116,3 +116,23 @@ def test_the_known_path_plans_against_the_tightened_limit() -> None:
     omega = torch.tensor([[0.0, 0.0, 5.6], [0.0, 0.0, 5.8], [0.0, 0.0, -5.8], [0.0, 0.0, 6.1]])
     assert planning_cost(omega, torch.zeros(4, 1), omega).tolist() == [0.0, 1.0, 1.0, 1.0]
     assert safe_pendulum.PLANNING_MARGIN > 0 and "cost_fn" not in safe_pendulum.CONFIGS["learned"]
+
+
+def test_reevaluate_keeps_the_mean_rule_evaluation_and_runs_once(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from sb3_actsafe.actsafe import ActSafe
+
+    monkeypatch.setattr(safe_pendulum, "N_EVAL", 1)
+    folder = tmp_path / "known_seed0"
+    _write_run(folder, "known", 0, -100.0)
+    small = dict(horizon=3, population=8, iterations=1, n_members=2, policy_kwargs={"net_arch": [8]})
+    ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, **small).save(folder / "final_model.zip")
+    safe_pendulum.reevaluate("known", 0, str(tmp_path))
+    meta = json.loads((folder / "run.json").read_text())
+    assert meta["eval_rule"] == safe_pendulum.EVAL_RULE and meta["eval_mean_rule"]["returns"] == [-100.0] * 10
+    assert len(meta["eval"]["returns"]) == 1 and meta["eval"]["returns"][0] != -100.0
+    safe_pendulum.reevaluate("known", 0, str(tmp_path))
+    assert "already evaluated with the training rule" in capsys.readouterr().out
+    row = safe_pendulum.run_row(str(folder))
+    assert row is not None and "training rule (re-evaluated" in safe_pendulum._eval_rule_text([row])
