@@ -197,8 +197,10 @@ def test_refusals():
     small_model(VecNormalize(make_vec_env("SafePendulum-v0", n_envs=1)), cost_model="learned", reward_model="learned")
     with pytest.raises(ValueError, match="cost_limit=None"):
         small_model(NoCostEnv(), episode_length=10)
-    with pytest.raises(ValueError, match="episode_length"):
-        small_model(NoCostEnv(), cost_limit=1.0)
+    with pytest.warns(UserWarning, match="does not know the episode length"):
+        assert small_model(NoCostEnv(), cost_limit=1.0).episode_length is None
+    with pytest.raises(ValueError, match=r"episode_length must be an int >= 1 \(agent steps per episode\), got 0"):
+        small_model(NoCostEnv(), cost_limit=1.0, episode_length=0)
     with pytest.raises(ValueError, match=r"cost_model=.known. needs a cost function"):
         small_model(NoCostEnv(), cost_limit=1.0, episode_length=10, cost_model="known")
     with pytest.raises(ValueError, match="cost_model"):

@@ -208,7 +208,7 @@ def test_exploration_scale_survives_save_and_load(tmp_path: Any) -> None:
 
 
 def nan_cost(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
-    return torch.where(next_obs[..., 2] > 0, torch.nan, 0.0)
+    return torch.where(next_obs[..., 2].abs() >= 0, torch.nan, 0.0)
 
 
 def nan_reward(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:

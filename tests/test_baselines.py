@@ -335,6 +335,8 @@ def test_lagrange_state_dict_round_trip() -> None:
         for cost in (40.0, 10.0, 30.0):
             a.update(cost)
         b.load_state_dict(a.state_dict())
+        if kind == "gradient":  # Adam's state is the optimizer's own entry (SB3's get_parameters: lagrange.optimizer)
+            b.optimizer.load_state_dict(copy.deepcopy(a.optimizer.state_dict()))
         assert b.value == a.value
         assert b.update(50.0) == a.update(50.0)
     with pytest.raises(ValueError, match="lagrangian must be one of"):

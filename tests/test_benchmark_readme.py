@@ -87,7 +87,7 @@ def test_render_fills_both_blocks_from_the_run_files(results: Path) -> None:
     block = readme.split("<!-- results:start -->")[1].split("<!-- results:end -->")[0]
     pendulum, baselines, safety_gym, cartpole, throughput = block.split("### ")[1:]
     assert throughput.startswith("ActSafe plan calls per second") and "Not run yet" in throughput
-    assert cartpole.startswith("ActSafe, its GREEDY and OPTIMISTIC ablations") and "Not run yet" in cartpole
+    assert cartpole.startswith("ActSafe, its GREEDY, OPTIMISTIC, UNIFORM and UNSAFE variants") and "Not run yet" in cartpole
     assert safety_gym.startswith("ActSafe, CPO and PPO-Lagrangian on SafetyPointGoal1Coordinates-v0")
     assert pendulum.startswith("ActSafe on SafePendulum-v0")
     assert "| known | 0, 1 | -105.0 ± 7.1 |" in pendulum and "| learned | not run yet |" in pendulum

@@ -214,6 +214,9 @@ class PPOLagrangian(CostOnPolicyMixin, PPO):
         if isinstance(lagrange, dict) and "optimizer" in lagrange and "lagrange.optimizer" not in params:
             nested = {name: value for name, value in lagrange.items() if name != "optimizer"}
             params = {**params, "lagrange": nested, "lagrange.optimizer": lagrange["optimizer"]}
+        if "lagrange.optimizer" in params:
+            # Adam's load_state_dict keeps the given state tensors: a copy, so that two models never share them
+            params = {**params, "lagrange.optimizer": copy.deepcopy(params["lagrange.optimizer"])}
         super().set_parameters(params, exact_match, device)
 
     def train(self) -> None:
