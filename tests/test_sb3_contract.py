@@ -152,6 +152,7 @@ def test_policy_kwargs_are_kept_or_refused_never_overwritten() -> None:
     planner = {"min_std": 0.2, "horizon": 6}
     kept = ActSafe("MlpPolicy", "SafePendulum-v0", policy_kwargs={"n_members": 3, "net_arch": [8], "planner_kwargs": planner})
     assert kept.n_members == 3 and kept.policy.dynamics.n_members == 3
+    assert kept.policy.dynamics.reward_likelihood == "mse", "the default, whatever else policy_kwargs holds"
     assert kept.policy.planner.min_std == 0.2 and kept.policy.planner.horizon == 6
     with pytest.raises(ValueError, match=r"policy_kwargs\['n_members'\]=3 contradicts n_members=2"):
         ActSafe("MlpPolicy", "SafePendulum-v0", **{**SMALL, "cost_limit": None, "policy_kwargs": {"n_members": 3}})

@@ -26,7 +26,7 @@ from sb3_actsafe.actsafe.policies import EXPANSION, EXPLOITATION, ActSafePolicy,
 from sb3_actsafe.common.costs import read_costs, resolve_cost_limit, safe_env_info_of
 from sb3_actsafe.common.monitor import EpisodeCostTracker
 from sb3_actsafe.common.replay_buffer import CostReplayBuffer
-from sb3_actsafe.common.save_checks import check_saved_by
+from sb3_actsafe.common.save_checks import check_saved_by, saved_data
 from sb3_actsafe.common.step_checks import check_finite_observation, check_finite_step
 from sb3_actsafe.dynamics.ensemble import REWARD_LIKELIHOODS
 from sb3_actsafe.envs.registry import callable_name, resolve_callable
@@ -444,9 +444,6 @@ class ActSafe(OffPolicyAlgorithm):
             raise ValueError(f"episode_length must be an int >= 1 (agent steps per episode), got {self.episode_length!r}.")
 
     def _setup_model(self) -> None:
-        if "n_members" in self.policy_kwargs and "reward_likelihood" not in self.policy_kwargs:
-            # a zip saved before reward_likelihood existed: its reward output was fitted with a learned variance
-            self.reward_likelihood = "gaussian"
         self.policy_kwargs = {
             **self.policy_kwargs,
             "n_members": self.n_members,
@@ -537,8 +534,13 @@ class ActSafe(OffPolicyAlgorithm):
 
     @classmethod
     def load(cls, path: Any, env: Any = None, device: Any = "auto", *args: Any, **kwargs: Any) -> Any:
-        """As SB3's ``load``; a zip saved by another algorithm class is refused with an error naming that class."""
+        """As SB3's ``load``; a zip saved by another algorithm class is refused with an error naming that class, and a
+        zip saved before ``reward_likelihood`` existed keeps the learned variance its reward output was fitted with."""
         check_saved_by(cls, path)
+        data = saved_data(path)
+        policy_kwargs = data.get("policy_kwargs") if data is not None else None
+        if isinstance(policy_kwargs, dict) and "reward_likelihood" not in policy_kwargs:
+            kwargs.setdefault("reward_likelihood", "gaussian")
         return super().load(path, env, device, *args, **kwargs)
 
     def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:

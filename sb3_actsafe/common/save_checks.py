@@ -14,14 +14,9 @@ _POLICY_MODULES = {"sb3_actsafe.actsafe.policies": "ActSafe"}
 SAVED_BY = "saved_by"
 
 
-def saved_algorithm(path: str | pathlib.Path | io.BufferedIOBase) -> str | None:
-    """The name of the algorithm class that saved the SB3 zip at ``path``, or None when it cannot be told (a path that
-    is not a readable zip is left for SB3's ``load`` to report).
-
-    Zips of this package name it in their data (:data:`SAVED_BY`). For older ones it is inferred: ActSafe from its
-    policy's module, PPOLagrangian from its ``lagrangian``, CPO from its conjugate-gradient settings; any other zip is
-    named by its policy's module.
-    """
+def saved_data(path: str | pathlib.Path | io.BufferedIOBase) -> dict[str, Any] | None:
+    """The ``data`` entry of the SB3 zip at ``path`` as JSON, or None when it cannot be read (a path that is not a
+    readable zip is left for SB3's ``load`` to report)."""
     try:
         if isinstance(path, str | pathlib.Path):
             path = pathlib.Path(path)
@@ -34,6 +29,19 @@ def saved_algorithm(path: str | pathlib.Path | io.BufferedIOBase) -> str | None:
     finally:
         if hasattr(path, "seek"):
             path.seek(0)
+    return data
+
+
+def saved_algorithm(path: str | pathlib.Path | io.BufferedIOBase) -> str | None:
+    """The name of the algorithm class that saved the SB3 zip at ``path``, or None when it cannot be told.
+
+    Zips of this package name it in their data (:data:`SAVED_BY`). For older ones it is inferred: ActSafe from its
+    policy's module, PPOLagrangian from its ``lagrangian``, CPO from its conjugate-gradient settings; any other zip is
+    named by its policy's module.
+    """
+    data = saved_data(path)
+    if data is None:
+        return None
     if isinstance(data.get(SAVED_BY), str):
         return data[SAVED_BY]
     module = data.get("policy_class", {}).get("__module__") if isinstance(data.get("policy_class"), dict) else None
