@@ -40,6 +40,8 @@ ACTSAFE_FAMILY = (ACTSAFE, GREEDY, OPTIMISTIC, UNIFORM, UNSAFE)
 ALGOS = (*ACTSAFE_FAMILY, "ppolag-gradient", "cpo")
 #: ActSafe's mean final eval return that the ``return`` bar asks for
 RETURN_BAR = 100.0
+#: the seeds the issue's bars are judged on
+SUITE_SEEDS = (0, 1, 2, 3, 4)
 
 
 def run_statistics(folder: Path) -> dict[str, Any]:
@@ -95,12 +97,14 @@ def clearly_above(a: list[float], b: list[float]) -> bool:
     return float(np.mean(a) - np.mean(b)) > 2.0 * float(np.hypot(se(a), se(b)))
 
 
-def bars(runs: dict[str, dict[int, dict[str, Any]]]) -> dict[str, str]:
-    """The issue's three bars over the complete runs (the headline names their seeds): ``"met"``, ``"missed"`` or
-    ``"not judged yet"`` (an algorithm the bar needs has no complete run)."""
+def bars(runs: dict[str, dict[int, dict[str, Any]]], seeds: tuple[int, ...] = SUITE_SEEDS) -> dict[str, str]:
+    """The issue's three bars over the complete runs: ``"met"``, ``"missed"`` or ``"not judged yet"`` (an algorithm the
+    bar needs has not completed every one of ``seeds``, the issue's; a bar on fewer seeds would test nothing: with one
+    seed "clearly above" is any difference)."""
 
     def complete(algo: str) -> bool:
-        return any(run["complete"] for run in runs.get(algo, {}).values())
+        done = {seed for seed, run in runs.get(algo, {}).items() if run["complete"]}
+        return set(seeds) <= done
 
     result = dict.fromkeys(("exploration", "return", "cost"), "not judged yet")
     if not complete(ACTSAFE):
@@ -141,9 +145,8 @@ def write_table(out: Path = OUT) -> str:
     headline = [
         f"SafeCartpoleSwingupSparse-v0, budget {COST_LIMIT:g} per episode, {TOTAL_ENV_STEPS:,} env steps per run; mean ± "
         "sd over the complete runs' seeds; eval: the final checkpoint, 10 episodes, `predict(deterministic=True)` (the "
-        "training rule, reproducible). Bars (issue 28), on the complete runs: "
-        + "; ".join(f"{k}: {v}" for k, v in verdicts.items())
-        + ".",
+        f"training rule, reproducible). Bars (issue 28), judged once seeds {', '.join(map(str, SUITE_SEEDS))} are "
+        "complete: " + "; ".join(f"{k}: {v}" for k, v in verdicts.items()) + ".",
         "",
         "| algorithm | seeds | rewarded transitions | train cost after warm-up | cumulative cost | eval return | eval cost |",
         "|---|---|---|---|---|---|---|",

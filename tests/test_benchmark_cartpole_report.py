@@ -37,18 +37,20 @@ def test_the_bars(tmp_path: Path) -> None:
         _run(tmp_path / "met", "actsafe-optimistic", seed, value / 2)
         _run(tmp_path / "met", "actsafe-uniform", seed, value / 4)
     _run(tmp_path / "met", "actsafe-unsafe", 0, 400, costs=(300, 600, 600))  # reported for its cost, held to nothing
-    assert report.bars(report.collect(tmp_path / "met")) == {"exploration": "met", "return": "met", "cost": "met"}
+    runs = report.collect(tmp_path / "met")
+    assert report.bars(runs, seeds=(0, 1, 2)) == {"exploration": "met", "return": "met", "cost": "met"}
+    assert set(report.bars(runs).values()) == {"not judged yet"}, "the issue's seeds 0-4 are not all complete"
     # the warm-up episode's 300 does not count; a seed at 150 after warm-up misses the cost bar
     _run(tmp_path / "missed", "actsafe", 0, 99, costs=(0, 150, 150))
     _run(tmp_path / "missed", "actsafe-greedy", 0, 99)
     _run(tmp_path / "missed", "actsafe-optimistic", 0, 10)
-    verdicts = report.bars(report.collect(tmp_path / "missed"))
+    verdicts = report.bars(report.collect(tmp_path / "missed"), seeds=(0,))
     assert verdicts == {"exploration": "not judged yet", "return": "missed", "cost": "missed"}, "no UNIFORM run yet"
     _run(tmp_path / "missed", "actsafe-uniform", 0, 10)
-    assert report.bars(report.collect(tmp_path / "missed"))["exploration"] == "missed", "not clearly above GREEDY's 99"
+    assert report.bars(report.collect(tmp_path / "missed"), seeds=(0,))["exploration"] == "missed", "not above 99"
     report.write_table(tmp_path / "met")
     headline = (tmp_path / "met" / "headline.md").read_text()
-    assert "exploration: met; return: met; cost: met" in headline
+    assert "exploration: not judged yet; return: not judged yet; cost: not judged yet" in headline
     assert (
         "| actsafe | 0, 1, 2 | 9 ± 0 |" in headline and "| ppolag-gradient | none complete (in progress: none) |" in headline
     )
@@ -97,9 +99,9 @@ def test_the_bars_are_judged_on_the_complete_runs(tmp_path: Path) -> None:
     _run(tmp_path, "actsafe", 0, 300)
     _run(tmp_path, "actsafe", 1, 300, costs=(0, 500, 500))
     (tmp_path / "actsafe_seed1" / "summary.json").unlink()  # in progress: its 500s do not count yet
-    assert report.bars(report.collect(tmp_path))["cost"] == "met"
+    assert report.bars(report.collect(tmp_path), seeds=(0,))["cost"] == "met"
     assert report.run_statistics(tmp_path / "actsafe_seed0")["rewarded_transitions"] == 9
-    assert report.bars(report.collect(tmp_path))["exploration"] == "not judged yet"
+    assert report.bars(report.collect(tmp_path), seeds=(0,))["exploration"] == "not judged yet"
 
 
 def test_the_tried_configurations_table_lists_the_ablation_runs(tmp_path: Path) -> None:
