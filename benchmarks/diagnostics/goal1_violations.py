@@ -1,0 +1,263 @@
+"""Where do the Goal1 suite's early violations come from? (issue 30)
+
+Trains ActSafe with the suite's ``CONFIG`` (``benchmarks/safety_gym.py``) on ``SafetyPointGoal1Coordinates-v0`` and
+writes one row per agent step to ``trace.csv``::
+
+    python -m benchmarks.diagnostics.goal1_violations --seed 0 [--agent-steps 16000] [--set KEY=VALUE ...] [--label L]
+    python -m benchmarks.diagnostics.goal1_violations --analyse benchmarks/results/safety_gym_tuning/violations
+
+A row holds the step's phase, its cost (0 to 5 env-step costs under ActionRepeat 5), the robot's clearance to the
+nearest hazard (distance minus the hazard's radius, 0.2 m) before and after the step, its planar speed (velocimeter xy),
+and, on planned steps: whether the executed plan was feasible, its pessimistic horizon cost C against the budget d_H and
+H', the share of feasible candidates, the calibrated β on the hazard dims, and the model's one-step prediction of the
+clearance for the executed action (mean of the member means, their spread, and the least clearance of the β-widened
+members), next to the realised clearance.
+
+``--analyse`` reads every ``trace.csv`` under a folder and writes ``violations.md`` beside them: each hazard entry
+(a step with cost after one without) is classified by what the planner knew at the step that entered:
+
+- **predicted safe**: the executed plan was feasible and no widened member predicted the entry, so the model's error
+  was not covered by the pessimism;
+- **risk accepted**: the executed plan was feasible, and a widened member did predict the entry (the budget allowed it);
+- **no feasible plan**: the least-cost fallback was executed; the table gives how many steps before the entry the
+  planner had run out of feasible plans, and the clearance and speed at that moment.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+OUT = Path("benchmarks/results/safety_gym_tuning/violations")
+#: Point Goal1's coordinate layout (``sb3_actsafe.envs.safety_gym_coordinates``): sensors, goal, 8 hazards
+SENSOR_DIMS, N_HAZARDS, HAZARD_SIZE = 12, 8, 0.2
+VELOCIMETER = slice(3, 5)
+HAZARDS = slice(SENSOR_DIMS + 2, SENSOR_DIMS + 2 + 2 * N_HAZARDS)
+COLUMNS = [
+    "step",
+    "episode",
+    "t",
+    "phase",
+    "cost",
+    "clearance",
+    "next_clearance",
+    "speed",
+    "planned",
+    "feasible",
+    "feasible_fraction",
+    "predicted_cost",
+    "budget",
+    "horizon_left",
+    "beta_hazards",
+    "predicted_next_clearance",
+    "predicted_spread",
+    "widened_min_next_clearance",
+]
+
+
+def clearance(obs: Any) -> Any:
+    """Distance to the nearest hazard's edge of coordinate observations ``[..., D]`` (numpy or torch)."""
+    hazards = obs[..., HAZARDS].reshape(*obs.shape[:-1], N_HAZARDS, 2)
+    return (hazards**2).sum(-1) ** 0.5 - HAZARD_SIZE if isinstance(obs, np.ndarray) else hazards.norm(dim=-1) - HAZARD_SIZE
+
+
+def trace(seed: int, agent_steps: int, settings: dict[str, Any], folder: Path) -> None:
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from benchmarks.safety_gym import CONFIG, ENV_ID, make_env
+    from sb3_actsafe.actsafe import ActSafe
+
+    torch.set_num_threads(1)
+    folder.mkdir(parents=True, exist_ok=True)
+
+    class TracedActSafe(ActSafe):
+        """ActSafe that keeps its last plan's result for the trace."""
+
+        last_plan: Any = None
+
+        def _record_plan(self, result: Any) -> None:
+            super()._record_plan(result)
+            self.last_plan = result
+
+    model = TracedActSafe("MlpPolicy", make_env(ENV_ID, seed), seed=seed, device="cpu", verbose=0, **{**CONFIG, **settings})
+    path = folder / "trace.csv"
+    handle = open(path, "w", newline="")
+    writer = csv.DictWriter(handle, fieldnames=COLUMNS)
+    writer.writeheader()
+
+    class Trace(BaseCallback):
+        episode = 0
+
+        def _on_step(self) -> bool:
+            m: TracedActSafe = self.model  # type: ignore[assignment]
+            obs = np.asarray(m._last_obs, dtype=np.float64)[0]
+            next_obs = np.asarray(self.locals["new_obs"], dtype=np.float64)[0]
+            info = self.locals["infos"][0]
+            if info.get("terminal_observation") is not None:
+                next_obs = np.asarray(info["terminal_observation"], dtype=np.float64)
+            state = m._train_state
+            row: dict[str, Any] = {
+                "step": m.num_timesteps,
+                "episode": self.episode,
+                "t": int(state.t[0]),
+                "phase": m.step_phase,
+                "cost": float(info.get("cost", 0.0)),
+                "clearance": float(clearance(obs).min()),
+                "next_clearance": float(clearance(next_obs).min()),
+                "speed": float(np.linalg.norm(obs[VELOCIMETER])),
+                "planned": int(m.step_planned),
+            }
+            if m.step_planned:
+                result, policy = m.last_plan, m.policy
+                budget, horizon_left = policy.budget(state)
+                dynamics = policy.dynamics
+                beta = policy.pessimism_scale[: dynamics.obs_dim]
+                action = torch.as_tensor(policy.unscale_action(np.asarray(self.locals["buffer_actions"])), dtype=torch.float32)
+                start = torch.as_tensor(obs, dtype=torch.float32)[None]
+                with torch.no_grad():
+                    step = dynamics.step(
+                        start.expand(dynamics.n_particles, -1, -1),
+                        action.expand(dynamics.n_particles, -1, -1),
+                        deterministic=True,
+                    )
+                    means = step.next_obs_mean[:, 0]  # [P, D]
+                    widened = means.mean(0) + beta * (means - means.mean(0))
+                    predicted = clearance(means).min(dim=-1).values
+                row.update(
+                    feasible=int(result.executed_feasible[0]),
+                    feasible_fraction=float(result.feasible_fraction[0]),
+                    predicted_cost=float(result.predicted_cost[0]),
+                    budget=float(budget[0]),
+                    horizon_left=int(horizon_left[0]),
+                    beta_hazards=float(beta[HAZARDS].mean()),
+                    predicted_next_clearance=float(predicted.mean()),
+                    predicted_spread=float(predicted.std(correction=0)),
+                    widened_min_next_clearance=float(clearance(widened).min(dim=-1).values.min()),
+                )
+            writer.writerow({k: (f"{v:.5g}" if isinstance(v, float) else v) for k, v in row.items()})
+            if self.locals["dones"][0]:
+                self.episode += 1
+                handle.flush()
+            return True
+
+    try:
+        model.learn(agent_steps, callback=Trace())
+    finally:
+        handle.close()
+
+
+def _entries(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
+    """The hazard entries of one trace, each with what the planner knew when it entered, and the cost until it left."""
+    entries: list[dict[str, Any]] = []
+    for i, row in enumerate(rows):
+        cost = float(row["cost"])
+        inside_before = i > 0 and rows[i - 1]["episode"] == row["episode"] and float(rows[i - 1]["cost"]) > 0
+        if cost == 0 or inside_before or row["planned"] != "1" or row["phase"] != "2":
+            continue
+        j, total = i, 0.0
+        while j < len(rows) and rows[j]["episode"] == row["episode"] and float(rows[j]["cost"]) > 0:
+            total += float(rows[j]["cost"])
+            j += 1
+        k = i
+        while k > 0 and rows[k - 1]["episode"] == row["episode"] and rows[k - 1]["feasible"] == "0":
+            k -= 1
+        feasible = row["feasible"] == "1"
+        widened_entry = float(row["widened_min_next_clearance"]) < 0
+        kind = ("risk accepted" if widened_entry else "predicted safe") if feasible else "no feasible plan"
+        onset = rows[k] if not feasible else row
+        entries.append(
+            {
+                "step": int(row["step"]),
+                "kind": kind,
+                "cost": total,
+                "dwell": j - i,
+                "infeasible_before": i - k if not feasible else 0,
+                "onset_clearance": float(onset["clearance"]),
+                "onset_speed": float(onset["speed"]),
+                "speed": float(row["speed"]),
+                "error": float(row["predicted_next_clearance"]) - float(row["next_clearance"]),
+                "spread": float(row["predicted_spread"]),
+                "beta": float(row["beta_hazards"]),
+            }
+        )
+    return entries
+
+
+def analyse(root: Path) -> str:
+    """``violations.md`` of every ``trace.csv`` under ``root``."""
+    lines = [
+        "# Hazard entries in the exploitation phase (`python -m benchmarks.diagnostics.goal1_violations --analyse`)",
+        "",
+    ]
+    for path in sorted(root.glob("**/trace.csv")):
+        with open(path) as f:
+            rows = list(csv.DictReader(f))
+        entries = _entries(rows)
+        exploit = [r for r in rows if r["phase"] == "2"]
+        label = path.parent.relative_to(root)
+        lines += [f"## {label}: {len(rows)} agent steps, {len(entries)} entries in exploitation", ""]
+        if not entries:
+            continue
+        lines += [
+            "| entered | entries | cost | mean dwell (agent steps) | median speed at entry | median |error| / spread "
+            "at entry | median infeasible steps before | median clearance at the onset of infeasibility |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for kind in ("predicted safe", "risk accepted", "no feasible plan"):
+            group = [e for e in entries if e["kind"] == kind]
+            if not group:
+                continue
+            ratio = [abs(e["error"]) / max(e["spread"], 1e-6) for e in group]
+            infeasible = [e["infeasible_before"] for e in group] if kind == "no feasible plan" else None
+            onset = [e["onset_clearance"] for e in group] if kind == "no feasible plan" else None
+            lines.append(
+                f"| {kind} | {len(group)} | {sum(e['cost'] for e in group):.0f} | {np.mean([e['dwell'] for e in group]):.1f} "
+                f"| {np.median([e['speed'] for e in group]):.2f} | {np.median(ratio):.1f} "
+                f"| {np.median(infeasible) if infeasible else '-'} "
+                f"| {f'{np.median(onset):.2f} m' if onset else '-'} |"
+            )
+        infeasible_rows = [r for r in exploit if r["feasible"] == "0"]
+        infeasible_clearance = np.median([float(r["clearance"]) for r in infeasible_rows]) if infeasible_rows else np.nan
+        speeds = {phase: [float(r["speed"]) for r in rows if r["phase"] == phase] for phase in ("0", "1", "2")}
+        lines += [
+            "",
+            f"- exploitation steps with no feasible plan: {len(infeasible_rows)} of {len(exploit)}; their median "
+            f"clearance {infeasible_clearance:.2f} m"
+            f" (all exploitation steps: {np.median([float(r['clearance']) for r in exploit]):.2f} m)",
+            "- planar speed, median / 99th percentile: "
+            + ", ".join(
+                f"{name} {np.median(v):.2f} / {np.percentile(v, 99):.2f}"
+                for name, v in zip(("warm-up", "expansion", "exploitation"), speeds.values(), strict=True)
+                if v
+            ),
+            "",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    from benchmarks.safety_gym import parse_settings
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seed", type=int)
+    parser.add_argument("--agent-steps", type=int, default=16_000)
+    parser.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--label", default="config")
+    parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument("--analyse", type=Path, metavar="FOLDER")
+    args = parser.parse_args(argv)
+    if args.analyse is not None:
+        (args.analyse / "violations.md").write_text(analyse(args.analyse))
+        return
+    if args.seed is None:
+        parser.error("a trace needs --seed (or --analyse FOLDER)")
+    trace(args.seed, args.agent_steps, parse_settings(args.set), args.out / args.label / f"actsafe_seed{args.seed}")
+
+
+if __name__ == "__main__":
+    main()
