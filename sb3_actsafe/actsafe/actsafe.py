@@ -42,6 +42,8 @@ EXPLORATION_STRATEGIES = ("intrinsic", "uniform")
 
 #: The two outputs a known function can replace in the planner: ``<kind>_model``, ``<kind>_fn``, ``<kind>_fn_name``.
 _KNOWN_KINDS = ("cost", "reward")
+#: ``cost_model``: where the planner's cost comes from ("hybrid": a known part from ``cost_fn``, the rest learned)
+COST_MODELS = ("auto", "learned", "known", "hybrid")
 #: ActSafe's arguments that are ActSafePolicy's too, which a user may give either way (``_merge_policy_kwargs``)
 _POLICY_SETTINGS = ("n_members", "n_model_elites", "cost_likelihood", "reward_likelihood")
 #: ConstrainedICEM's arguments whose ActSafe argument has another name
@@ -91,7 +93,10 @@ class ActSafe(OffPolicyAlgorithm):
     :param train_freq: refit the model every ``train_freq`` steps (in both phases)
     :param cost_limit: per-episode budget d; None takes the env registration's
     :param cost_key: info key of the cost
-    :param cost_model: ``"auto"`` (known ``cost_fn`` if there is one), ``"learned"`` or ``"known"``
+    :param cost_model: ``"auto"`` (the env's registered ``cost_fn`` if there is one, as ``"hybrid"`` where it registers
+        only part of its cost, or the one passed), ``"learned"``, ``"known"`` (``cost_fn`` is the whole cost) or
+        ``"hybrid"`` (``cost_fn`` is the exactly known part of the cost; the ensemble's cost output learns the rest,
+        ``max(0, c - cost_fn(s, a, s'))``, and the planner charges both, pessimistically)
     :param cost_fn: vectorised ``cost_fn(obs, action, next_obs)`` or its ``"module:function"`` name; None takes the env's
     :param reward_model: ``"auto"`` (a known ``reward_fn`` if there is one), ``"learned"`` or ``"known"``
     :param reward_fn: vectorised ``reward_fn(obs, action, next_obs)`` or its ``"module:function"`` name; None takes the
@@ -250,9 +255,10 @@ class ActSafe(OffPolicyAlgorithm):
             support_multi_env=True,
             supported_action_spaces=(spaces.Box,),
         )
-        for name, value in (("cost_model", cost_model), ("reward_model", reward_model)):
-            if value not in ("auto", "learned", "known"):
-                raise ValueError(f"{name} must be 'auto', 'learned' or 'known', got {value!r}.")
+        if cost_model not in COST_MODELS:
+            raise ValueError(f"cost_model must be one of {COST_MODELS}, got {cost_model!r}.")
+        if reward_model not in ("auto", "learned", "known"):
+            raise ValueError(f"reward_model must be 'auto', 'learned' or 'known', got {reward_model!r}.")
         if budget_allocation not in BUDGET_ALLOCATIONS:
             raise ValueError(f"budget_allocation must be one of {BUDGET_ALLOCATIONS}, got {budget_allocation!r}.")
         if exploration_strategy not in EXPLORATION_STRATEGIES:
@@ -420,9 +426,11 @@ class ActSafe(OffPolicyAlgorithm):
             model, fn, name = getattr(self, f"{kind}_model"), getattr(self, f"{kind}_fn"), getattr(self, f"{kind}_fn_name")
             if model != "learned" and fn is None and name is None and info is not None:
                 setattr(self, f"{kind}_fn_name", name := getattr(info, f"{kind}_fn_name"))
-            if model == "known" and fn is None and name is None:
+                if kind == "cost" and name is not None and info.cost_fn_partial:
+                    self._take_partial_cost_fn(info.env_id)
+            if model in ("known", "hybrid") and fn is None and name is None:
                 raise ValueError(
-                    f"{kind}_model='known' needs a {kind} function: pass {kind}_fn=<vectorised {kind}_fn(obs, action, "
+                    f"{kind}_model={model!r} needs a {kind} function: pass {kind}_fn=<vectorised {kind}_fn(obs, action, "
                     f"next_obs)>, use an env id that registers one, or use {kind}_model='learned'."
                 )
         if self.episode_length is None:
@@ -443,6 +451,16 @@ class ActSafe(OffPolicyAlgorithm):
         ):
             raise ValueError(f"episode_length must be an int >= 1 (agent steps per episode), got {self.episode_length!r}.")
 
+    def _take_partial_cost_fn(self, env_id: str) -> None:
+        """The env registers only the exactly known part of its cost: plan with it and learn the rest (``"hybrid"``)."""
+        if self.cost_model == "known":
+            raise ValueError(
+                f"{env_id} registers a cost_fn for only part of its cost (cost_fn_partial), so cost_model='known' would "
+                "ignore the rest. Use cost_model='hybrid' (or 'auto') to learn the rest, cost_model='learned', or pass "
+                "cost_fn=<a function of the whole cost>."
+            )
+        self.cost_model = "hybrid"
+
     def _setup_model(self) -> None:
         self.policy_kwargs = {
             **self.policy_kwargs,
@@ -458,7 +476,7 @@ class ActSafe(OffPolicyAlgorithm):
             if getattr(self, f"{kind}_fn") is None and getattr(self, f"{kind}_fn_name") is not None:
                 setattr(self, f"{kind}_fn", resolve_callable(getattr(self, f"{kind}_fn_name")))
         for kind in _KNOWN_KINDS:
-            if getattr(self, f"{kind}_model") == "known" and getattr(self, f"{kind}_fn") is None:
+            if getattr(self, f"{kind}_model") in ("known", "hybrid") and getattr(self, f"{kind}_fn") is None:
                 raise ValueError(
                     f"This ActSafe uses a known {kind} function that was not saved by name (a lambda or a local "
                     f"function). Pass it again: ActSafe.load(path, {kind}_fn=my_{kind}_fn)."
@@ -481,6 +499,7 @@ class ActSafe(OffPolicyAlgorithm):
             planner_seed=self.seed if self.seed is not None else 0,
             reward_fn=self.reward_fn if self.reward_model != "learned" else None,
             budget_allocation=self.budget_allocation,
+            hybrid_cost=self.cost_model == "hybrid",
         )
         self.policy.cost_clip_max.fill_(max(self.max_observed_cost, float(self.cost_upper or 1.0)))
 
@@ -691,6 +710,17 @@ class ActSafe(OffPolicyAlgorithm):
             obs, next_obs = vec_normalize.normalize_obs(obs), vec_normalize.normalize_obs(next_obs)
         return obs, self.policy.unscale_action(data["actions"]), next_obs
 
+    def _model_costs(self, costs: np.ndarray, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
+        """The costs the ensemble learns: the observed ones, or on the hybrid path what the known part leaves,
+        ``max(0, c - cost_fn(s, a, s'))`` (the known part as the planner charges it, k times the end state's under
+        ``ActionRepeat(k)``)."""
+        if self.cost_model != "hybrid":
+            return costs
+        assert self.policy.cost_fn is not None
+        with torch.no_grad():
+            known = self.policy.cost_fn(*(torch.as_tensor(x, dtype=torch.float32) for x in (obs, actions, next_obs)))
+        return np.maximum(np.asarray(costs, dtype=np.float32).reshape(-1) - known.cpu().numpy().reshape(-1), 0.0)
+
     def _fit_model(self) -> None:
         data = self.replay_buffer.transitions()
         if len(data["obs"]) < 10:
@@ -703,7 +733,7 @@ class ActSafe(OffPolicyAlgorithm):
             obs,
             actions,
             data["rewards"],
-            data["costs"],
+            self._model_costs(data["costs"], obs, actions, next_obs),
             next_obs,
             holdout_fraction=self.holdout_fraction,
             max_epochs=self.model_epochs,
@@ -731,7 +761,8 @@ class ActSafe(OffPolicyAlgorithm):
             return
         obs, actions, next_obs = self._model_inputs(data)
         dynamics = self.policy.dynamics
-        scale = dynamics.spread_calibration(obs, actions, data["rewards"], data["costs"], next_obs)
+        costs = self._model_costs(data["costs"], obs, actions, next_obs)
+        scale = dynamics.spread_calibration(obs, actions, data["rewards"], costs, next_obs)
         obs_dim = dynamics.obs_dim
         self.policy.pessimism_scale[:obs_dim] = scale[:obs_dim]
         self.policy.pessimism_scale[obs_dim] = scale[-1] if dynamics.learn_cost else 1.0

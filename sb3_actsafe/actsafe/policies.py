@@ -125,6 +125,7 @@ class ActSafePolicy(BasePolicy):
         self.cost_tolerance = 0.1
         self.budget_allocation = "even"
         self.cost_fn: CostFn | None = None
+        self.hybrid_cost = False
         self.termination_fn: CostFn | None = None
         self.reward_fn: CostFn | None = None
         self.planner_seed = 0
@@ -142,6 +143,7 @@ class ActSafePolicy(BasePolicy):
         planner_seed: int,
         reward_fn: CostFn | None = None,
         budget_allocation: str = "even",
+        hybrid_cost: bool = False,
     ) -> None:
         """Set what the planner needs beyond its weights (done by ``ActSafe`` at set-up and after ``load``).
 
@@ -154,11 +156,16 @@ class ActSafePolicy(BasePolicy):
         :param reward_fn: known vectorised reward function, or None for the learned reward
         :param budget_allocation: how d_H shares the episode budget, ``"even"`` or ``"remaining"``
             (:func:`~sb3_actsafe.planning.horizon_budget`)
+        :param hybrid_cost: ``cost_fn`` is only the known part of the cost: the planner charges it plus the ensemble's
+            learned cost, fitted on the rest (ActSafe's ``cost_model="hybrid"``)
         """
+        if hybrid_cost and cost_fn is None:
+            raise ValueError("hybrid_cost=True needs the cost_fn of the cost's known part")
         self.cost_limit = float(cost_limit)
         self.episode_length = None if episode_length is None else int(episode_length)
         self.cost_tolerance = float(cost_tolerance)
         self.cost_fn = cost_fn
+        self.hybrid_cost = bool(hybrid_cost)
         self.termination_fn = termination_fn
         self.reward_fn = reward_fn
         self.budget_allocation = budget_allocation
@@ -283,6 +290,7 @@ class ActSafePolicy(BasePolicy):
             reward_fn=self.reward_fn,
             # β = 1 everywhere (uncalibrated, or calibrated to 1) widens nothing: skip the widening on the hot path
             pessimism_scale=None if bool((self.pessimism_scale == 1.0).all()) else self.pessimism_scale,
+            learned_cost=self.cost_fn is None or self.hybrid_cost,
             cost_clip_max=float(self.cost_clip_max),
             warm_start=state.warm_start,
             deterministic=deterministic,

@@ -27,6 +27,8 @@ class SafeEnvInfo:
     :param cost_fn_name: ``"module:function"`` of a vectorised ``cost_fn(obs, action, next_obs)``, or ``None``
     :param cost_upper: upper bound of the per-step cost (used to clip predicted costs)
     :param reward_fn_name: ``"module:function"`` of a vectorised ``reward_fn(obs, action, next_obs)``, or ``None``
+    :param cost_fn_partial: the registered ``cost_fn`` is only the exactly known part of the cost; the rest must be
+        learned from ``info["cost"]`` minus it (ActSafe's ``cost_model="hybrid"``)
     """
 
     env_id: str
@@ -35,6 +37,7 @@ class SafeEnvInfo:
     cost_fn_name: str | None
     cost_upper: float
     reward_fn_name: str | None = None
+    cost_fn_partial: bool = False
 
 
 SAFE_ENVS: dict[str, SafeEnvInfo] = {}
@@ -57,6 +60,7 @@ def register_safe_env(
     cost_fn: Callable[..., Any] | str | None = None,
     cost_upper: float = 1.0,
     reward_fn: Callable[..., Any] | str | None = None,
+    cost_fn_partial: bool = False,
     **kwargs: Any,
 ) -> None:
     """Register ``id`` with gymnasium and record its safety metadata (idempotent).
@@ -71,11 +75,15 @@ def register_safe_env(
     :param cost_fn: vectorised known cost function, or its ``"module:function"`` name
     :param cost_upper: upper bound of the per-step cost
     :param reward_fn: vectorised known reward function, or its ``"module:function"`` name
+    :param cost_fn_partial: ``cost_fn`` computes only part of the cost (e.g. the hazards, not the contacts); the rest
+        is to be learned
     :param kwargs: further arguments of :func:`gymnasium.register` (e.g. ``kwargs=`` for the constructor)
     """
     # gymnasium.envs.registration, not gymnasium: this also runs as gymnasium's plugin, while gymnasium is half imported.
     from gymnasium.envs.registration import register, registry
 
+    if cost_fn_partial and cost_fn is None:
+        raise ValueError(f"{id}: cost_fn_partial=True needs the cost_fn of the cost's known part.")
     if id not in registry:
         register(id=id, entry_point=entry_point, max_episode_steps=max_episode_steps, **kwargs)
     SAFE_ENVS[id] = SafeEnvInfo(
@@ -85,6 +93,7 @@ def register_safe_env(
         cost_fn_name=_callable_name(cost_fn),
         cost_upper=float(cost_upper),
         reward_fn_name=_callable_name(reward_fn),
+        cost_fn_partial=bool(cost_fn_partial),
     )
 
 

@@ -317,6 +317,7 @@ class ConstrainedICEM:
         generator: torch.Generator | None = None,
         reward_fn: CostFn | None = None,
         pessimism_scale: Tensor | None = None,
+        learned_cost: bool | None = None,
     ) -> Scores:
         """
         Score candidate sequences by TS-∞ rollouts of all particles (steps past ``horizon_left`` are masked out).
@@ -342,10 +343,17 @@ class ConstrainedICEM:
             for the learned cost last, where the cost is scored (``cost_fn`` sees ``s̄ + β (s_p - s̄)``, the learned cost
             is ``c̄ + β (c_p - c̄)``); the reward, the intrinsic reward and the dynamics see the particles as they are.
             ``None``: β = 1
+        :param learned_cost: charge the model's learned cost; with a ``cost_fn`` too, a step's cost is the sum of both
+            (``cost_fn`` is then the known part of the cost and the model learns the rest). ``None``: only when there is
+            no ``cost_fn``
         :return: scores, each ``[B, N]``
         """
         if mode not in _MODES:
             raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
+        if learned_cost is None:
+            learned_cost = cost_fn is None
+        elif not learned_cost and cost_fn is None:
+            raise ValueError("learned_cost=False needs a cost_fn: without either, the planner has no cost to charge")
         b, n, h, a = sequences.shape
         p, m = model.n_particles, b * n
         low = action_low.to(sequences)
@@ -358,19 +366,22 @@ class ConstrainedICEM:
         steps = int(horizon_left.max().clamp(1, h))
         actions = raw[:steps]
         workspace = self._workspaces.setdefault((m, deterministic), {})
-        rollout = _rollout(model, state, actions, deterministic, generator, cost_fn is None, workspace)
+        rollout = _rollout(model, state, actions, deterministic, generator, learned_cost, workspace)
         # The known functions see every step at once: tensors [T, P, M, ...], one value per transition back.
         states, next_states = rollout.states[:-1], rollout.states[1:]
         particle_actions = actions[:, None].expand(steps, p, m, a)
-        if cost_fn is None:
+        costs: Tensor | None = None
+        if learned_cost:
             assert rollout.cost is not None
             costs = rollout.cost if pessimism_scale is None else _widen(rollout.cost, pessimism_scale[-1].to(sequences))
-        else:
+        if cost_fn is not None:
             cost_states = rollout.states
             if pessimism_scale is not None:
                 cost_states = _widen(cost_states, pessimism_scale[:-1].to(sequences))
-            costs = cost_fn(cost_states[:-1], particle_actions, cost_states[1:])
-            check_output_shape("cost_fn", costs, (steps, p, m), states, particle_actions)
+            known_costs = cost_fn(cost_states[:-1], particle_actions, cost_states[1:])
+            check_output_shape("cost_fn", known_costs, (steps, p, m), states, particle_actions)
+            costs = known_costs if costs is None else costs + known_costs
+        assert costs is not None
         costs = costs.clamp(0.0, cost_clip_max)
         if reward_fn is None:
             rewards = rollout.reward
@@ -435,6 +446,7 @@ class ConstrainedICEM:
         generator: torch.Generator | None = None,
         reward_fn: CostFn | None = None,
         pessimism_scale: Tensor | None = None,
+        learned_cost: bool | None = None,
     ) -> PlanResult:
         """
         Plan one action per env.
@@ -462,6 +474,8 @@ class ConstrainedICEM:
             the model's learned reward
         :param pessimism_scale: ``[obs_dim + 1]`` β widening the particles where the cost is scored (see
             :meth:`evaluate`), or ``None`` for β = 1
+        :param learned_cost: charge the model's learned cost, added to ``cost_fn``'s where there is one (see
+            :meth:`evaluate`); ``None``: only when there is no ``cost_fn``
         :return: the executed action, its sequence and per-env statistics
         """
         if mode not in _MODES:
@@ -491,6 +505,7 @@ class ConstrainedICEM:
             generator=generator,
             reward_fn=reward_fn,
             pessimism_scale=pessimism_scale,
+            learned_cost=learned_cost,
         )
 
         if warm_start is None:
