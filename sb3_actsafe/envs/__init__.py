@@ -24,7 +24,11 @@ def register_envs() -> None:
             cost_limit=100.0,
             cost_fn="sb3_actsafe.envs.safe_cartpole:cost_fn",
         )
-    from sb3_actsafe.envs.safety_gymnasium import DEFAULT_COST_LIMIT, register_safety_gymnasium_envs
+    from sb3_actsafe.envs.safety_gymnasium import (
+        DEFAULT_COST_LIMIT,
+        SAFETY_GYMNASIUM_MAX_EPISODE_STEPS,
+        register_safety_gymnasium_envs,
+    )
 
     register_safety_gymnasium_envs()
     for robot in ("Point", "Car"):
@@ -36,6 +40,19 @@ def register_envs() -> None:
             cost_limit=DEFAULT_COST_LIMIT,
             cost_fn=f"sb3_actsafe.envs.safety_gym_coordinates:{robot.lower()}_goal1_cost_fn",
             reward_fn=f"sb3_actsafe.envs.safety_gym_coordinates:{robot.lower()}_goal1_reward_fn",
+            kwargs={"lidar_id": lidar_id},
+        )
+    # (task, whether its cost_fn is only the exact part of its cost): safety_gym_coordinates' docstring says why
+    for task, cost_fn_partial in (("Button1", True), ("Push1", False), ("Circle1", False), ("Goal2", True)):
+        lidar_id = f"SafetyPoint{task}Gymnasium-v0"
+        register_safe_env(
+            f"SafetyPoint{task}Coordinates-v0",
+            "sb3_actsafe.envs.safety_gym_coordinates:make_coordinates_env",
+            max_episode_steps=SAFETY_GYMNASIUM_MAX_EPISODE_STEPS[lidar_id],
+            cost_limit=DEFAULT_COST_LIMIT,
+            cost_fn=f"sb3_actsafe.envs.safety_gym_coordinates:point_{task.lower()}_cost_fn",
+            reward_fn=f"sb3_actsafe.envs.safety_gym_coordinates:point_{task.lower()}_reward_fn",
+            cost_fn_partial=cost_fn_partial,
             kwargs={"lidar_id": lidar_id},
         )
 
