@@ -301,3 +301,9 @@ def test_a_layout_that_does_not_fit_the_task_is_refused() -> None:
         make_coordinates_env("SafetyPointGoal0Gymnasium-v0")
     with pytest.raises(ValueError, match="needs a Safety-Gymnasium navigation task"):
         NavigationCoordinates(gym.make("Pendulum-v1"), CIRCLE1_LAYOUT)
+
+
+def test_the_circle_reward_is_finite_where_a_model_predicts_the_origin() -> None:
+    reward_fn = resolve_callable(get_safe_env_info("SafetyPointCircle1Coordinates-v0").reward_fn_name)  # type: ignore[union-attr]
+    next_obs = torch.zeros(4, CIRCLE1_LAYOUT.start("agent", S) + 4)
+    assert torch.isfinite(reward_fn(next_obs, torch.zeros(4, 2), next_obs)).all()

@@ -469,7 +469,8 @@ def point_circle1_reward_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: t
     robot's world position (x, y) and velocity (u, v) after the step, r = |(x, y)| (``circle_level0.py``)."""
     start = CIRCLE1_LAYOUT.start("agent", ROBOT_SENSOR_DIMS["Point"])
     x, y, u, v = next_obs[..., start : start + 4].unbind(dim=-1)
-    radius = torch.sqrt(x**2 + y**2)
+    # the env's reward is undefined at r = 0; a model may predict states there, where it is taken as 0 here
+    radius = torch.sqrt(x**2 + y**2).clamp_min(1e-8)
     return ((-u * y + v * x) / radius) / (1 + torch.abs(radius - CIRCLE_RADIUS)) * CIRCLE_REWARD_FACTOR
 
 
