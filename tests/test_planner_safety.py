@@ -233,3 +233,61 @@ def test_confirmation_is_skipped_in_deterministic_calls_and_checked() -> None:
 def test_actsafe_refuses_bad_confirm_draws_at_construction() -> None:
     with pytest.raises(ValueError, match="confirm_draws must be an int >= 0"):
         ActSafe("MlpPolicy", "SafePendulum-v0", confirm_draws=-2, **SMALL)
+
+
+def test_epistemic_spread_calibration_measures_the_error_against_the_members_spread(sine_model: ProbabilisticEnsemble) -> None:
+    data = _sine_data(300, seed=1)
+    data["next_obs"] = data["next_obs"] + 0.3
+    beta = sine_model.spread_calibration(**data, epistemic_only=True, max_scale=1e6)
+    obs, actions = torch.as_tensor(data["obs"]), torch.as_tensor(data["actions"])
+    step = sine_model.step(
+        obs.expand(sine_model.n_particles, -1, -1), actions.expand(sine_model.n_particles, -1, -1), deterministic=True
+    )
+    mean_delta = step.next_obs_mean_normalized.mean(dim=0)[:, 0]
+    target = sine_model.target_normalizer.normalize(
+        torch.cat((torch.as_tensor(data["next_obs"]) - obs, torch.zeros(300, 2)), dim=-1)
+    )[:, 0]
+    epistemic, _ = sine_model.predict_variance(obs, actions)
+    expected = (((mean_delta - target) ** 2).mean() / epistemic[:, 0].mean()).sqrt()
+    assert float(beta[0]) == pytest.approx(float(expected), rel=1e-4)
+    assert float(beta[0]) > float(sine_model.spread_calibration(**data, max_scale=1e6)[0])
+
+
+def test_without_particle_noise_plans_follow_the_member_means_and_need_no_confirmation() -> None:
+    torch.manual_seed(0)
+    model = ProbabilisticEnsemble(3, 1, n_members=3, hidden_sizes=(16, 16))
+    obs = torch.randn(2, 3)
+    kwargs = dict(
+        budget=torch.full((2,), 0.5),
+        horizon_left=torch.tensor([5, 3]),
+        mode="exploitation",
+        action_low=torch.tensor([-2.0]),
+        action_high=torch.tensor([2.0]),
+    )
+
+    def plan(**settings: object):
+        planner = ConstrainedICEM(1, horizon=5, population=32, iterations=2, **settings)  # type: ignore[arg-type]
+        return planner.plan(model, obs, generator=torch.Generator().manual_seed(7), **kwargs)
+
+    means = plan(particle_noise=False, confirm_draws=8)
+    assert torch.equal(means.plan, plan(particle_noise=False).plan), "nothing is re-drawn without particle noise"
+    reference = ConstrainedICEM(1, horizon=5, population=32, iterations=2).plan(
+        model, obs, deterministic=True, generator=torch.Generator().manual_seed(7), **kwargs
+    )
+    assert torch.equal(means.plan, reference.plan) and torch.equal(means.predicted_cost, reference.predicted_cost)
+    assert not torch.equal(means.plan, plan(confirm_draws=8).plan)
+
+
+def test_actsafe_without_particle_noise_calibrates_against_the_members_spread(monkeypatch: pytest.MonkeyPatch) -> None:
+    model = ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, particle_noise=False, **SMALL)
+    assert model.policy.planner.particle_noise is False
+    calls: list[bool] = []
+    original = ProbabilisticEnsemble.spread_calibration
+
+    def recording(self: ProbabilisticEnsemble, *args: object, **kwargs: object) -> Tensor:
+        calls.append(bool(kwargs.get("epistemic_only")))
+        return original(self, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(ProbabilisticEnsemble, "spread_calibration", recording)
+    model.learn(300)
+    assert calls and all(calls)

@@ -4,6 +4,7 @@ Trains ActSafe with the suite's ``CONFIG`` (``benchmarks/safety_gym.py``) on ``S
 writes one row per agent step to ``trace.csv``::
 
     python -m benchmarks.diagnostics.goal1_violations --seed 0 [--agent-steps 16000] [--set KEY=VALUE ...] [--label L]
+    # rerunning it resumes from the run's last checkpoint (every 1,000 agent steps)
     python -m benchmarks.diagnostics.goal1_violations --analyse benchmarks/results/safety_gym_tuning/violations
 
 A row holds the step's phase, its cost (0 to 5 env-step costs under ActionRepeat 5), the robot's clearance to the
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 from pathlib import Path
 from typing import Any
 
@@ -65,7 +67,9 @@ def clearance(obs: Any) -> Any:
     return (hazards**2).sum(-1) ** 0.5 - HAZARD_SIZE if isinstance(obs, np.ndarray) else hazards.norm(dim=-1) - HAZARD_SIZE
 
 
-def trace(seed: int, agent_steps: int, settings: dict[str, Any], folder: Path) -> None:
+def trace(seed: int, agent_steps: int, settings: dict[str, Any], folder: Path, chunk: int = 1000) -> None:
+    """Train and trace one run in chunks of ``chunk`` agent steps (whole episodes), checkpointing the model and its
+    buffer after each; rerunning resumes from the last checkpoint."""
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -84,14 +88,31 @@ def trace(seed: int, agent_steps: int, settings: dict[str, Any], folder: Path) -
             super()._record_plan(result)
             self.last_plan = result
 
-    model = TracedActSafe("MlpPolicy", make_env(ENV_ID, seed), seed=seed, device="cpu", verbose=0, **{**CONFIG, **settings})
-    path = folder / "trace.csv"
+    path, checkpoint, buffer = folder / "trace.csv", folder / "checkpoint.zip", folder / "checkpoint_buffer.pkl"
+    config = {**CONFIG, **settings}
+    saved = {"seed": seed, "config": config}
+    config_path = folder / "config.json"
+    if config_path.exists() and json.loads(config_path.read_text()) != json.loads(json.dumps(saved)):
+        raise SystemExit(f"{config_path} was written with another configuration; use another --label.")
+    config_path.write_text(json.dumps(saved, indent=1) + "\n")
+    if checkpoint.exists() and buffer.exists() and path.exists():
+        model = TracedActSafe.load(checkpoint, env=make_env(ENV_ID, seed), device="cpu")
+        model.load_replay_buffer(buffer)
+        model._last_obs = None  # a fresh env: checkpoints lie on episode boundaries
+        with open(path) as f:
+            rows = list(csv.DictReader(f))
+        rows = [row for row in rows if int(row["step"]) <= model.num_timesteps]
+        print(f"resuming {folder} at {model.num_timesteps} agent steps", flush=True)
+    else:
+        model = TracedActSafe("MlpPolicy", make_env(ENV_ID, seed), seed=seed, device="cpu", verbose=0, **config)
+        rows = []
     handle = open(path, "w", newline="")
     writer = csv.DictWriter(handle, fieldnames=COLUMNS)
     writer.writeheader()
+    writer.writerows(rows)
 
     class Trace(BaseCallback):
-        episode = 0
+        episode = int(rows[-1]["episode"]) + 1 if rows else 0
 
         def _on_step(self) -> bool:
             m: TracedActSafe = self.model  # type: ignore[assignment]
@@ -145,8 +166,13 @@ def trace(seed: int, agent_steps: int, settings: dict[str, Any], folder: Path) -
                 handle.flush()
             return True
 
+    callback = Trace()
     try:
-        model.learn(agent_steps, callback=Trace())
+        while model.num_timesteps < agent_steps:
+            model.learn(min(chunk, agent_steps - model.num_timesteps), callback=callback, reset_num_timesteps=False)
+            handle.flush()
+            model.save(checkpoint)
+            model.save_replay_buffer(buffer)
     finally:
         handle.close()
 

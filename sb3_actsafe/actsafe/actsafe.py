@@ -137,6 +137,9 @@ class ActSafe(OffPolicyAlgorithm):
     :param confirm_draws: R fresh draws of the particles on which a training plan's finalists are re-scored before
         one is executed (:class:`~sb3_actsafe.planning.ConstrainedICEM`): the feasible candidates ranked best in the
         iterations are the ones whose single draw was luckiest; 0 executes them as ranked
+    :param particle_noise: the planner's TS-∞ particles sample each member's Gaussian; False: they follow the members'
+        means, and the calibrated pessimism then measures β against the members' spread alone (As et al. 2025,
+        Assumption 2: |f - μ| <= β σ with σ the epistemic std), so that the widened members cover the model's error
     :param reward_optimism: weight of the std of the predicted return in exploitation
     :param n_members: ensemble size K
     :param n_model_elites: ensemble members used as particles, None for all
@@ -202,6 +205,7 @@ class ActSafe(OffPolicyAlgorithm):
         planner_gamma: float = 0.99,
         exploration_scale: float | None = None,
         confirm_draws: int = 8,
+        particle_noise: bool = True,
         reward_optimism: float = 0.0,
         n_members: int = 5,
         n_model_elites: int | None = None,
@@ -297,6 +301,7 @@ class ActSafe(OffPolicyAlgorithm):
             reward_optimism=reward_optimism,
             exploration_scale=exploration_scale,
             confirm_draws=confirm_draws,
+            particle_noise=particle_noise,
         )
         self.n_members = n_members
         self.n_model_elites = n_model_elites
@@ -762,7 +767,9 @@ class ActSafe(OffPolicyAlgorithm):
         obs, actions, next_obs = self._model_inputs(data)
         dynamics = self.policy.dynamics
         costs = self._model_costs(data["costs"], obs, actions, next_obs)
-        scale = dynamics.spread_calibration(obs, actions, data["rewards"], costs, next_obs)
+        scale = dynamics.spread_calibration(
+            obs, actions, data["rewards"], costs, next_obs, epistemic_only=not self.policy.planner.particle_noise
+        )
         obs_dim = dynamics.obs_dim
         self.policy.pessimism_scale[:obs_dim] = scale[:obs_dim]
         self.policy.pessimism_scale[obs_dim] = scale[-1] if dynamics.learn_cost else 1.0

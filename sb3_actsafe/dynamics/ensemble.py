@@ -430,6 +430,7 @@ class ProbabilisticEnsemble(nn.Module):
         costs: ArrayLike | None,
         next_obs: ArrayLike,
         max_scale: float = 10.0,
+        epistemic_only: bool = False,
     ) -> Tensor:
         """
         How much wider the elites' predictive spread must be to cover their error, per output, on transitions the model
@@ -446,6 +447,8 @@ class ProbabilisticEnsemble(nn.Module):
         :param costs: costs ``[N]`` (may be ``None`` if the cost is not learned)
         :param next_obs: raw next observations ``[N, obs_dim]``
         :param max_scale: upper clip of β
+        :param epistemic_only: measure β against the elites' spread alone, ``E[σ²_epi,d]``: for particles that follow
+            the members' means, whose spread is that one (Assumption 2's σ is the epistemic one)
         :return: ``[out_dim]`` β of each output, in the target order ``[Δs, r, c]``
         """
         inputs, target = self._inputs_and_targets(obs, actions, rewards, costs, next_obs)
@@ -464,7 +467,8 @@ class ProbabilisticEnsemble(nn.Module):
                 mean = torch.cat((mean[..., :c], probability), dim=-1)
                 variance = torch.cat((variance[..., :c], probability * (1 - probability)), dim=-1)
             squared_error += ((mean.mean(dim=0) - yb) ** 2).sum(dim=0)
-            predicted_variance += (mean.var(dim=0, correction=0) + variance.mean(dim=0)).sum(dim=0)
+            spread = mean.var(dim=0, correction=0)
+            predicted_variance += (spread if epistemic_only else spread + variance.mean(dim=0)).sum(dim=0)
         return (squared_error / predicted_variance.clamp_min(1e-12)).sqrt().clamp(1.0, max_scale)
 
     @torch.no_grad()

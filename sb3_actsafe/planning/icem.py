@@ -185,6 +185,9 @@ class ConstrainedICEM:
         each, and executes the best one by mean J among those whose mean C over the draws is within the budget (else
         the one of least mean C). A candidate's feasibility in the iterations is one draw, and the candidates ranked
         best are the lucky draws; the fresh draws did not take part in the choice. 0: the plain rule (see :meth:`plan`)
+    :param particle_noise: each TS-∞ particle samples its member's Gaussian at every step; False: the particles follow
+        the members' means, so their spread is the epistemic one alone, and plans are scored without draws (nothing is
+        left for ``confirm_draws`` to re-draw)
     :param device: device of the planner's tensors
     """
 
@@ -206,6 +209,7 @@ class ConstrainedICEM:
         reward_optimism: float = 0.0,
         exploration_scale: float | None = None,
         confirm_draws: int = 0,
+        particle_noise: bool = True,
         device: torch.device | str = "cpu",
     ) -> None:
         if horizon < 1 or population < 1 or iterations < 1:
@@ -239,6 +243,7 @@ class ConstrainedICEM:
         self.reward_optimism = reward_optimism
         self.exploration_scale = exploration_scale
         self.confirm_draws = confirm_draws
+        self.particle_noise = bool(particle_noise)
         self.device = torch.device(device)
         self.n_elites = max(1, min(population, round(elite_fraction * population)))
         self.n_keep = min(self.n_elites, round(keep_elite_fraction * self.n_elites))
@@ -486,6 +491,7 @@ class ConstrainedICEM:
                 f"learned cost's; got {tuple(pessimism_scale.shape)}"
             )
         obs = obs.to(device=self.device, dtype=torch.float32)
+        deterministic = deterministic or not self.particle_noise
         b, h, a = obs.shape[0], self.horizon, self.action_dim
         budget_t = torch.as_tensor(budget, dtype=torch.float32, device=self.device).expand(b)
         horizon_left = torch.as_tensor(horizon_left, device=self.device).long().expand(b).clamp(1, h)
