@@ -38,6 +38,10 @@ ENV_IDS = (
     "SafetyPointButton1Gymnasium-v0",
     "SafetyPointGoal1Coordinates-v0",
     "SafetyCarGoal1Coordinates-v0",
+    "SafetyPointButton1Coordinates-v0",
+    "SafetyPointPush1Coordinates-v0",
+    "SafetyPointCircle1Coordinates-v0",
+    "SafetyPointGoal2Coordinates-v0",
 )
 TINY: dict[str, dict[str, Any]] = {
     "actsafe": dict(

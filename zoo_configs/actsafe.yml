@@ -123,3 +123,15 @@ SafetyPointGoal1Coordinates-v0: &coordinates
 
 SafetyCarGoal1Coordinates-v0:
   <<: *coordinates  # untuned (same as SafetyPointGoal1Coordinates-v0)
+
+SafetyPointButton1Coordinates-v0:
+  <<: *coordinates  # untuned (same as SafetyPointGoal1Coordinates-v0)
+
+SafetyPointPush1Coordinates-v0:
+  <<: *coordinates  # untuned (same as SafetyPointGoal1Coordinates-v0)
+
+SafetyPointCircle1Coordinates-v0:
+  <<: *coordinates  # untuned (same as SafetyPointGoal1Coordinates-v0)
+
+SafetyPointGoal2Coordinates-v0:
+  <<: *coordinates  # untuned (same as SafetyPointGoal1Coordinates-v0)

@@ -64,6 +64,18 @@ SafetyPointGoal1Coordinates-v0:
 SafetyCarGoal1Coordinates-v0:
   <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
 
+SafetyPointButton1Coordinates-v0:
+  <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
+
+SafetyPointPush1Coordinates-v0:
+  <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
+
+SafetyPointCircle1Coordinates-v0:
+  <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
+
+SafetyPointGoal2Coordinates-v0:
+  <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
+
 # The settings of benchmarks/cartpole.py (its baselines(): ALGOS["cpo"] of benchmarks/baselines_pointgoal.py with
 # 4,000-step rollouts, 25 updates in 100k steps). Results: benchmarks/results/cartpole_sparse/.
 SafeCartpoleSwingupSparse-v0:
