@@ -307,3 +307,49 @@ def test_the_circle_reward_is_finite_where_a_model_predicts_the_origin() -> None
     reward_fn = resolve_callable(get_safe_env_info("SafetyPointCircle1Coordinates-v0").reward_fn_name)  # type: ignore[union-attr]
     next_obs = torch.zeros(4, CIRCLE1_LAYOUT.start("agent", S) + 4)
     assert torch.isfinite(reward_fn(next_obs, torch.zeros(4, 2), next_obs)).all()
+
+
+def _hover_in_hazards(layout: CoordinateLayout) -> Controller:
+    """Creep at the nearest hazard and wander inside it, so that most steps are in a hazard and many cross its edge."""
+
+    def control(obs: np.ndarray, env: gym.Env, t: int, rng: np.random.Generator) -> np.ndarray:
+        hazard = _nearest_hazard(obs, layout)
+        if np.linalg.norm(hazard) < 0.2 and rng.random() < 0.3:
+            return rng.uniform(-1.0, 1.0, 2)
+        return _steer(hazard) * np.array([0.3, 1.0])
+
+    return control
+
+
+INSIDE = {
+    "Button1": _hover_in_hazards(BUTTON1_LAYOUT),
+    "Push1": _hover_in_hazards(PUSH1_LAYOUT),
+    "Goal2": _hover_in_hazards(GOAL2_LAYOUT),
+    "Circle1": _across_the_boundary,
+}
+
+
+@pytest.mark.parametrize("task", sorted(INSIDE))
+def test_the_known_cost_equals_its_component_on_a_thousand_steps_in_the_hazards(task: str) -> None:
+    """The issue's check: ≥ 1,000 steps inside the hazards (or past Circle1's boundary), entered and left many times, on
+    each of which the known cost equals its ``info`` component."""
+    case, registration = CASES[task], get_safe_env_info(_coordinate_id(task))
+    cost_fn = resolve_callable(registration.cost_fn_name)  # type: ignore[union-attr]
+    env = gym.make(_coordinate_id(task))
+    obs, _ = env.reset(seed=1)
+    rng = np.random.default_rng(1)
+    transitions, component = [], []
+    for t in range(6000):
+        action = INSIDE[task](obs, env, t, rng)
+        next_obs, _, terminated, truncated, info = env.step(action)
+        transitions.append((obs, action, next_obs))
+        component.append(float(info[case.known_cost_key]))
+        obs = next_obs
+        if terminated or truncated:
+            obs, _ = env.reset(seed=t)
+        if sum(component) >= 1000:
+            break
+    known = cost_fn(*(torch.as_tensor(np.array(column)) for column in zip(*transitions))).numpy()
+    np.testing.assert_array_equal(known, component)
+    inside = np.array(component) > 0
+    assert inside.sum() >= 1000 and np.count_nonzero(np.diff(inside.astype(int))) >= 10
