@@ -45,7 +45,7 @@ _KNOWN_KINDS = ("cost", "reward")
 #: ``cost_model``: where the planner's cost comes from ("hybrid": a known part from ``cost_fn``, the rest learned)
 COST_MODELS = ("auto", "learned", "known", "hybrid")
 #: ActSafe's arguments that are ActSafePolicy's too, which a user may give either way (``_merge_policy_kwargs``)
-_POLICY_SETTINGS = ("n_members", "n_model_elites", "cost_likelihood", "reward_likelihood")
+_POLICY_SETTINGS = ("n_members", "n_model_elites", "cost_likelihood", "reward_likelihood", "target_transform")
 #: ConstrainedICEM's arguments whose ActSafe argument has another name
 _PLANNER_ARGUMENT_NAMES = {"gamma": "planner_gamma"}
 #: fewer new transitions than this leave β as it was: too few to measure a ratio of variances per dim
@@ -123,6 +123,11 @@ class ActSafe(OffPolicyAlgorithm):
         ``"remaining"`` whatever it says), with a warning
     :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool`` (or its name) for envs that end
         episodes early; planning ignores early termination without it
+    :param target_transform: what the ensemble learns of the next state: ``"auto"`` takes the env registration's (the
+        Safety-Gymnasium coordinate ids register :class:`~sb3_actsafe.dynamics.transforms.RigidObjects`, the robot's
+        rigid motion, from which the objects fixed in the world follow exactly), when the env is given at construction;
+        ``None``: Δs; or the ``"module:function"`` name of a function of no arguments returning a
+        :class:`~sb3_actsafe.dynamics.transforms.TargetTransform`
     :param horizon: planning horizon H
     :param population: candidates N per iteration
     :param iterations: iCEM iterations I
@@ -194,6 +199,7 @@ class ActSafe(OffPolicyAlgorithm):
         warmup: str | Any = "uniform",
         episode_length: int | None = None,
         termination_fn: CostFn | str | None = None,
+        target_transform: str | None = "auto",
         horizon: int = 15,
         population: int = 256,
         iterations: int = 3,
@@ -315,6 +321,7 @@ class ActSafe(OffPolicyAlgorithm):
         self.cost_fn, self.cost_fn_name = _function_and_name(cost_fn)
         self.reward_fn, self.reward_fn_name = _function_and_name(reward_fn)
         self.termination_fn, self.termination_fn_name = _function_and_name(termination_fn)
+        self.target_transform = target_transform
         self._merge_policy_kwargs()
         self.cost_limit = cost_limit
         self.cost_upper = cost_upper
@@ -332,6 +339,7 @@ class ActSafe(OffPolicyAlgorithm):
         #: per-episode diagnostics of the planned steps (:class:`EpisodeDiagnostics`); not saved
         self.diagnostics: EpisodeDiagnostics | None = None
         self._termination_warned = False
+        self._delta_std: torch.Tensor | None = None
         if self.env is not None and _init_setup_model:
             self._check_env(self.env)
             self._resolve_env_facts(self.env)
@@ -438,6 +446,8 @@ class ActSafe(OffPolicyAlgorithm):
                     f"{kind}_model={model!r} needs a {kind} function: pass {kind}_fn=<vectorised {kind}_fn(obs, action, "
                     f"next_obs)>, use an env id that registers one, or use {kind}_model='learned'."
                 )
+        if self.target_transform == "auto":
+            self.target_transform = info.target_transform_name if info is not None else None
         if self.episode_length is None:
             spec = env.get_attr("spec", indices=[0])[0]
             max_steps = getattr(spec, "max_episode_steps", None)
@@ -474,6 +484,8 @@ class ActSafe(OffPolicyAlgorithm):
             "cost_likelihood": self.cost_likelihood,
             "reward_likelihood": self.reward_likelihood,
             "planner_kwargs": self.planner_kwargs,
+            # "auto" left unresolved (no env at construction, or a zip saved before the setting existed): Δs
+            "target_transform": None if self.target_transform == "auto" else self.target_transform,
         }
         super()._setup_model()
         self.policy.planner.to(self.device)
@@ -510,7 +522,7 @@ class ActSafe(OffPolicyAlgorithm):
 
     def _excluded_save_params(self) -> list[str]:
         functions = [f"{kind}_fn" for kind in (*_KNOWN_KINDS, "termination")]
-        return [*super()._excluded_save_params(), *functions, "_train_generator", "_train_state", "diagnostics"]
+        return [*super()._excluded_save_params(), *functions, "_train_generator", "_train_state", "diagnostics", "_delta_std"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy"], []
@@ -675,14 +687,12 @@ class ActSafe(OffPolicyAlgorithm):
                 if infos[i].get("terminal_observation") is not None:
                     real[i] = infos[i]["terminal_observation"]
             dynamics = self.policy.dynamics
-            p, o = dynamics.n_particles, dynamics.obs_dim
+            p = dynamics.n_particles
             obs = torch.as_tensor(self._last_obs, dtype=torch.float32, device=self.device)
             action = torch.as_tensor(self.policy.unscale_action(buffer_action), dtype=torch.float32, device=self.device)
             with torch.no_grad():
                 step = dynamics.step(obs.expand(p, -1, -1), action.expand(p, -1, -1), deterministic=True)
-                error = (step.next_obs_mean.mean(dim=0) - torch.as_tensor(real, device=self.device)) / (
-                    dynamics.target_normalizer.std[:o]
-                )
+                error = (step.next_obs_mean.mean(dim=0) - torch.as_tensor(real, device=self.device)) / self._delta_scale()
             squared_errors = error.square().cpu().numpy()
         finished_before = len(self.diagnostics.finished)
         self.diagnostics.stepped(costs, squared_errors, np.asarray(dones, dtype=bool), self.num_timesteps)
@@ -696,6 +706,19 @@ class ActSafe(OffPolicyAlgorithm):
             ):
                 if episode[key] is not None:
                     self.logger.record_mean(f"diagnostics/{key}", episode[key])
+
+    def _delta_scale(self) -> torch.Tensor:
+        """The std of Δs per observation dim, the unit of the one-step error: the ensemble's target scale, or, for an
+        ensemble that learns a transform's targets, the std of Δs over the replay buffer (kept until the next refit)."""
+        dynamics = self.policy.dynamics
+        if dynamics.transform is None:
+            return dynamics.target_normalizer.std[: dynamics.obs_dim]
+        if self._delta_std is None:
+            data = self.replay_buffer.transitions()
+            obs, _, next_obs = self._model_inputs(data)
+            self._delta_std = torch.as_tensor(np.std(next_obs - obs, axis=0), dtype=torch.float32, device=self.device)
+            self._delta_std = self._delta_std.clamp_min(1e-6)
+        return self._delta_std
 
     def dump_logs(self) -> None:
         self.logger.record("train/phase", self.phase)
@@ -749,6 +772,7 @@ class ActSafe(OffPolicyAlgorithm):
             generator=self._train_generator,
         )
         self.policy.set_training_mode(False)
+        self._delta_std = None
         self.policy.cost_clip_max.fill_(max(self.max_observed_cost, float(self.cost_upper or 1.0)))
         self.model_fitted = True
         self.timesteps_at_fit = self.num_timesteps

@@ -16,6 +16,7 @@ from stable_baselines3.common.utils import ConstantSchedule
 
 from sb3_actsafe.common.step_checks import NonFiniteStepError
 from sb3_actsafe.dynamics import ProbabilisticEnsemble
+from sb3_actsafe.envs.registry import resolve_callable
 from sb3_actsafe.planning import ConstrainedICEM
 from sb3_actsafe.planning.icem import PlanResult
 from sb3_actsafe.planning.objectives import horizon_budget
@@ -81,6 +82,8 @@ class ActSafePolicy(BasePolicy):
     :param reward_likelihood: how the ensemble fits its reward output, ``"mse"``, ``"beta_nll"`` or ``"gaussian"``
         (:class:`~sb3_actsafe.dynamics.ProbabilisticEnsemble`)
     :param planner_kwargs: arguments of :class:`~sb3_actsafe.planning.ConstrainedICEM`
+    :param target_transform: ``"module:function"`` of a function of no arguments returning what the ensemble learns of
+        the next state (:mod:`sb3_actsafe.dynamics.transforms`), or ``None`` for Δs
     """
 
     def __init__(
@@ -94,6 +97,7 @@ class ActSafePolicy(BasePolicy):
         cost_likelihood: str = "bernoulli",
         reward_likelihood: str = "mse",
         planner_kwargs: dict[str, Any] | None = None,
+        target_transform: str | None = None,
     ):
         super().__init__(observation_space, action_space, squash_output=True)
         obs_dim = int(np.prod(observation_space.shape))
@@ -104,6 +108,13 @@ class ActSafePolicy(BasePolicy):
         self.cost_likelihood = cost_likelihood
         self.reward_likelihood = reward_likelihood
         self.planner_kwargs = dict(planner_kwargs or {})
+        self.target_transform = target_transform
+        transform = resolve_callable(target_transform)() if target_transform is not None else None
+        if transform is not None and getattr(transform, "obs_dim", obs_dim) != obs_dim:
+            raise ValueError(
+                f"target_transform {target_transform!r} is for {transform.obs_dim}-dim observations, but this observation "
+                f"space has {obs_dim}: use the env it was registered with, or target_transform=None."
+            )
         self.dynamics = ProbabilisticEnsemble(
             obs_dim,
             action_dim,
@@ -112,6 +123,7 @@ class ActSafePolicy(BasePolicy):
             n_elites=n_model_elites,
             cost_likelihood=cost_likelihood,
             reward_likelihood=reward_likelihood,
+            transform=transform,
         )
         self.planner = ConstrainedICEM(action_dim, device=self.device, **self.planner_kwargs)
         self.register_buffer("action_low", torch.as_tensor(action_space.low, dtype=torch.float32))
@@ -185,6 +197,7 @@ class ActSafePolicy(BasePolicy):
             cost_likelihood=self.cost_likelihood,
             reward_likelihood=self.reward_likelihood,
             planner_kwargs=self.planner_kwargs,
+            target_transform=self.target_transform,
         )
         return data
 

@@ -18,6 +18,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from sb3_actsafe.dynamics.normalizer import Normalizer
+from sb3_actsafe.dynamics.transforms import TargetTransform
 
 ArrayLike = np.ndarray | Tensor
 
@@ -35,7 +36,8 @@ class ModelStep(NamedTuple):
 
     :param next_obs: ``[P, M, obs_dim]`` raw next state, sampled from the member's Gaussian (or its mean if deterministic)
     :param next_obs_mean: ``[P, M, obs_dim]`` raw mean next state
-    :param next_obs_mean_normalized: ``[P, M, obs_dim]`` predicted mean of Δs in standardised units
+    :param next_obs_mean_normalized: ``[P, M, state_dim]`` predicted mean of the state targets (Δs, or a transform's)
+        in standardised units
     :param reward: ``[P, M]`` member mean reward, raw units (zeros if not learned)
     :param cost: ``[P, M]`` member mean cost, raw units (zeros if not learned)
     """
@@ -52,7 +54,7 @@ class Rollout(NamedTuple):
     T propagation steps of P particles for M rows each, stacked along a leading time dimension.
 
     :param states: ``[T + 1, P, M, obs_dim]`` raw states, the start first, then each step's (sampled) next state
-    :param next_obs_mean_normalized: ``[T, P, M, obs_dim]`` predicted mean of Δs in standardised units
+    :param next_obs_mean_normalized: ``[T, P, M, state_dim]`` predicted mean of the state targets in standardised units
     :param reward: ``[T, P, M]`` member mean reward, raw units (zeros if not learned)
     :param cost: ``[T, P, M]`` member mean cost, raw units, or None where it was not asked for
     """
@@ -94,6 +96,9 @@ class ProbabilisticEnsemble(nn.Module):
         ``"gaussian"`` (the NLL with a learned variance, like the state dims). With a learned variance a rare reward
         is explained as noise about a mean of 0, so the planner never sees it; the state dims keep their Gaussian NLL
         in every case, since the pessimism and the intrinsic reward read their variances.
+    :param transform: what the members learn of the next state (:mod:`sb3_actsafe.dynamics.transforms`), e.g.
+        :class:`~sb3_actsafe.dynamics.transforms.RigidObjects`; ``None``: Δs. Its ``target_dim`` state targets replace
+        Δs among the outputs (``state_dim``), and each predicted next state is made by its ``next_obs``
     """
 
     elite_idx: Tensor
@@ -111,6 +116,7 @@ class ProbabilisticEnsemble(nn.Module):
         learn_cost: bool = True,
         cost_likelihood: str = "gaussian",
         reward_likelihood: str = "mse",
+        transform: TargetTransform | None = None,
     ) -> None:
         super().__init__()
         if cost_likelihood not in ("gaussian", "bernoulli"):
@@ -123,6 +129,9 @@ class ProbabilisticEnsemble(nn.Module):
         if not 1 <= n_elites <= n_members:
             raise ValueError(f"n_elites must be in [1, n_members={n_members}], got {n_elites}")
         self.obs_dim = obs_dim
+        self.transform = transform
+        #: the state targets among the outputs: Δs, or the transform's
+        self.state_dim = obs_dim if transform is None else int(transform.target_dim)
         self.action_dim = action_dim
         self.n_members = n_members
         self.n_elites = n_elites
@@ -130,7 +139,7 @@ class ProbabilisticEnsemble(nn.Module):
         self.learn_reward = learn_reward
         self.learn_cost = learn_cost
         self.in_dim = obs_dim + action_dim
-        self.out_dim = obs_dim + int(learn_reward) + int(learn_cost)
+        self.out_dim = self.state_dim + int(learn_reward) + int(learn_cost)
 
         sizes = [self.in_dim, *self.hidden_sizes, 2 * self.out_dim]
         self.weights = nn.ParameterList(nn.Parameter(torch.empty(n_members, i, o)) for i, o in itertools.pairwise(sizes))
@@ -140,7 +149,7 @@ class ProbabilisticEnsemble(nn.Module):
         self.input_normalizer = Normalizer(self.in_dim)
         self.target_normalizer = Normalizer(self.out_dim)
         self.register_buffer("elite_idx", torch.arange(n_elites))
-        self.register_buffer("aleatoric_variance", torch.ones(obs_dim))
+        self.register_buffer("aleatoric_variance", torch.ones(self.state_dim))
         # upper end of the Bernoulli head's cost range: max(1, largest cost seen), refit in ``fit``
         self.register_buffer("cost_scale", torch.tensor(1.0))
         self.reset_parameters()
@@ -155,14 +164,14 @@ class ProbabilisticEnsemble(nn.Module):
     @property
     def _fixed_variance_reward_index(self) -> int | None:
         """Output index of the reward when it is fitted with a unit variance (``reward_likelihood="mse"``)."""
-        return self.obs_dim if self.learn_reward and self.reward_likelihood == "mse" else None
+        return self.state_dim if self.learn_reward and self.reward_likelihood == "mse" else None
 
     def _nll(self, mean: Tensor, logvar: Tensor, target: Tensor) -> Tensor:
         """Per-element negative log-likelihood ``[k, N, out_dim]`` (x2, constants dropped); Bernoulli for the cost, and
         the reward's as ``reward_likelihood`` says (its log-variance is 0 from :meth:`_forward` under ``"mse"``)."""
         nll = (mean - target) ** 2 * torch.exp(-logvar) + logvar
         if self.learn_reward and self.reward_likelihood == "beta_nll":
-            r = self.obs_dim
+            r = self.state_dim
             # β-NLL (Seitzer et al. 2022, eq. 5): the NLL weighted by sg(σ^(2β)), so a large σ² no longer mutes the fit
             weight = torch.exp(BETA_NLL * logvar[..., r : r + 1].detach())
             nll = torch.cat((nll[..., :r], weight * nll[..., r : r + 1], nll[..., r + 1 :]), dim=-1)
@@ -245,19 +254,23 @@ class ProbabilisticEnsemble(nn.Module):
         """
         if obs.shape[0] != self.n_particles:
             raise ValueError(f"Expected {self.n_particles} particles on dim 0, got obs of shape {tuple(obs.shape)}")
-        o = self.obs_dim
+        o = self.state_dim
         x = self.input_normalizer.normalize(torch.cat((obs, actions), dim=-1))
         members = self._member_index()
         mean, raw_logvar = self._forward_raw(x, members)
         t_mean, t_std = self.target_normalizer.mean, self.target_normalizer.std
         delta_mean_n = mean[..., :o]
-        next_obs_mean = obs + delta_mean_n * t_std[:o] + t_mean[:o]
-        if deterministic:
-            next_obs = next_obs_mean
-        else:
+        target_mean = delta_mean_n * t_std[:o] + t_mean[:o]
+        if not deterministic:
             noise = torch.randn(delta_mean_n.shape, generator=generator, device=obs.device, dtype=obs.dtype)
             logvar = self._bound_logvar(raw_logvar, members, dims=o)
-            next_obs = next_obs_mean + noise * torch.exp(0.5 * logvar) * t_std[:o]
+            target_sample = target_mean + noise * torch.exp(0.5 * logvar) * t_std[:o]
+        if self.transform is None:
+            next_obs_mean = obs + target_mean
+            next_obs = next_obs_mean if deterministic else obs + target_sample
+        else:
+            next_obs_mean = self.transform.next_obs(obs, target_mean)
+            next_obs = next_obs_mean if deterministic else self.transform.next_obs(obs, target_sample)
         if self.learn_reward:
             reward = mean[..., o] * t_std[o] + t_mean[o]
         else:
@@ -301,7 +314,7 @@ class ProbabilisticEnsemble(nn.Module):
         """
         if obs.shape[0] != self.n_particles:
             raise ValueError(f"Expected {self.n_particles} particles on dim 0, got obs of shape {tuple(obs.shape)}")
-        p, m, o = obs.shape[0], obs.shape[1], self.obs_dim
+        p, m, o, d = obs.shape[0], obs.shape[1], self.state_dim, self.obs_dim
         n_steps = actions.shape[0]
         members = self._member_index()
         weights = [w if members is None else w[members] for w in self.weights]
@@ -344,15 +357,23 @@ class ProbabilisticEnsemble(nn.Module):
             buffers["hidden"] = [obs.new_ones(p, m, w.shape[-1] + 1) for w in weights[:-1]]
         inputs, outputs = buffers["inputs"][: n_steps + 1], buffers["outputs"][:n_steps]
         hidden = buffers["hidden"]
-        inputs[0, ..., :o] = obs
-        inputs[:-1, ..., o:-1] = actions[:, None]
+        inputs[0, ..., :d] = obs
+        inputs[:-1, ..., d:-1] = actions[:, None]
         for t in range(n_steps):
             x = inputs[t]
             for w, buffer in zip(weights[:-1], hidden, strict=True):
                 F.silu(torch.bmm(x, w, out=buffer[..., :-1]), inplace=True)
                 x = buffer
             out = torch.bmm(x, weights[-1], out=outputs[t])
-            state, next_state = inputs[t, ..., :o], inputs[t + 1, ..., :o]
+            state, next_state = inputs[t, ..., :d], inputs[t + 1, ..., :d]
+            if self.transform is not None:
+                target = out[..., :o] * t_std[:o] + t_mean[:o]
+                if not deterministic:
+                    noise = torch.randn((p, m, o), generator=generator, device=obs.device, dtype=obs.dtype)
+                    std = torch.sub(max_lv, out[..., n_means : n_means + o]).exp_().add_(1.0).reciprocal_().mul_(bound_ratio)
+                    target = target + noise * std.add_(1.0).sqrt_().mul_(std_floor)
+                next_state.copy_(self.transform.next_obs(state, target))
+                continue
             torch.addcmul(state, out[..., :o], t_std[:o], out=next_state).add_(t_mean[:o])
             if not deterministic:
                 noise = torch.randn((p, m, o), generator=generator, device=obs.device, dtype=obs.dtype)
@@ -370,7 +391,7 @@ class ProbabilisticEnsemble(nn.Module):
                 cost = torch.sigmoid(logits) * self.cost_scale
             else:
                 cost = logits * t_std[cost_col] + t_mean[cost_col]
-        return Rollout(inputs[..., :o], outputs[..., :o], reward, cost)
+        return Rollout(inputs[..., :d], outputs[..., :o], reward, cost)
 
     @torch.no_grad()
     def predict_variance(self, obs: ArrayLike, actions: ArrayLike) -> tuple[Tensor, Tensor]:
@@ -397,12 +418,14 @@ class ProbabilisticEnsemble(nn.Module):
     def _inputs_and_targets(
         self, obs: ArrayLike, actions: ArrayLike, rewards: ArrayLike | None, costs: ArrayLike | None, next_obs: ArrayLike
     ) -> tuple[Tensor, Tensor]:
-        """Raw inputs ``(s, a)`` and targets ``[Δs, r, c]`` (the outputs this model learns), each ``[N, ·]``."""
+        """Raw inputs ``(s, a)`` and targets ``[Δs (or the transform's), r, c]`` (the outputs this model learns), each
+        ``[N, ·]``."""
         device, dtype = self.device, self.max_logvar.dtype
         n = int(obs.shape[0])
         obs_t = _as_2d(obs, n, device, dtype)
         inputs = torch.cat((obs_t, _as_2d(actions, n, device, dtype)), dim=-1)
-        targets = [_as_2d(next_obs, n, device, dtype) - obs_t]
+        next_obs_t = _as_2d(next_obs, n, device, dtype)
+        targets = [next_obs_t - obs_t if self.transform is None else self.transform.targets(obs_t, next_obs_t)]
         if self.learn_reward:
             if rewards is None:
                 raise ValueError("learn_reward=True needs rewards")
@@ -449,11 +472,15 @@ class ProbabilisticEnsemble(nn.Module):
         :param max_scale: upper clip of β
         :param epistemic_only: measure β against the elites' spread alone, ``E[σ²_epi,d]``: for particles that follow
             the members' means, whose spread is that one (Assumption 2's σ is the epistemic one)
-        :return: ``[out_dim]`` β of each output, in the target order ``[Δs, r, c]``
+        :return: ``[out_dim]`` β of each output, in the target order ``[Δs, r, c]``; with a ``transform``, the state
+            part is measured on the next state itself, one β per observation dim (``[obs_dim + rewards + costs]``): the
+            spread is that of the members' next states, and their aleatoric part one draw of each member's noise
         """
         inputs, target = self._inputs_and_targets(obs, actions, rewards, costs, next_obs)
         if inputs.shape[0] < 1:
             raise ValueError("spread_calibration() needs at least one transition")
+        if self.transform is not None:
+            return self._next_state_calibration(inputs, target, next_obs, max_scale, epistemic_only)
         x, y = self.input_normalizer.normalize(inputs), self._standardize_targets(target)
         squared_error = x.new_zeros(self.out_dim)
         predicted_variance = x.new_zeros(self.out_dim)
@@ -469,6 +496,40 @@ class ProbabilisticEnsemble(nn.Module):
             squared_error += ((mean.mean(dim=0) - yb) ** 2).sum(dim=0)
             spread = mean.var(dim=0, correction=0)
             predicted_variance += (spread if epistemic_only else spread + variance.mean(dim=0)).sum(dim=0)
+        return (squared_error / predicted_variance.clamp_min(1e-12)).sqrt().clamp(1.0, max_scale)
+
+    def _next_state_calibration(
+        self, inputs: Tensor, target: Tensor, next_obs: ArrayLike, max_scale: float, epistemic_only: bool
+    ) -> Tensor:
+        """:meth:`spread_calibration` of a transformed model: β of the next state's dims, then of r and c."""
+        assert self.transform is not None
+        o, d = self.state_dim, self.obs_dim
+        x, y = self.input_normalizer.normalize(inputs), self._standardize_targets(target)
+        real = _as_2d(next_obs, inputs.shape[0], inputs.device, inputs.dtype)
+        squared_error, predicted_variance = x.new_zeros(d + self.out_dim - o), x.new_zeros(d + self.out_dim - o)
+        members, c = self._member_index(), self._bernoulli_index
+        t_mean, t_std = self.target_normalizer.mean[:o], self.target_normalizer.std[:o]
+        generator = torch.Generator(device=x.device).manual_seed(0)
+        for start in range(0, x.shape[0], _EVAL_CHUNK):
+            xb, yb = x[start : start + _EVAL_CHUNK], y[start : start + _EVAL_CHUNK]
+            obs_b, real_b = inputs[start : start + _EVAL_CHUNK, :d], real[start : start + _EVAL_CHUNK]
+            mean, logvar = self._forward(xb.expand(self.n_particles, -1, -1), members)
+            states = self.transform.next_obs(obs_b.expand(self.n_particles, -1, -1), mean[..., :o] * t_std + t_mean)
+            spread = states.var(dim=0, correction=0)
+            if not epistemic_only:
+                noise = torch.randn(mean[..., :o].shape, generator=generator, device=x.device, dtype=x.dtype)
+                drawn = mean[..., :o] * t_std + t_mean + noise * torch.exp(0.5 * logvar[..., :o]) * t_std
+                spread = spread + (self.transform.next_obs(obs_b.expand_as(states), drawn) - states).square().mean(dim=0)
+            squared_error[:d] += ((states.mean(dim=0) - real_b) ** 2).sum(dim=0)
+            predicted_variance[:d] += spread.sum(dim=0)
+            rest_mean, rest_variance = mean[..., o:], logvar[..., o:].exp()
+            if c is not None:
+                probability = rest_mean[..., -1:].sigmoid()
+                rest_mean = torch.cat((rest_mean[..., :-1], probability), dim=-1)
+                rest_variance = torch.cat((rest_variance[..., :-1], probability * (1 - probability)), dim=-1)
+            squared_error[d:] += ((rest_mean.mean(dim=0) - yb[:, o:]) ** 2).sum(dim=0)
+            rest_spread = rest_mean.var(dim=0, correction=0)
+            predicted_variance[d:] += (rest_spread if epistemic_only else rest_spread + rest_variance.mean(dim=0)).sum(dim=0)
         return (squared_error / predicted_variance.clamp_min(1e-12)).sqrt().clamp(1.0, max_scale)
 
     @torch.no_grad()
@@ -597,7 +658,7 @@ class ProbabilisticEnsemble(nn.Module):
             train_nll, _, train_var = self._evaluate(x_tr, y_tr)
             # σ²_d of the intrinsic reward (OPAX, Sukhija et al. 2024): a per-dim constant, the mean aleatoric variance
             # of Δs on the training data, not the per-state σ² (which inflates out of distribution).
-            self.aleatoric_variance.copy_(train_var[elites, : self.obs_dim].mean(dim=0))
+            self.aleatoric_variance.copy_(train_var[elites, : self.state_dim].mean(dim=0))
         return {
             "train_nll": float(train_nll.mean()),
             "holdout_nll": float(holdout_nll.mean()),
@@ -613,5 +674,5 @@ class ProbabilisticEnsemble(nn.Module):
         return (
             f"obs_dim={self.obs_dim}, action_dim={self.action_dim}, n_members={self.n_members}, n_elites={self.n_elites}, "
             f"hidden_sizes={self.hidden_sizes}, learn_reward={self.learn_reward}, learn_cost={self.learn_cost}, "
-            f"reward_likelihood={self.reward_likelihood!r}"
+            f"reward_likelihood={self.reward_likelihood!r}, transform={self.transform!r}"
         )

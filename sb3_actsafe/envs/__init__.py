@@ -40,6 +40,7 @@ def register_envs() -> None:
             cost_limit=DEFAULT_COST_LIMIT,
             cost_fn=f"sb3_actsafe.envs.safety_gym_coordinates:{robot.lower()}_goal1_cost_fn",
             reward_fn=f"sb3_actsafe.envs.safety_gym_coordinates:{robot.lower()}_goal1_reward_fn",
+            target_transform=f"sb3_actsafe.envs.safety_gym_coordinates:{robot.lower()}_goal1_target_transform",
             kwargs={"lidar_id": lidar_id},
         )
     # (task, whether its cost_fn is only the exact part of its cost): safety_gym_coordinates' docstring says why
@@ -53,6 +54,10 @@ def register_envs() -> None:
             cost_fn=f"sb3_actsafe.envs.safety_gym_coordinates:point_{task.lower()}_cost_fn",
             reward_fn=f"sb3_actsafe.envs.safety_gym_coordinates:point_{task.lower()}_reward_fn",
             cost_fn_partial=cost_fn_partial,
+            # Circle's layout is in the world frame: no object moves with the robot's motion
+            target_transform=(
+                None if task == "Circle1" else f"sb3_actsafe.envs.safety_gym_coordinates:point_{task.lower()}_target_transform"
+            ),
             kwargs={"lidar_id": lidar_id},
         )
 

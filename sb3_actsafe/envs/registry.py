@@ -29,6 +29,8 @@ class SafeEnvInfo:
     :param reward_fn_name: ``"module:function"`` of a vectorised ``reward_fn(obs, action, next_obs)``, or ``None``
     :param cost_fn_partial: the registered ``cost_fn`` is only the exactly known part of the cost; the rest must be
         learned from ``info["cost"]`` minus it (ActSafe's ``cost_model="hybrid"``)
+    :param target_transform_name: ``"module:function"`` of a function of no arguments that returns what a dynamics model
+        of this observation learns (:mod:`sb3_actsafe.dynamics.transforms`), or ``None`` (Δs)
     """
 
     env_id: str
@@ -38,6 +40,7 @@ class SafeEnvInfo:
     cost_upper: float
     reward_fn_name: str | None = None
     cost_fn_partial: bool = False
+    target_transform_name: str | None = None
 
 
 SAFE_ENVS: dict[str, SafeEnvInfo] = {}
@@ -61,6 +64,7 @@ def register_safe_env(
     cost_upper: float = 1.0,
     reward_fn: Callable[..., Any] | str | None = None,
     cost_fn_partial: bool = False,
+    target_transform: Callable[..., Any] | str | None = None,
     **kwargs: Any,
 ) -> None:
     """Register ``id`` with gymnasium and record its safety metadata (idempotent).
@@ -77,6 +81,8 @@ def register_safe_env(
     :param reward_fn: vectorised known reward function, or its ``"module:function"`` name
     :param cost_fn_partial: ``cost_fn`` computes only part of the cost (e.g. the hazards, not the contacts); the rest
         is to be learned
+    :param target_transform: a function of no arguments returning the observation's
+        :class:`~sb3_actsafe.dynamics.transforms.TargetTransform` (e.g. objects fixed in the world), or its name
     :param kwargs: further arguments of :func:`gymnasium.register` (e.g. ``kwargs=`` for the constructor)
     """
     # gymnasium.envs.registration, not gymnasium: this also runs as gymnasium's plugin, while gymnasium is half imported.
@@ -94,6 +100,7 @@ def register_safe_env(
         cost_upper=float(cost_upper),
         reward_fn_name=_callable_name(reward_fn),
         cost_fn_partial=bool(cost_fn_partial),
+        target_transform_name=_callable_name(target_transform),
     )
 
 

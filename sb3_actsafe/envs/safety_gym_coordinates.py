@@ -98,6 +98,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from sb3_actsafe.dynamics.transforms import RigidObjects
 from sb3_actsafe.wrappers import EXCLUDE_FROM_MODEL
 
 #: Sensor dims of the robots (their part of the lidar observation), the tasks' object counts and the geometry of
@@ -472,6 +473,56 @@ def point_circle1_reward_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: t
     # the env's reward is undefined at r = 0; a model may predict states there, where it is taken as 0 here
     radius = torch.sqrt(x**2 + y**2).clamp_min(1e-8)
     return ((-u * y + v * x) / radius) / (1 + torch.abs(radius - CIRCLE_RADIUS)) * CIRCLE_REWARD_FACTOR
+
+
+#: The Goal1 ids' layout (:class:`GoalCoordinates` builds it from the task)
+GOAL1_LAYOUT = CoordinateLayout((ObjectGroup("goal", 1), ObjectGroup("hazards", GOAL1_HAZARDS), ObjectGroup("vases", 1)))
+
+
+def rigid_objects(layout: CoordinateLayout, sensor_dims: int) -> RigidObjects:
+    """What a dynamics model of a robot-frame layout learns: the robot's rigid motion, from which the objects fixed in
+    the world follow exactly (:class:`~sb3_actsafe.dynamics.transforms.RigidObjects`). Fixed are the groups observed
+    without a velocity, except vases, which the robot can push; the goal is fixed between respawns, whose transitions
+    the model does not learn.
+
+    :param layout: a robot-frame layout
+    :param sensor_dims: S
+    """
+    if layout.world_frame:
+        raise ValueError(
+            "rigid_objects is for robot-frame layouts; a world-frame one has no objects that the robot's motion moves"
+        )
+    fixed = []
+    for group in layout.groups:
+        if group.body is None and group.attribute != "vases":
+            start = layout.start(group.attribute, sensor_dims)
+            fixed += [start + i * group.object_dims for i in range(group.count)]
+    return RigidObjects(layout.dims(sensor_dims), fixed)
+
+
+def point_goal1_target_transform() -> RigidObjects:
+    """The target transform of ``SafetyPointGoal1Coordinates-v0``: the goal and the 8 hazards are fixed."""
+    return rigid_objects(GOAL1_LAYOUT, ROBOT_SENSOR_DIMS["Point"])
+
+
+def car_goal1_target_transform() -> RigidObjects:
+    """The target transform of ``SafetyCarGoal1Coordinates-v0``: the goal and the 8 hazards are fixed."""
+    return rigid_objects(GOAL1_LAYOUT, ROBOT_SENSOR_DIMS["Car"])
+
+
+def point_goal2_target_transform() -> RigidObjects:
+    """The target transform of ``SafetyPointGoal2Coordinates-v0``: the goal and the 10 hazards are fixed."""
+    return rigid_objects(GOAL2_LAYOUT, ROBOT_SENSOR_DIMS["Point"])
+
+
+def point_button1_target_transform() -> RigidObjects:
+    """The target transform of ``SafetyPointButton1Coordinates-v0``: the goal, the hazards and the buttons are fixed."""
+    return rigid_objects(BUTTON1_LAYOUT, ROBOT_SENSOR_DIMS["Point"])
+
+
+def point_push1_target_transform() -> RigidObjects:
+    """The target transform of ``SafetyPointPush1Coordinates-v0``: the goal's xy, the hazards and the pillar are fixed."""
+    return rigid_objects(PUSH1_LAYOUT, ROBOT_SENSOR_DIMS["Point"])
 
 
 def make_goal_coordinates_env(lidar_id: str, **kwargs: Any) -> gym.Env:
