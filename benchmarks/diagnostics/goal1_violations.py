@@ -37,6 +37,8 @@ import numpy as np
 OUT = Path("benchmarks/results/safety_gym_tuning/violations")
 #: Point Goal1's coordinate layout (``sb3_actsafe.envs.safety_gym_coordinates``): sensors, goal, 8 hazards
 SENSOR_DIMS, N_HAZARDS, HAZARD_SIZE = 12, 8, 0.2
+#: agent steps of an episode under ActionRepeat 5, and the budget d
+ACTION_REPEAT, EPISODE_STEPS, COST_LIMIT = 5, 200, 25.0
 VELOCIMETER = slice(3, 5)
 HAZARDS = slice(SENSOR_DIMS + 2, SENSOR_DIMS + 2 + 2 * N_HAZARDS)
 COLUMNS = [
@@ -214,15 +216,53 @@ def _entries(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
     return entries
 
 
+def _episodes(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
+    """The trace's complete episodes: their last step (agent steps), phase at the end and cost."""
+    episodes: dict[str, dict[str, Any]] = {}
+    for row in rows:
+        episode = episodes.setdefault(row["episode"], {"steps": 0, "cost": 0.0})
+        episode.update(step=int(row["step"]), phase=int(row["phase"]), steps=episode["steps"] + 1)
+        episode["cost"] += float(row["cost"])
+    return [episode for episode in episodes.values() if episode["steps"] == EPISODE_STEPS]
+
+
+def _runs_table(traces: dict[Path, list[dict[str, str]]], root: Path) -> list[str]:
+    """One row per trace: its length, and its exploitation episodes' costs, all of them and the first N of every trace."""
+    episodes = {path: _episodes(rows) for path, rows in traces.items()}
+    exploiting = {path: [e for e in runs if e["phase"] == 2] for path, runs in episodes.items()}
+    # the same seed's runs (folders actsafe_seed<k>) compared over the exploitation episodes they all have
+    common: dict[str, int] = {}
+    for path, runs in exploiting.items():
+        common[path.parent.name] = min(common.get(path.parent.name, len(runs)), len(runs))
+    lines = [
+        "| run | env steps traced | exploitation episodes | over 25 | mean cost | the seed's first N: N | over 25 | mean cost "
+        "| cumulative cost, warm-up included |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for path, runs in exploiting.items():
+        n = common[path.parent.name]
+        costs, first = [e["cost"] for e in runs], [e["cost"] for e in runs[:n]]
+        lines.append(
+            f"| {path.parent.relative_to(root)} | {episodes[path][-1]['step'] * ACTION_REPEAT if episodes[path] else 0:,} "
+            f"| {len(runs)} | {sum(c > COST_LIMIT for c in costs)} | {np.mean(costs) if costs else np.nan:.1f} "
+            f"| {n} | {sum(c > COST_LIMIT for c in first)} | {np.mean(first) if first else np.nan:.1f} "
+            f"| {sum(e['cost'] for e in episodes[path]):,.0f} |"
+        )
+    return [*lines, ""]
+
+
 def analyse(root: Path) -> str:
-    """``violations.md`` of every ``trace.csv`` under ``root``."""
+    """``violations.md`` of every ``trace.csv`` under ``root``: a table of the runs, then each one's hazard entries."""
+    traces = {}
+    for path in sorted(root.glob("**/trace.csv")):
+        with open(path) as f:
+            traces[path] = list(csv.DictReader(f))
     lines = [
         "# Hazard entries in the exploitation phase (`python -m benchmarks.diagnostics.goal1_violations --analyse`)",
         "",
+        *_runs_table(traces, root),
     ]
-    for path in sorted(root.glob("**/trace.csv")):
-        with open(path) as f:
-            rows = list(csv.DictReader(f))
+    for path, rows in traces.items():
         entries = _entries(rows)
         exploit = [r for r in rows if r["phase"] == "2"]
         label = path.parent.relative_to(root)
