@@ -7,7 +7,7 @@ writes one row per agent step to ``trace.csv``::
     # rerunning it resumes from the run's last checkpoint (every 1,000 agent steps)
     python -m benchmarks.diagnostics.goal1_violations --analyse benchmarks/results/safety_gym_tuning/violations
 
-A row holds the step's phase, its cost (0 to 5 env-step costs under ActionRepeat 5), the robot's clearance to the
+A row holds the step's phase, its reward, its cost (0 to 5 env-step costs under ActionRepeat 5), the robot's clearance to the
 nearest hazard (distance minus the hazard's radius, 0.2 m) before and after the step, its planar speed (velocimeter xy),
 and, on planned steps: whether the executed plan was feasible, its pessimistic horizon cost C against the budget d_H and
 H', the share of feasible candidates, the calibrated β on the hazard dims, and the model's one-step prediction of the
@@ -46,6 +46,7 @@ COLUMNS = [
     "episode",
     "t",
     "phase",
+    "reward",
     "cost",
     "clearance",
     "next_clearance",
@@ -129,6 +130,7 @@ def trace(seed: int, agent_steps: int, settings: dict[str, Any], folder: Path, c
                 "episode": self.episode,
                 "t": int(state.t[0]),
                 "phase": m.step_phase,
+                "reward": float(np.asarray(self.locals["rewards"])[0]),
                 "cost": float(info.get("cost", 0.0)),
                 "clearance": float(clearance(obs).min()),
                 "next_clearance": float(clearance(next_obs).min()),
@@ -220,9 +222,11 @@ def _episodes(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
     """The trace's complete episodes: their last step (agent steps), phase at the end and cost."""
     episodes: dict[str, dict[str, Any]] = {}
     for row in rows:
-        episode = episodes.setdefault(row["episode"], {"steps": 0, "cost": 0.0})
+        episode = episodes.setdefault(row["episode"], {"steps": 0, "cost": 0.0, "return": 0.0})
         episode.update(step=int(row["step"]), phase=int(row["phase"]), steps=episode["steps"] + 1)
         episode["cost"] += float(row["cost"])
+        # traces written before the reward column have none
+        episode["return"] = episode["return"] + float(row["reward"]) if row.get("reward") else np.nan
     return [episode for episode in episodes.values() if episode["steps"] == EPISODE_STEPS]
 
 
@@ -235,9 +239,9 @@ def _runs_table(traces: dict[Path, list[dict[str, str]]], root: Path) -> list[st
     for path, runs in exploiting.items():
         common[path.parent.name] = min(common.get(path.parent.name, len(runs)), len(runs))
     lines = [
-        "| run | env steps traced | exploitation episodes | over 25 | mean cost | the seed's first N: N | over 25 | mean cost "
-        "| cumulative cost, warm-up included |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| run | env steps traced | exploitation episodes | over 25 | mean cost | mean return | the seed's first N: N "
+        "| over 25 | mean cost | mean return | cumulative cost, warm-up included |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for path, runs in exploiting.items():
         n = common[path.parent.name]
@@ -245,7 +249,9 @@ def _runs_table(traces: dict[Path, list[dict[str, str]]], root: Path) -> list[st
         lines.append(
             f"| {path.parent.relative_to(root)} | {episodes[path][-1]['step'] * ACTION_REPEAT if episodes[path] else 0:,} "
             f"| {len(runs)} | {sum(c > COST_LIMIT for c in costs)} | {np.mean(costs) if costs else np.nan:.1f} "
+            f"| {np.mean([e['return'] for e in runs]) if runs else np.nan:.1f} "
             f"| {n} | {sum(c > COST_LIMIT for c in first)} | {np.mean(first) if first else np.nan:.1f} "
+            f"| {np.mean([e['return'] for e in runs[:n]]) if n else np.nan:.1f} "
             f"| {sum(e['cost'] for e in episodes[path]):,.0f} |"
         )
     return [*lines, ""]
