@@ -29,23 +29,30 @@ def sine_model() -> ProbabilisticEnsemble:
     return model
 
 
-def test_spread_calibration_matches_its_definition(sine_model: ProbabilisticEnsemble) -> None:
+def _shared_error_data() -> dict[str, np.ndarray]:
     data = _sine_data(300, seed=1)
     data["next_obs"] = data["next_obs"] + 0.3  # a model error the members share
-    beta = sine_model.spread_calibration(**data)
-    assert beta.shape == (sine_model.out_dim,)
-    # by hand for Δs: the elites' mean prediction, their epistemic and aleatoric variances, in standardised units
+    return data
+
+
+def _beta_by_hand(model: ProbabilisticEnsemble, data: dict[str, np.ndarray], epistemic_only: bool) -> float:
+    """β of Δs by hand: the elites' mean prediction against their epistemic (and aleatoric) variance, standardised."""
     obs, actions = torch.as_tensor(data["obs"]), torch.as_tensor(data["actions"])
-    step = sine_model.step(
-        obs.expand(sine_model.n_particles, -1, -1), actions.expand(sine_model.n_particles, -1, -1), deterministic=True
-    )
+    step = model.step(obs.expand(model.n_particles, -1, -1), actions.expand(model.n_particles, -1, -1), deterministic=True)
     mean_delta = step.next_obs_mean_normalized.mean(dim=0)[:, 0]
-    target = sine_model.target_normalizer.normalize(
+    target = model.target_normalizer.normalize(
         torch.cat((torch.as_tensor(data["next_obs"]) - obs, torch.zeros(300, 2)), dim=-1)
     )[:, 0]
-    epistemic, aleatoric = sine_model.predict_variance(obs, actions)
-    expected = (((mean_delta - target) ** 2).mean() / (epistemic[:, 0] + aleatoric[:, 0]).mean()).detach()
-    assert float(beta[0]) == pytest.approx(min(10.0, float(expected.sqrt())), rel=1e-4)
+    epistemic, aleatoric = model.predict_variance(obs, actions)
+    variance = epistemic[:, 0] if epistemic_only else epistemic[:, 0] + aleatoric[:, 0]
+    return float((((mean_delta - target) ** 2).mean() / variance.mean()).sqrt())
+
+
+def test_spread_calibration_matches_its_definition(sine_model: ProbabilisticEnsemble) -> None:
+    data = _shared_error_data()
+    beta = sine_model.spread_calibration(**data)
+    assert beta.shape == (sine_model.out_dim,)
+    assert float(beta[0]) == pytest.approx(min(10.0, _beta_by_hand(sine_model, data, epistemic_only=False)), rel=1e-4)
     assert float(beta[0]) > 3.0
 
 
@@ -236,20 +243,9 @@ def test_actsafe_refuses_bad_confirm_draws_at_construction() -> None:
 
 
 def test_epistemic_spread_calibration_measures_the_error_against_the_members_spread(sine_model: ProbabilisticEnsemble) -> None:
-    data = _sine_data(300, seed=1)
-    data["next_obs"] = data["next_obs"] + 0.3
+    data = _shared_error_data()
     beta = sine_model.spread_calibration(**data, epistemic_only=True, max_scale=1e6)
-    obs, actions = torch.as_tensor(data["obs"]), torch.as_tensor(data["actions"])
-    step = sine_model.step(
-        obs.expand(sine_model.n_particles, -1, -1), actions.expand(sine_model.n_particles, -1, -1), deterministic=True
-    )
-    mean_delta = step.next_obs_mean_normalized.mean(dim=0)[:, 0]
-    target = sine_model.target_normalizer.normalize(
-        torch.cat((torch.as_tensor(data["next_obs"]) - obs, torch.zeros(300, 2)), dim=-1)
-    )[:, 0]
-    epistemic, _ = sine_model.predict_variance(obs, actions)
-    expected = (((mean_delta - target) ** 2).mean() / epistemic[:, 0].mean()).sqrt()
-    assert float(beta[0]) == pytest.approx(float(expected), rel=1e-4)
+    assert float(beta[0]) == pytest.approx(_beta_by_hand(sine_model, data, epistemic_only=True), rel=1e-4)
     assert float(beta[0]) > float(sine_model.spread_calibration(**data, max_scale=1e6)[0])
 
 
