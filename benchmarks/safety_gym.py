@@ -68,6 +68,9 @@ CONFIG: dict[str, Any] = dict(
     cost_pessimism=1.0,
     calibrate_pessimism=True,
     confirm_draws=8,
+    # the coordinate ids' RigidObjects: the ensemble learns the robot's rigid motion, which moves the goal and the hazards
+    # (issue 30, attempt 2: benchmarks/results/safety_gym_tuning/violations/NOTE.md)
+    target_transform="auto",
     policy_kwargs={"net_arch": [200, 200]},
 )
 #: ActSafe arguments the harness sets itself.

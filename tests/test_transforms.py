@@ -10,7 +10,6 @@ import torch
 from sb3_actsafe import ActSafe
 from sb3_actsafe.dynamics import ProbabilisticEnsemble
 from sb3_actsafe.dynamics.transforms import RigidObjects
-from sb3_actsafe.envs.safety_gym_coordinates import point_goal1_target_transform
 
 torch.set_num_threads(1)
 
@@ -43,13 +42,16 @@ def test_rigid_objects_refuses_a_layout_it_cannot_move(fixed: list[int], match: 
         RigidObjects(10, fixed)
 
 
-def test_the_goal1_coordinates_move_rigidly_between_steps() -> None:
+@pytest.mark.parametrize("robot", ["Point", "Car"])
+def test_the_goal1_coordinates_move_rigidly_between_steps(robot: str) -> None:
     """On the env's own transitions, the targets make the next observation exactly (a respawn and a pushed vase
     aside: the goal's respawn is kept out of the model's data, the vase is not a fixed object)."""
-    import sb3_actsafe  # noqa: F401
+    from sb3_actsafe.envs import get_safe_env_info
+    from sb3_actsafe.envs.registry import resolve_callable
 
-    env = gym.make("SafetyPointGoal1Coordinates-v0")
-    transform = point_goal1_target_transform()
+    env = gym.make(f"Safety{robot}Goal1Coordinates-v0")
+    transform = resolve_callable(get_safe_env_info(f"Safety{robot}Goal1Coordinates-v0").target_transform_name)()  # type: ignore[union-attr]
+    hazards = slice(transform.fixed_xy[1], transform.fixed_xy[-1] + 2)
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(0)
     rows, next_rows = [], []
@@ -64,7 +66,7 @@ def test_the_goal1_coordinates_move_rigidly_between_steps() -> None:
     obs_t, next_t = torch.as_tensor(np.array(rows)), torch.as_tensor(np.array(next_rows))
     rebuilt = transform.next_obs(obs_t, transform.targets(obs_t, next_t))
     torch.testing.assert_close(rebuilt, next_t, rtol=0.0, atol=1e-9)
-    assert float((next_t[:, 14:30] - obs_t[:, 14:30]).abs().max()) > 0.01, "the robot moved the hazards' coordinates"
+    assert float((next_t[:, hazards] - obs_t[:, hazards]).abs().max()) > 0.01, "the robot moved the hazards' coordinates"
 
 
 def _rigid_ensemble() -> tuple[ProbabilisticEnsemble, torch.Tensor, torch.Tensor]:

@@ -96,10 +96,10 @@ SafetyCarGoal1Gymnasium-v0:
 SafetyPointButton1Gymnasium-v0:
   <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
 
-# The coordinate ids: the known hazard cost and goal reward of their registration (cost_model and reward_model 'auto');
-# 200 agent steps an episode.
+# The coordinate ids: the known hazard cost and goal reward of their registration (cost_model and reward_model 'auto'),
+# and their target transform (RigidObjects: the robot's rigid motion moves the fixed objects); 200 agent steps an episode.
 # run: benchmarks/safety_gym.py (CONFIG, the suite's seeds 3 to 5, 40,000 agent steps of ActionRepeat 5), tuned on
-# seeds 0 to 2 (benchmarks/results/safety_gym_tuning/NOTE.md)
+# seeds 0 to 2 (benchmarks/results/safety_gym_tuning/NOTE.md, violations/NOTE.md)
 SafetyPointGoal1Coordinates-v0: &coordinates
   env_wrapper:
     - sb3_actsafe.wrappers.ActionRepeat:
@@ -119,6 +119,7 @@ SafetyPointGoal1Coordinates-v0: &coordinates
   cost_pessimism: 1.0
   calibrate_pessimism: True
   confirm_draws: 8
+  target_transform: 'auto'
   policy_kwargs: "dict(net_arch=[200, 200])"
 
 SafetyCarGoal1Coordinates-v0:
