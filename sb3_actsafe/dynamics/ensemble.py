@@ -260,17 +260,21 @@ class ProbabilisticEnsemble(nn.Module):
         mean, raw_logvar = self._forward_raw(x, members)
         t_mean, t_std = self.target_normalizer.mean, self.target_normalizer.std
         delta_mean_n = mean[..., :o]
-        target_mean = delta_mean_n * t_std[:o] + t_mean[:o]
-        if not deterministic:
+        if self.transform is None:
+            next_obs_mean = obs + delta_mean_n * t_std[:o] + t_mean[:o]
+        else:
+            target_mean = delta_mean_n * t_std[:o] + t_mean[:o]
+            next_obs_mean = self.transform.next_obs(obs, target_mean)
+        if deterministic:
+            next_obs = next_obs_mean
+        else:
             noise = torch.randn(delta_mean_n.shape, generator=generator, device=obs.device, dtype=obs.dtype)
             logvar = self._bound_logvar(raw_logvar, members, dims=o)
-            target_sample = target_mean + noise * torch.exp(0.5 * logvar) * t_std[:o]
-        if self.transform is None:
-            next_obs_mean = obs + target_mean
-            next_obs = next_obs_mean if deterministic else obs + target_sample
-        else:
-            next_obs_mean = self.transform.next_obs(obs, target_mean)
-            next_obs = next_obs_mean if deterministic else self.transform.next_obs(obs, target_sample)
+            aleatoric = noise * torch.exp(0.5 * logvar) * t_std[:o]
+            if self.transform is None:
+                next_obs = next_obs_mean + aleatoric
+            else:
+                next_obs = self.transform.next_obs(obs, target_mean + aleatoric)
         if self.learn_reward:
             reward = mean[..., o] * t_std[o] + t_mean[o]
         else:
