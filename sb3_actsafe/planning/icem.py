@@ -355,6 +355,7 @@ class ConstrainedICEM:
         """
         if mode not in _MODES:
             raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
+        deterministic = deterministic or not self.particle_noise
         if learned_cost is None:
             learned_cost = cost_fn is None
         elif not learned_cost and cost_fn is None:
