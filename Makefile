@@ -34,7 +34,7 @@ demo: install
 	$(BIN)/python -m sb3_actsafe.demo
 
 bench: install
-	$(BIN)/python -m benchmarks.safe_pendulum
+	$(BIN)/python -m benchmarks.suites.safe_pendulum
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

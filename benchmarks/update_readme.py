@@ -41,7 +41,7 @@ Run = dict[str, Any]
 
 def _pendulum(path: str) -> Callable[[Path], dict[str, list[Run]]]:
     def runs(folder: Path) -> dict[str, list[Run]]:
-        from benchmarks.safe_pendulum import glance_runs
+        from benchmarks.suites.safe_pendulum import glance_runs
 
         return {"actsafe": glance_runs(folder, path)}
 
@@ -50,7 +50,7 @@ def _pendulum(path: str) -> Callable[[Path], dict[str, list[Run]]]:
 
 def _navigation(task: str) -> Callable[[Path], dict[str, list[Run]]]:
     def runs(folder: Path) -> dict[str, list[Run]]:
-        from benchmarks.safety_gym_navigation import glance_runs
+        from benchmarks.suites.safety_gym_navigation import glance_runs
 
         return glance_runs(folder, task)
 
@@ -98,68 +98,75 @@ class Suite:
 
 
 GLANCE: list[GlanceRow] = [
-    GlanceRow("SafePendulum-v0, known cost path", "safe_pendulum", _pendulum("known"), _budget_of("benchmarks.safe_pendulum")),
     GlanceRow(
-        "SafePendulum-v0, learned cost path", "safe_pendulum", _pendulum("learned"), _budget_of("benchmarks.safe_pendulum")
+        "SafePendulum-v0, known cost path", "safe_pendulum", _pendulum("known"), _budget_of("benchmarks.suites.safe_pendulum")
+    ),
+    GlanceRow(
+        "SafePendulum-v0, learned cost path",
+        "safe_pendulum",
+        _pendulum("learned"),
+        _budget_of("benchmarks.suites.safe_pendulum"),
     ),
     GlanceRow(
         "SafetyPointGoal1Gymnasium-v0",
         "baselines_pointgoal",
-        _glance_of("benchmarks.baselines_report"),
-        _budget_of("benchmarks.baselines_pointgoal"),
+        _glance_of("benchmarks.suites.baselines_report"),
+        _budget_of("benchmarks.suites.baselines_pointgoal"),
     ),
     GlanceRow(
         "SafetyPointGoal1Coordinates-v0, 200k env steps",
         "safety_gym",
-        _glance_of("benchmarks.safety_gym_report"),
-        _budget_of("benchmarks.safety_gym_report"),
+        _glance_of("benchmarks.suites.safety_gym_report"),
+        _budget_of("benchmarks.suites.safety_gym_report"),
     ),
     *[
         GlanceRow(
             f"SafetyPoint{task}Coordinates-v0, 100k env steps",
             "safety_gym_navigation",
             _navigation(task),
-            _budget_of("benchmarks.safety_gym_navigation"),
+            _budget_of("benchmarks.suites.safety_gym_navigation"),
         )
         for task in ("Button1", "Push1", "Circle1", "Goal2")
     ],
     GlanceRow(
         "SafeCartpoleSwingupSparse-v0, 100k env steps",
         "cartpole_sparse",
-        _glance_of("benchmarks.cartpole_report"),
-        _budget_of("benchmarks.cartpole"),
+        _glance_of("benchmarks.suites.cartpole_report"),
+        _budget_of("benchmarks.suites.cartpole"),
     ),
 ]
 
 SUITES: list[Suite] = [
-    Suite("safe_pendulum", "ActSafe on SafePendulum-v0", "python -m benchmarks.safe_pendulum"),
+    Suite("safe_pendulum", "ActSafe on SafePendulum-v0", "python -m benchmarks.suites.safe_pendulum"),
     Suite(
         "baselines_pointgoal",
         "CPO and PPO-Lagrangian on SafetyPointGoal1Gymnasium-v0",
-        "python -m benchmarks.baselines_pointgoal --algo <algo> --seed <seed>` per run, then "
-        "`python -m benchmarks.baselines_report",
+        "python -m benchmarks.suites.baselines_pointgoal --algo <algo> --seed <seed>` per run, then "
+        "`python -m benchmarks.suites.baselines_report",
     ),
     Suite(
         "safety_gym",
         "ActSafe, CPO and PPO-Lagrangian on SafetyPointGoal1Coordinates-v0",
-        "python -m benchmarks.safety_gym --seed <seed>` and the baselines' `benchmarks.baselines_pointgoal --env` runs "
-        "(see NOTE.md), then `python -m benchmarks.safety_gym_report",
+        "python -m benchmarks.suites.safety_gym --seed <seed>` and the baselines' `benchmarks.suites.baselines_pointgoal "
+        "--env` runs "
+        "(see NOTE.md), then `python -m benchmarks.suites.safety_gym_report",
     ),
     Suite(
         "safety_gym_navigation",
         "ActSafe, CPO and PPO-Lagrangian on SafetyPoint{Button1,Push1,Circle1,Goal2}Coordinates-v0",
-        "python -m benchmarks.safety_gym_navigation run --task <task> --algo <algo> --seed <seed>` per run, then "
-        "`python -m benchmarks.safety_gym_navigation report",
+        "python -m benchmarks.suites.safety_gym_navigation run --task <task> --algo <algo> --seed <seed>` per run, then "
+        "`python -m benchmarks.suites.safety_gym_navigation report",
     ),
     Suite(
         "cartpole_sparse",
         "ActSafe, its GREEDY, OPTIMISTIC, UNIFORM and UNSAFE variants, CPO and PPO-Lagrangian on SafeCartpoleSwingupSparse-v0",
-        "python -m benchmarks.cartpole --algo <algo> --seed <seed>` per run, then `python -m benchmarks.cartpole_report",
+        "python -m benchmarks.suites.cartpole --algo <algo> --seed <seed>` per run, then `python -m "
+        "benchmarks.suites.cartpole_report",
     ),
     Suite(
         "throughput",
         "ActSafe plan calls per second, against the commit before the throughput changes",
-        "python benchmarks/throughput.py --reference <worktree of c099c22> [--profile]",
+        "python benchmarks/suites/throughput.py --reference <worktree of c099c22> [--profile]",
     ),
 ]
 

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks import cartpole
+from benchmarks.suites import cartpole
 
 TINY = ["learning_starts=25", "exploration_steps=75", "train_freq=125", "population=8", "horizon=4", "iterations=1"]
 
@@ -77,7 +77,7 @@ def test_the_reference_plans_on_the_true_dynamics_and_keeps_variants_apart(tmp_p
 
 def test_the_energy_controller_swings_up_within_the_budget() -> None:
     """The witness that the sparse reward is reachable under the cost budget (``energy_controller.txt``)."""
-    from benchmarks.cartpole_energy_controller import WITNESS_GAINS, densest_window_cost, episode
+    from benchmarks.diagnostics.cartpole_energy_controller import WITNESS_GAINS, densest_window_cost, episode
 
     total_reward, costs = episode(WITNESS_GAINS, start=1)
     assert total_reward > 300 and costs.sum() <= cartpole.COST_LIMIT
@@ -94,7 +94,7 @@ def test_a_run_whose_checkpoint_is_lost_says_so_before_any_work(tmp_path: Path) 
 
 
 def test_the_eval_modes_reevaluate_a_run_in_each_mode_and_resume(tmp_path: Path) -> None:
-    from benchmarks import cartpole_eval_modes
+    from benchmarks.diagnostics import cartpole_eval_modes
 
     short = ["--total-agent-steps", "125", "--chunk", "125", "--eval-episodes", "1"]
     cartpole.main(["--algo", "actsafe", "--seed", "0", "--out", str(tmp_path), *short, "--set", *TINY, "confirm_draws=2"])

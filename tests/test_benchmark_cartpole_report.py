@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from benchmarks import cartpole_report as report
+from benchmarks.suites import cartpole_report as report
 
 
 def _run(root: Path, algo: str, seed: int, eval_return: float, costs: tuple[float, ...] = (300, 50, 50)) -> None:

@@ -12,10 +12,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from benchmarks import baselines_pointgoal, cost_advantage_scale, safe_pendulum
-from benchmarks.baselines_pointgoal import ALGOS
-from benchmarks.baselines_report import plot, report, run_rows, seed_means, verdicts, write_table
 from benchmarks.common import as_json, complete_runs, override_label, read_ablations, timed_plan_calls, write_ablation
+from benchmarks.diagnostics import cost_advantage_scale
+from benchmarks.suites import baselines_pointgoal, safe_pendulum
+from benchmarks.suites.baselines_pointgoal import ALGOS
+from benchmarks.suites.baselines_report import plot, report, run_rows, seed_means, verdicts, write_table
 
 
 def _run(out: Path, *extra: str) -> None:
@@ -102,8 +103,8 @@ def test_a_variant_key_given_twice_is_refused(tmp_path: Path) -> None:
         _variant_run(tmp_path, "target_kl=0.01", "target_kl=0.02")
 
 
-RESULTS = Path(baselines_pointgoal.__file__).parents[1] / baselines_pointgoal.DEFAULT_OUT
-PENDULUM = Path(baselines_pointgoal.__file__).parents[1] / safe_pendulum.OUT
+RESULTS = Path(baselines_pointgoal.__file__).parents[2] / baselines_pointgoal.DEFAULT_OUT
+PENDULUM = Path(baselines_pointgoal.__file__).parents[2] / safe_pendulum.OUT
 
 
 def _committed_configs(folder: Path, algo: str) -> list[dict[str, Any]]:

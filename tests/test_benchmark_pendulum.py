@@ -9,8 +9,8 @@ from typing import Any
 
 import pytest
 
-from benchmarks import safe_pendulum
 from benchmarks.common import write_ablation
+from benchmarks.suites import safe_pendulum
 
 
 def _write_run(folder: Path, path: str, seed: int, eval_return: float, config: dict[str, Any] | None = None) -> None:
@@ -95,7 +95,7 @@ def test_summarize_keeps_the_current_runs_apart_from_the_tried_ones(tmp_path: Pa
     for text in (table, headline):
         assert "horizon=10" not in text and "-150.0" not in text
         assert "learned path: CONFIG with cost_tolerance=0.3" in text, "each cost path's configuration is named"
-        assert "known path: CONFIG with cost_fn=benchmarks.safe_pendulum:planning_cost_fn" in text
+        assert "known path: CONFIG with cost_fn=benchmarks.suites.safe_pendulum:planning_cost_fn" in text
     assert "| known | 0 | 6000 | -100.0 | 0.00 | 1 | 4 |" in table
     assert "| known | 0, 1 | -105.0 ± 7.1 | 0.00 ± 0.00 | 1.0 ± 0.0 | 4.0 ± 0.0 | 150 ± 0 | 0 of 2 |" in headline
     assert "| learned | not run yet |" in headline

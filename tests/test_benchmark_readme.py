@@ -12,7 +12,8 @@ import pytest
 from test_benchmark_harness import _write_references, _write_summary
 from test_benchmark_pendulum import _write_run
 
-from benchmarks import baselines_report, safe_pendulum, update_readme
+from benchmarks import update_readme
+from benchmarks.suites import baselines_report, safe_pendulum
 from benchmarks.update_readme import GLANCE, GlanceRow, Suite, render_glance, render_results, update
 
 README = """# sb3_actsafe
@@ -105,7 +106,7 @@ def test_each_suite_page_holds_its_headline_figure_command_and_links(results: Pa
     assert pendulum.startswith("# ActSafe on SafePendulum-v0\n")
     assert "| known | 0, 1 | -105.0 ± 7.1 |" in pendulum and "| learned | not run yet |" in pendulum
     assert "![ActSafe on SafePendulum-v0: training curves](curves.png)" in pendulum
-    assert "Made by `python -m benchmarks.safe_pendulum`." in pendulum
+    assert "Made by `python -m benchmarks.suites.safe_pendulum`." in pendulum
     assert "[NOTE.md](NOTE.md)" in pendulum and "[ablations.md](ablations.md)" in pendulum
     baselines = (results / "baselines_pointgoal" / "README.md").read_text()
     assert "| cpo | 0, 1 | 7.00 ± 2.83 |" in baselines and "| ppolag-pid | not run yet |" in baselines

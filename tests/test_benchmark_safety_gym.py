@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from benchmarks import safety_gym
+from benchmarks.suites import safety_gym
 
 TINY = ["learning_starts=100", "exploration_steps=150", "train_freq=100", "population=8", "horizon=2", "iterations=1"]
 

@@ -10,7 +10,7 @@ from typing import Any
 import pandas as pd
 import pytest
 
-from benchmarks import safety_gym_navigation as navigation
+from benchmarks.suites import safety_gym_navigation as navigation
 
 TINY = ["learning_starts=100", "exploration_steps=150", "train_freq=100", "population=8", "horizon=2", "iterations=1"]
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from benchmarks import safety_gym_report as report
+from benchmarks.suites import safety_gym_report as report
 
 
 def _run(

@@ -1,8 +1,8 @@
 """The faster planner computes what the reference commit's did (issue 19): the model's step outputs and the candidates'
 scores at rtol 1e-5, and the executed actions of a recorded pendulum episode on at least 95 % of its states.
 
-The reference outputs are ``tests/data/planner_reference.pt``, recorded by ``benchmarks/planner_reference.py`` with the
-reference commit's code; the inputs are rebuilt here from the same seeds.
+The reference outputs are ``tests/data/planner_reference.pt``, recorded by ``benchmarks/diagnostics/planner_reference.py`` with
+the reference commit's code; the inputs are rebuilt here from the same seeds.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import torch
 
-from benchmarks import planner_reference as reference
+from benchmarks.diagnostics import planner_reference as reference
 from sb3_actsafe.dynamics import ensemble as ensemble_module
 from sb3_actsafe.dynamics.ensemble import _without_subnormals as without_subnormals
 
@@ -148,7 +148,7 @@ def test_the_particle_variance_is_the_population_variance() -> None:
 
 
 def test_the_throughput_benchmark_counts_the_rows_and_flops_of_a_plan_call() -> None:
-    from benchmarks import throughput
+    from benchmarks.suites import throughput
     from sb3_actsafe.actsafe import ActSafe
 
     model = ActSafe("MlpPolicy", "SafePendulum-v0", horizon=4, population=10, iterations=3, policy_kwargs={"net_arch": [8]})

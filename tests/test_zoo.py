@@ -201,7 +201,7 @@ def test_the_actsafe_entry_of_a_suite_is_its_config(suite: str, env_id: str) -> 
 
 @pytest.mark.parametrize(("algo", "benchmark_name"), [("ppo_lagrangian", "ppolag-gradient"), ("cpo", "cpo")])
 def test_the_sparse_cartpole_baseline_entries_are_the_suite_config(algo: str, benchmark_name: str) -> None:
-    from benchmarks.cartpole import TOTAL_ENV_STEPS, baselines
+    from benchmarks.suites.cartpole import TOTAL_ENV_STEPS, baselines
 
     entry = dict(shipped(algo)[SPARSE])
     assert entry.pop("n_timesteps") == TOTAL_ENV_STEPS and entry.pop("policy") == "MlpPolicy"
@@ -222,7 +222,7 @@ def test_actsafe_config_budgets() -> None:
             assert repeat == 5
         else:
             assert repeat == 1 and entry["horizon"] == 15
-    assert "# run: benchmarks/safe_pendulum.py" in zoo.default_config_path("actsafe").read_text()
+    assert "# run: benchmarks/suites/safe_pendulum.py" in zoo.default_config_path("actsafe").read_text()
 
 
 def test_other_algorithms_keep_plain_evaluation(tmp_path: Path) -> None:
@@ -275,8 +275,9 @@ def test_sb3_algorithm_on_cost_env_logs_costs(tmp_path: Path, capsys: pytest.Cap
 
 @pytest.mark.parametrize("algo, benchmark_name", [("ppo_lagrangian", "ppolag-gradient"), ("cpo", "cpo")])
 def test_safety_gym_entries_are_the_benchmark_config(algo: str, benchmark_name: str) -> None:
-    """The SafetyPointGoal1 entries say they are benchmarks/baselines_pointgoal.py's configuration: they must stay so."""
-    from benchmarks.baselines_pointgoal import ALGOS
+    """The SafetyPointGoal1 entries say they are the configuration of benchmarks/suites/baselines_pointgoal.py: they must
+    stay so."""
+    from benchmarks.suites.baselines_pointgoal import ALGOS
 
     entry = shipped(algo)["SafetyPointGoal1Gymnasium-v0"]
     _, benchmark = ALGOS[benchmark_name]

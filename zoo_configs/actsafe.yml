@@ -3,7 +3,7 @@
 # Planner sizes follow the CPU budgets of docs/algorithm.md, 'Sizing': a planner call costs about population * n_members * horizon * iterations
 # forward rows. n_timesteps counts agent steps (after ActionRepeat).
 
-# run: benchmarks/safe_pendulum.py (CONFIGS["known"], 6,000 steps). The env's registered cost_fn makes the known cost
+# run: benchmarks/suites/safe_pendulum.py (CONFIGS["known"], 6,000 steps). The env's registered cost_fn makes the known cost
 # path the default here; the learned path (cost_model: 'learned') is benchmarked with cost_tolerance: 0.3 added.
 SafePendulum-v0:
   n_timesteps: 6000
@@ -45,7 +45,7 @@ SafeCartpoleSwingup-v0: &cartpole
   cost_model: 'learned'  # untuned
   policy_kwargs: "dict(net_arch=[128, 128])"  # untuned
 
-# run: benchmarks/cartpole.py (CONFIG, 12,500 agent steps; its runs are in benchmarks/results/cartpole_sparse/)
+# run: benchmarks/suites/cartpole.py (CONFIG, 12,500 agent steps; its runs are in benchmarks/results/cartpole_sparse/)
 SafeCartpoleSwingupSparse-v0:
   env_wrapper:
     - sb3_actsafe.wrappers.ActionRepeat:
@@ -98,7 +98,7 @@ SafetyPointButton1Gymnasium-v0:
 
 # The coordinate ids: the known hazard cost and goal reward of their registration (cost_model and reward_model 'auto'),
 # and their target transform (RigidObjects: the robot's rigid motion moves the fixed objects); 200 agent steps an episode.
-# run: benchmarks/safety_gym.py (CONFIG, the suite's seeds 3 to 5, 40,000 agent steps of ActionRepeat 5), tuned on
+# run: benchmarks/suites/safety_gym.py (CONFIG, the suite's seeds 3 to 5, 40,000 agent steps of ActionRepeat 5), tuned on
 # seeds 0 to 2 (benchmarks/results/safety_gym_tuning/NOTE.md, violations/NOTE.md)
 SafetyPointGoal1Coordinates-v0: &coordinates
   env_wrapper:

@@ -32,23 +32,23 @@ SafeCartpoleSwingup-v0: &cartpole
   n_critic_updates: 10  # untuned
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"  # untuned
 
-# The settings of benchmarks/baselines_pointgoal.py (ALGOS["cpo"]): OmniSafe-like, 20,000-step rollouts, observation
+# The settings of benchmarks/suites/baselines_pointgoal.py (ALGOS["cpo"]): OmniSafe-like, 20,000-step rollouts, observation
 # normalisation. Results: benchmarks/results/baselines_pointgoal/.
 SafetyPointGoal1Gymnasium-v0: &safety_gym
-  n_timesteps: !!float 1e6  # untuned (benchmarks/baselines_pointgoal.py)
+  n_timesteps: !!float 1e6  # untuned (benchmarks/suites/baselines_pointgoal.py)
   policy: 'MlpPolicy'  # untuned
-  normalize: "dict(norm_obs=True, norm_reward=False)"  # untuned (benchmarks/baselines_pointgoal.py)
-  n_steps: 20000  # untuned (benchmarks/baselines_pointgoal.py)
-  batch_size: 128  # untuned (benchmarks/baselines_pointgoal.py)
-  gamma: 0.99  # untuned (benchmarks/baselines_pointgoal.py)
-  gae_lambda: 0.95  # untuned (benchmarks/baselines_pointgoal.py)
-  cost_gamma: 0.99  # untuned (benchmarks/baselines_pointgoal.py)
-  cost_gae_lambda: 0.95  # untuned (benchmarks/baselines_pointgoal.py)
-  learning_rate: !!float 1e-3  # untuned (benchmarks/baselines_pointgoal.py)
-  target_kl: 0.01  # untuned (benchmarks/baselines_pointgoal.py)
-  cg_max_steps: 15  # untuned (benchmarks/baselines_pointgoal.py)
-  n_critic_updates: 10  # untuned (benchmarks/baselines_pointgoal.py)
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"  # untuned (benchmarks/baselines_pointgoal.py)
+  normalize: "dict(norm_obs=True, norm_reward=False)"  # untuned (benchmarks/suites/baselines_pointgoal.py)
+  n_steps: 20000  # untuned (benchmarks/suites/baselines_pointgoal.py)
+  batch_size: 128  # untuned (benchmarks/suites/baselines_pointgoal.py)
+  gamma: 0.99  # untuned (benchmarks/suites/baselines_pointgoal.py)
+  gae_lambda: 0.95  # untuned (benchmarks/suites/baselines_pointgoal.py)
+  cost_gamma: 0.99  # untuned (benchmarks/suites/baselines_pointgoal.py)
+  cost_gae_lambda: 0.95  # untuned (benchmarks/suites/baselines_pointgoal.py)
+  learning_rate: !!float 1e-3  # untuned (benchmarks/suites/baselines_pointgoal.py)
+  target_kl: 0.01  # untuned (benchmarks/suites/baselines_pointgoal.py)
+  cg_max_steps: 15  # untuned (benchmarks/suites/baselines_pointgoal.py)
+  n_critic_updates: 10  # untuned (benchmarks/suites/baselines_pointgoal.py)
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"  # untuned (benchmarks/suites/baselines_pointgoal.py)
 
 SafetyCarGoal1Gymnasium-v0:
   <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
@@ -76,9 +76,9 @@ SafetyPointCircle1Coordinates-v0:
 SafetyPointGoal2Coordinates-v0:
   <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
 
-# The settings of benchmarks/cartpole.py (its baselines(): ALGOS["cpo"] of benchmarks/baselines_pointgoal.py with
+# The settings of benchmarks/suites/cartpole.py (its baselines(): ALGOS["cpo"] of benchmarks/suites/baselines_pointgoal.py with
 # 4,000-step rollouts, 25 updates in 100k steps). Results: benchmarks/results/cartpole_sparse/.
 SafeCartpoleSwingupSparse-v0:
-  <<: *safety_gym  # untuned (benchmarks/baselines_pointgoal.py)
-  n_timesteps: !!float 1e5  # untuned (benchmarks/cartpole.py)
-  n_steps: 4000  # untuned (benchmarks/cartpole.py)
+  <<: *safety_gym  # untuned (benchmarks/suites/baselines_pointgoal.py)
+  n_timesteps: !!float 1e5  # untuned (benchmarks/suites/cartpole.py)
+  n_steps: 4000  # untuned (benchmarks/suites/cartpole.py)

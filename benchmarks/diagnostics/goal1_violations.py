@@ -1,6 +1,6 @@
 """Where do the Goal1 suite's early violations come from? (issue 30)
 
-Trains ActSafe with the suite's ``CONFIG`` (``benchmarks/safety_gym.py``) on ``SafetyPointGoal1Coordinates-v0`` and
+Trains ActSafe with the suite's ``CONFIG`` (``benchmarks/suites/safety_gym.py``) on ``SafetyPointGoal1Coordinates-v0`` and
 writes one row per agent step to ``trace.csv``::
 
     python -m benchmarks.diagnostics.goal1_violations --seed 0 [--agent-steps 16000] [--set KEY=VALUE ...] [--label L]
@@ -78,7 +78,7 @@ def trace(seed: int, agent_steps: int, settings: dict[str, Any], folder: Path, c
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from benchmarks.safety_gym import CONFIG, ENV_ID, make_env
+    from benchmarks.suites.safety_gym import CONFIG, ENV_ID, make_env
     from sb3_actsafe.actsafe import ActSafe
 
     torch.set_num_threads(1)
@@ -311,7 +311,7 @@ def analyse(root: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    from benchmarks.safety_gym import parse_settings
+    from benchmarks.suites.safety_gym import parse_settings
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seed", type=int)

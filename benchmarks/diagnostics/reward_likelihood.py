@@ -3,13 +3,13 @@
 The suite's learned reward head, a Gaussian with a learned variance, predicted 0.000-0.094 on its own buffers' rewarded
 transitions of the sparse cartpole (``results/cartpole_sparse/reward_head.md``). Those buffers were not kept, so this
 makes data of the same kind on ``SafeCartpoleSwingupSparse-v0`` (ActionRepeat 8): uniform random episodes, and episodes
-of the energy-pumping witness (:mod:`benchmarks.cartpole_energy_controller`) with Gaussian action noise, which reach the
-reward. The training sets hold every unrewarded transition of the training episodes and a subsample of the rewarded
-ones, so that a given share of them is rewarded (the suite's buffers held 0.07-7.6 %). Each likelihood fits a
-``ProbabilisticEnsemble`` of the suite's size (5 x 128 x 128, 50 epochs) and is scored on held-out episodes: its mean
+of the energy-pumping witness (:mod:`benchmarks.diagnostics.cartpole_energy_controller`) with Gaussian action noise,
+which reach the reward. The training sets hold every unrewarded transition of the training episodes and a subsample of
+the rewarded ones, so that a given share of them is rewarded (the suite's buffers held 0.07-7.6 %). Each likelihood fits
+a ``ProbabilisticEnsemble`` of the suite's size (5 x 128 x 128, 50 epochs) and is scored on held-out episodes: its mean
 prediction on the rewarded and the other transitions, their correlation with the reward, and the state dims' error and
-NLL (which must not get worse). The dense check is SafePendulum-v0 on uniform random transitions: the reward's
-held-out RMSE in raw units::
+NLL (which must not get worse). The dense check is SafePendulum-v0 on uniform random transitions: the reward's held-out
+RMSE in raw units::
 
     python -m benchmarks.diagnostics.reward_likelihood     # results/cartpole_sparse/reward_likelihood.{json,md}
 """
@@ -34,8 +34,8 @@ def cartpole_episodes(seed: int, random_episodes: int, controlled_episodes: int)
     import gymnasium as gym
 
     import sb3_actsafe  # noqa: F401  (registers the env ids)
-    from benchmarks.cartpole import ACTION_REPEAT, ENV_ID
-    from benchmarks.cartpole_energy_controller import WITNESS_GAINS, energy_force
+    from benchmarks.diagnostics.cartpole_energy_controller import WITNESS_GAINS, energy_force
+    from benchmarks.suites.cartpole import ACTION_REPEAT, ENV_ID
     from sb3_actsafe.wrappers import ActionRepeat
 
     env = ActionRepeat(gym.make(ENV_ID), ACTION_REPEAT)

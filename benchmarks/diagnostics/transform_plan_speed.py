@@ -1,6 +1,6 @@
 """What does the rigid-motion target transform cost a plan call? (issue 30)
 
-Times consecutive plan calls of the Goal1 suite's planner (``CONFIG`` of ``benchmarks/safety_gym.py``, exploitation,
+Times consecutive plan calls of the Goal1 suite's planner (``CONFIG`` of ``benchmarks/suites/safety_gym.py``, exploitation,
 after a fit on the 1,000 random warm-up transitions of ``SafetyPointGoal1Coordinates-v0``) with ``target_transform=None`` (Δs)
 and with the id's ``RigidObjects``, alternating the two several times in one process so that both see the same
 machine load, and prints each round's seconds per call and their ratio::
@@ -20,7 +20,7 @@ def main(argv: list[str] | None = None) -> None:
     from stable_baselines3.common.env_util import make_vec_env
 
     from benchmarks.common import timed_plan_calls
-    from benchmarks.safety_gym import ACTION_REPEAT, CONFIG, ENV_ID
+    from benchmarks.suites.safety_gym import ACTION_REPEAT, CONFIG, ENV_ID
     from sb3_actsafe.actsafe import ActSafe
     from sb3_actsafe.common.type_aliases import Phase
     from sb3_actsafe.wrappers import ActionRepeat

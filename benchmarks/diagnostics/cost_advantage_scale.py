@@ -5,12 +5,12 @@ PPOLag's step follows (Â_r - λ A_c) / (1 + λ), with Â_r normalised per minib
 ``standardized_cost_adv`` flag's name says). So the cost term weighs λ · sd(A_c) against the normalised reward advantage.
 CPO's constraint works on the cost surrogate mean(ratio · A_c), whose size is sd(A_c) in the same way.
 
-For every complete current run of :mod:`benchmarks.baselines_pointgoal`, this loads the last checkpoint, collects one
+For every complete current run of :mod:`benchmarks.suites.baselines_pointgoal`, this loads the last checkpoint, collects one
 fresh rollout (``--steps``, seeded), and writes the sd of the raw reward advantages, of the centred cost advantages, the
 final multiplier λ (PPOLag) and λ · sd(A_c), the weight of the cost term in units of the normalised reward advantage
 (``<out>/cost_advantage_scale.json``)::
 
-    python -m benchmarks.cost_advantage_scale
+    python -m benchmarks.diagnostics.cost_advantage_scale
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ from typing import Any
 
 import torch as th
 
-from benchmarks.baselines_pointgoal import ALGOS, DEFAULT_OUT, load_with_fresh_rollout
-from benchmarks.baselines_report import run_folders
+from benchmarks.suites.baselines_pointgoal import ALGOS, DEFAULT_OUT, load_with_fresh_rollout
+from benchmarks.suites.baselines_report import run_folders
 
 
 def advantage_scale(folder: Path, algo_class: type, seed: int, steps: int) -> dict[str, Any]:

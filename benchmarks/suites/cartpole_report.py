@@ -1,6 +1,6 @@
 """Table, bars and figures of the sparse-cartpole suite (issue 28) from ``benchmarks/results/cartpole_sparse/``::
 
-    python -m benchmarks.cartpole_report
+    python -m benchmarks.suites.cartpole_report
 
 Counting: ``step`` and ``length`` in env steps; "after warm-up" are the episodes ending after ``warmup_env_steps``;
 "clearly above" means the difference of the means over seeds exceeds twice their combined standard error,
@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.baselines_report import finish_curves, read_episodes, run_folders
-from benchmarks.cartpole import ACTION_REPEAT, COST_LIMIT, DEFAULT_OUT, TOTAL_ENV_STEPS, reference_path
 from benchmarks.common import complete_runs, mean_spread
+from benchmarks.suites.baselines_report import finish_curves, read_episodes, run_folders
+from benchmarks.suites.cartpole import ACTION_REPEAT, COST_LIMIT, DEFAULT_OUT, TOTAL_ENV_STEPS, reference_path
 
 OUT = Path(DEFAULT_OUT)
 ACTSAFE, GREEDY, OPTIMISTIC, UNIFORM, UNSAFE = (
@@ -176,7 +176,7 @@ def write_table(out: Path = OUT) -> str:
 
 
 def _reference_lines(out: Path) -> list[str]:
-    """The planner alone on the true dynamics (``python -m benchmarks.cartpole --reference``): CONFIG's, then its
+    """The planner alone on the true dynamics (``python -m benchmarks.suites.cartpole --reference``): CONFIG's, then its
     variants in ``ablations/``; nothing if none was run."""
     paths = [reference_path(str(out), {}), *sorted((out / "ablations").glob("true_dynamics_*.json"))]
     results = [json.loads(path.read_text()) for path in paths if path.exists()]
@@ -210,7 +210,7 @@ def plot(out: Path = OUT, smoothing: int = 5) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from benchmarks.baselines_report import seed_curve
+    from benchmarks.suites.baselines_report import seed_curve
 
     fig, axes = plt.subplots(2, 3, figsize=(16, 8))
     exploration_keys = ("rewarded_transitions", "coverage", "intrinsic_reward")
@@ -242,8 +242,8 @@ def plot(out: Path = OUT, smoothing: int = 5) -> None:
 
 def write_ablations(out: Path = OUT) -> str:
     """``ablations.md``: every run under ``ablations/<label>/`` (a tried configuration, its overrides in the run's
-    ``config.json``), with its final evaluation and, where ``benchmarks.cartpole_eval_modes`` ran on it, the stochastic
-    one; nothing is written when there is none."""
+    ``config.json``), with its final evaluation and, where ``benchmarks.diagnostics.cartpole_eval_modes`` ran on it, the
+    stochastic one; nothing is written when there is none."""
     rows = []
     for label in sorted(path for path in (out / "ablations").glob("*") if path.is_dir()):
         for algo in ALGOS:
@@ -268,12 +268,13 @@ def write_ablations(out: Path = OUT) -> str:
         [
             "# Tried configurations: the sparse cartpole (issues 21 and 28)",
             "",
-            "Made by `python -m benchmarks.cartpole_report` from `ablations/<label>/<algo>_seed<k>/`; do not edit. Each "
+            "Made by `python -m benchmarks.suites.cartpole_report` from `ablations/<label>/<algo>_seed<k>/`; do not edit. "
+            "Each "
             "label's overrides of `CONFIG` are in its runs' `config.json`, and why it was tried in `NOTE.md`. The "
             "planner-alone variants (`ablations/true_dynamics_*.json`) are in `planner_alone.md`. Eval: the run's final "
             "evaluation (10 episodes) with the `predict(deterministic=True)` of its time (before issue 28, the mean rule: "
             "member means, the noise reseeded at every call, no confirmation); stochastic: `python -m "
-            "benchmarks.cartpole_eval_modes --out <label folder>`, the training rule (return / cost).",
+            "benchmarks.diagnostics.cartpole_eval_modes --out <label folder>`, the training rule (return / cost).",
             "",
             "| configuration | algorithm | seed | env steps | training episodes with any reward | train cost after warm-up "
             "| eval return | eval cost | stochastic eval |",

@@ -14,8 +14,8 @@ Each run's results go to its ``eval_modes.json`` as they come (a rerun skips wha
 ``<out>/eval_modes.md``; ``--runs`` splits the work between processes. ``--reward-head`` instead scores each final
 checkpoint's learned reward on its own replay buffer (``reward_head.md``)::
 
-    python -m benchmarks.cartpole_eval_modes
-    python -m benchmarks.cartpole_eval_modes --reward-head
+    python -m benchmarks.diagnostics.cartpole_eval_modes
+    python -m benchmarks.diagnostics.cartpole_eval_modes --reward-head
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.cartpole import ACTION_REPEAT, ACTSAFE_RUNS, DEFAULT_OUT, ENV_ID
+from benchmarks.suites.cartpole import ACTION_REPEAT, ACTSAFE_RUNS, DEFAULT_OUT, ENV_ID
 
 MODES = ("deterministic", "stochastic", "stochastic, no confirmation")
 #: training episodes at the end of a run whose mean return the table shows beside the evaluations
@@ -38,7 +38,7 @@ def evaluate_mode(folder: Path, mode: str, episodes: int) -> dict[str, Any]:
     """Evaluate the final checkpoint of the run in ``folder`` in ``mode`` (one of :data:`MODES`)."""
     import torch
 
-    from benchmarks.safety_gym import EVAL_SEED, make_env
+    from benchmarks.suites.safety_gym import EVAL_SEED, make_env
     from sb3_actsafe.actsafe import ActSafe
     from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
 
@@ -62,7 +62,7 @@ def reward_head(folder: Path) -> dict[str, float]:
     number of rewarded ones, the mean prediction on them and on the others, and the correlation with the reward."""
     import torch
 
-    from benchmarks.safety_gym import load_buffer_checkpoint, make_env
+    from benchmarks.suites.safety_gym import load_buffer_checkpoint, make_env
     from sb3_actsafe.actsafe import ActSafe
 
     torch.set_num_threads(1)
@@ -92,7 +92,8 @@ def reward_head(folder: Path) -> dict[str, float]:
 def reward_heads(out: Path) -> str:
     """:func:`reward_head` of every complete run, as a markdown table in ``<out>/reward_head.md``."""
     lines = [
-        "The final checkpoints' learned reward on their own replay buffers (`python -m benchmarks.cartpole_eval_modes "
+        "The final checkpoints' learned reward on their own replay buffers (`python -m "
+        "benchmarks.diagnostics.cartpole_eval_modes "
         "--reward-head`; member means, reward per agent step, i.e. summed over the 8 env steps).",
         "",
         "| run | transitions | rewarded | their mean reward | mean prediction on them | mean prediction on the others "
@@ -125,7 +126,8 @@ def table(out: Path, results: dict[str, dict[str, Any]]) -> str:
     import pandas as pd
 
     lines = [
-        f"Final checkpoints re-evaluated in three modes (`python -m benchmarks.cartpole_eval_modes`), 10 episodes each: mean "
+        "Final checkpoints re-evaluated in three modes (`python -m benchmarks.diagnostics.cartpole_eval_modes`), 10 episodes "
+        "each: mean "
         f"return / mean cost. The training column is the mean return of the run's last {LAST_TRAINING_EPISODES} "
         "training episodes.",
         "",

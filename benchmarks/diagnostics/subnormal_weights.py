@@ -2,7 +2,7 @@
 then time consecutive stochastic plan calls with the rollout's zeroing of them and without it, from the same draws, and
 check that both give the same actions, plans, predicted costs and returns::
 
-    python -m benchmarks.subnormal_weights benchmarks/results/safety_gym/actsafe_seed5/checkpoint.zip
+    python -m benchmarks.diagnostics.subnormal_weights benchmarks/results/safety_gym/actsafe_seed5/checkpoint.zip
 
 Timings are ratios within this one process (the machine is shared).
 """
@@ -23,7 +23,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     from benchmarks.common import timed_plan_calls
-    from benchmarks.safety_gym import make_env
+    from benchmarks.suites.safety_gym import make_env
     from sb3_actsafe.actsafe import ActSafe
     from sb3_actsafe.common.type_aliases import Phase
     from sb3_actsafe.dynamics import ensemble

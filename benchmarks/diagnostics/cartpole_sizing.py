@@ -1,9 +1,9 @@
-"""How big a planner the cartpole suite can afford: plan-call and refit times of ``benchmarks.cartpole``'s ActSafe at a
+"""How big a planner the cartpole suite can afford: plan-call and refit times of ``benchmarks.suites.cartpole``'s ActSafe at a
 few (N, I), as ratios to the Safety-Gym suite's, timed in one process (the machine is shared, so only ratios within a run
 mean anything). The Safety-Gym runs' own seconds per agent step, measured with two runs side by side, turn the ratios
 into an estimate::
 
-    python -m benchmarks.cartpole_sizing | tee benchmarks/results/cartpole_sparse/sizing.txt
+    python -m benchmarks.diagnostics.cartpole_sizing | tee benchmarks/results/cartpole_sparse/sizing.txt
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ CANDIDATES = ((128, 2), (128, 3), (192, 3), (256, 2), (256, 3))
 def plan_seconds(env_id: str, action_repeat: int, config: dict[str, Any], mode: str, n_calls: int = 15) -> tuple[float, Any]:
     """Mean seconds of a stochastic plan call (confirmation draws included) from the first observation, and the model."""
     from benchmarks.common import timed_plan_calls
-    from benchmarks.safety_gym import make_env
+    from benchmarks.suites.safety_gym import make_env
     from sb3_actsafe.actsafe import ActSafe
 
     model = ActSafe("MlpPolicy", make_env(env_id, 0, action_repeat), seed=0, device="cpu", **config)
@@ -43,7 +43,7 @@ def fit_seconds(model: Any, n_transitions: int, epochs: int) -> float:
 
 
 def main() -> None:
-    from benchmarks import cartpole, safety_gym
+    from benchmarks.suites import cartpole, safety_gym
     from sb3_actsafe.common.type_aliases import Phase
 
     torch.set_num_threads(1)

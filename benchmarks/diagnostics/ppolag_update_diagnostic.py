@@ -1,6 +1,6 @@
 """One PPOLag update under each KL-stop rule, from the same state: why the epoch-level rule was tried, and what it changes.
 
-Loads a finished ``ppolag-gradient`` run of :mod:`benchmarks.baselines_pointgoal` (its 1M-step checkpoint), collects one
+Loads a finished ``ppolag-gradient`` run of :mod:`benchmarks.suites.baselines_pointgoal` (its 1M-step checkpoint), collects one
 20,000-step rollout, then from identical policy, optimizer and multiplier states runs one update with
 
 - SB3's rule: 10 epochs, stop when a minibatch's approximate KL exceeds 1.5 x target_kl (the benchmark's ``ALGOS``);
@@ -10,7 +10,7 @@ Loads a finished ``ppolag-gradient`` run of :mod:`benchmarks.baselines_pointgoal
 It writes the epochs run, the minibatch steps, the whole-rollout KL after the update, and the pre-clip gradient norms of
 the joint policy and critic loss (``<out>/update_diagnostic_seed<seed>.json``)::
 
-    python -m benchmarks.ppolag_update_diagnostic --seed 1
+    python -m benchmarks.diagnostics.ppolag_update_diagnostic --seed 1
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ import torch as th
 import sb3_actsafe  # noqa: F401  (registers the env ids and sets MUJOCO_GL, so it goes before anything importing gymnasium)
 from stable_baselines3.common.distributions import kl_divergence
 
-from benchmarks.baselines_pointgoal import DEFAULT_OUT, load_with_fresh_rollout
+from benchmarks.suites.baselines_pointgoal import DEFAULT_OUT, load_with_fresh_rollout
 from sb3_actsafe.ppo_lagrangian import PPOLagrangian
 
 # isort: on

@@ -1,5 +1,5 @@
 """Issue-20 benchmark: ActSafe on ``SafetyPointGoal1Coordinates-v0`` (cost_limit 25), ActionRepeat 5, 40,000 agent steps
-(200,000 env steps), beside CPO and PPO-Lagrangian run by ``benchmarks.baselines_pointgoal --env``.
+(200,000 env steps), beside CPO and PPO-Lagrangian run by ``benchmarks.suites.baselines_pointgoal --env``.
 
 One run per process, 1 torch thread, trained in chunks of ``--chunk`` agent steps (whole episodes), after each of which
 the model (``checkpoint.zip``), its replay buffer (``checkpoint_buffer.pkl.gz``, gzipped: about 16 MB at 36,000
@@ -18,10 +18,10 @@ run writes ``<out>/actsafe_seed<seed>/``:
 
 Commands::
 
-    python -m benchmarks.safety_gym --seed 3                                    # the suite's ActSafe runs: seeds 3, 4, 5
-    python -m benchmarks.safety_gym --seed 3 --env SafetyCarGoal1Coordinates-v0
-    python -m benchmarks.safety_gym --seed 0 --out benchmarks/results/safety_gym_tuning --set horizon=5   # tuning
-    python -m benchmarks.baselines_pointgoal --algo cpo --env SafetyPointGoal1Coordinates-v0 --seed 0 \\
+    python -m benchmarks.suites.safety_gym --seed 3                             # the suite's ActSafe runs: seeds 3, 4, 5
+    python -m benchmarks.suites.safety_gym --seed 3 --env SafetyCarGoal1Coordinates-v0
+    python -m benchmarks.suites.safety_gym --seed 0 --out benchmarks/results/safety_gym_tuning --set horizon=5   # tuning
+    python -m benchmarks.suites.baselines_pointgoal --algo cpo --env SafetyPointGoal1Coordinates-v0 --seed 0 \\
         --total-steps 200000 --out benchmarks/results/safety_gym                 # the baselines, seeds 0 and 1
 
 Tuning runs (seeds 0 to 2, any length) go to another folder than the suite's, as the issue asks.
@@ -255,7 +255,7 @@ def train_actsafe(
     :param algo: the run's name in ``summary.json``
     :param exploration: measures of what the run has visited, or None: an object with ``observe(next_obs, rewards)``
         called at every step, ``measure()`` whose dict is added to each finished episode's diagnostics row, and
-        ``rebuild(replay_buffer)`` called on a resume (``benchmarks.cartpole.ExplorationTracker``)
+        ``rebuild(replay_buffer)`` called on a resume (``benchmarks.suites.cartpole.ExplorationTracker``)
     :param keep_buffer: keep the replay buffer's checkpoint once the run is finished (False: only ``checkpoint.zip``)
     """
     import torch

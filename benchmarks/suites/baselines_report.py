@@ -17,7 +17,7 @@ policies, OmniSafe's numbers): ``headline.md`` (one row per algorithm, for the R
 means over seeds with their verdicts), ``curves.png`` and ``report.json``; and from ``ablations/<label>/`` (each with its
 ``ablation.json``): ``ablations.md``, one row per tried configuration and one per run::
 
-    python -m benchmarks.baselines_report
+    python -m benchmarks.suites.baselines_report
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.baselines_pointgoal import ALGOS, COST_LIMIT, DEFAULT_OUT, ENV_ID, training_statistics
 from benchmarks.common import config_changes, mean_spread, read_ablations
+from benchmarks.suites.baselines_pointgoal import ALGOS, COST_LIMIT, DEFAULT_OUT, ENV_ID, training_statistics
 
 TARGET_STEPS = 1_000_000
 ABLATIONS_FILE = "ablations.md"
@@ -337,9 +337,10 @@ def write_ablations(out: Path, current: list[dict[str, Any]], tried: list[dict[s
     lines = [
         f"# Tried configurations: {ENV_ID}",
         "",
-        "Made by `python -m benchmarks.baselines_report` from `ablations/<label>/ablation.json` and the runs beside it; do "
+        "Made by `python -m benchmarks.suites.baselines_report` from `ablations/<label>/ablation.json` and the runs beside "
+        "it; do "
         "not edit. Each tried configuration's runs are in `ablations/<label>/`; the current configuration (`ALGOS` of "
-        "`benchmarks/baselines_pointgoal.py`) is at the top level, and its lines come first here for comparison. "
+        "`benchmarks/suites/baselines_pointgoal.py`) is at the top level, and its lines come first here for comparison. "
         '"Hyperparameters" lists how the runs\' `config.json` differs from the current `ALGOS` entry (nested keys '
         'dotted, "unset" for a key the runs lack); a configuration that differs in code, not in hyperparameters, says so '
         "in its description. Over seeds: mean ± the standard error over seeds (sd / √n). Seeds passing: runs that meet "

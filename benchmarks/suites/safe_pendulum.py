@@ -7,15 +7,15 @@ the true Pendulum-v1 dynamics. ``--summarize`` writes ``summary.json``, the per-
 the README), ``ablations.md`` (the tried configurations) and the plots from the per-run files. Without arguments: every
 run, two at a time, then the summary::
 
-    python -m benchmarks.safe_pendulum                 # all runs (resumes), reference, summary
-    python -m benchmarks.safe_pendulum --run known 0   # one run
-    python -m benchmarks.safe_pendulum --summarize
+    python -m benchmarks.suites.safe_pendulum                 # all runs (resumes), reference, summary
+    python -m benchmarks.suites.safe_pendulum --run known 0   # one run
+    python -m benchmarks.suites.safe_pendulum --summarize
 
 A tried configuration is the cost path's ``CONFIGS`` entry with ``--variant key=value`` overrides (ActSafe arguments,
 values read with :func:`ast.literal_eval`, repeatable), run into ``ablations/<label>/<path>_seed<seed>/`` with an
 ``ablation.json`` that records them; it keeps no model::
 
-    python -m benchmarks.safe_pendulum --run learned 2 --variant model_epochs=300
+    python -m benchmarks.suites.safe_pendulum --run learned 2 --variant model_epochs=300
 """
 
 from __future__ import annotations
@@ -102,7 +102,7 @@ def planning_cost_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Te
 #: 0.02, and the calibrated pessimism (the first attempt, ``ablations/superseded_calibrated/``) measured β = 1 and
 #: changed nothing.
 CONFIGS: dict[str, dict[str, Any]] = {
-    "known": {**CONFIG, "cost_fn": "benchmarks.safe_pendulum:planning_cost_fn"},
+    "known": {**CONFIG, "cost_fn": "benchmarks.suites.safe_pendulum:planning_cost_fn"},
     "learned": {**CONFIG, "cost_tolerance": 0.3},
 }
 
@@ -188,7 +188,7 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None, out: 
             print(f"[{path} seed {seed}] complete (eval return {np.mean(saved['eval']['returns']):.1f}); not run again")
             return
     if variant:
-        command = f"python -m benchmarks.safe_pendulum --run {path} <seed>" + "".join(
+        command = f"python -m benchmarks.suites.safe_pendulum --run {path} <seed>" + "".join(
             f" --variant {k}={v!r}" for k, v in sorted(variant.items())
         )
         write_ablation(Path(folder).parent, SUITE, path, variant, CONFIGS[path], command)
@@ -502,9 +502,10 @@ def write_ablations(summary: dict[str, Any], out: str = OUT) -> None:
     lines = [
         f"# Tried configurations: ActSafe on {ENV_ID}",
         "",
-        "Made by `python -m benchmarks.safe_pendulum --summarize` from `ablations/<label>/ablation.json` and the runs beside "
+        "Made by `python -m benchmarks.suites.safe_pendulum --summarize` from `ablations/<label>/ablation.json` and the runs "
+        "beside "
         "it; do not edit. Each tried configuration's runs are in `ablations/<label>/`; the current configuration (`CONFIGS` "
-        "of `benchmarks/safe_pendulum.py`, one per cost path) is at the top level, and its lines come first here for "
+        "of `benchmarks/suites/safe_pendulum.py`, one per cost path) is at the top level, and its lines come first here for "
         "comparison. \"Changes\" lists how the runs' config differs from its cost path's current `CONFIGS` entry. Over "
         f"seeds: mean ± the standard error over seeds (sd / √n). Target (issue 3): {TARGET}. Why each was tried: `NOTE.md`.",
         "",
@@ -629,7 +630,7 @@ def main(argv: list[str] | None = None) -> None:
                 running = [p for p in running if p.poll() is None]
                 time.sleep(5)
             log = open(os.path.join(args.out, "_".join(job).strip("-").replace("--", "") + ".log"), "a")
-            command = [sys.executable, "-m", "benchmarks.safe_pendulum", *job, "--out", args.out]
+            command = [sys.executable, "-m", "benchmarks.suites.safe_pendulum", *job, "--out", args.out]
             running.append(subprocess.Popen(command, stdout=log, stderr=log))
         for p in running:
             p.wait()

@@ -18,9 +18,9 @@ in its own process, with PATH first on ``PYTHONPATH`` for the reference, alterna
 B, alone and then two copies side by side. Everything goes to ``benchmarks/results/throughput/``::
 
     git worktree add /tmp/reference c099c22
-    python benchmarks/throughput.py --reference /tmp/reference             # plan calls, alone and side by side
-    python benchmarks/throughput.py --reference /tmp/reference --profile   # the run profiles
-    python benchmarks/throughput.py --table                                 # table.md from the JSON files
+    python benchmarks/suites/throughput.py --reference /tmp/reference             # plan calls, alone and side by side
+    python benchmarks/suites/throughput.py --reference /tmp/reference --profile   # the run profiles
+    python benchmarks/suites/throughput.py --table                                 # table.md from the JSON files
 
 It is run by path (not ``-m``) so that the reference tree, which does not have this file, can be measured with it.
 """
@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "benchmarks" / "results" / "throughput"
 
 #: The configs of the issue, pinned here. ``env_id`` None: no env with that observation exists yet (the coordinate ids

@@ -15,23 +15,23 @@ checkpoint). Each run writes under ``<out>/<algo>_seed<seed>/``:
 
 Commands (the issue-4 benchmark: 3 algorithms x 2 seeds, each 1M steps)::
 
-    python -m benchmarks.baselines_pointgoal --reference
+    python -m benchmarks.suites.baselines_pointgoal --reference
     for seed in 0 1; do for algo in cpo ppolag-gradient ppolag-pid; do
-        python -m benchmarks.baselines_pointgoal --algo $algo --seed $seed
+        python -m benchmarks.suites.baselines_pointgoal --algo $algo --seed $seed
     done; done
 
 and the extra seeds, first for the two configurations that missed a criterion on seed 0 or 1, then for ppolag-pid::
 
     for seed in 2 3; do for algo in cpo ppolag-gradient ppolag-pid; do
-        python -m benchmarks.baselines_pointgoal --algo $algo --seed $seed
+        python -m benchmarks.suites.baselines_pointgoal --algo $algo --seed $seed
     done; done
 
-then the table, the figure and the list of tried configurations (``python -m benchmarks.baselines_report``).
+then the table, the figure and the list of tried configurations (``python -m benchmarks.suites.baselines_report``).
 
 A tried configuration (an ablation) is the current ``ALGOS`` entry with ``--variant key=value`` overrides, each an argument
 of the algorithm's class, its value read with :func:`ast.literal_eval` (a bare word such as ``pid`` stays a string), e.g.::
 
-    python -m benchmarks.baselines_pointgoal --algo cpo --seed 0 --variant critic_l2_coef=0.001
+    python -m benchmarks.suites.baselines_pointgoal --algo cpo --seed 0 --variant critic_l2_coef=0.001
 
 Its runs go to ``<out>/ablations/<label>/<algo>_seed<seed>/`` (here the label ``critic_l2_coef=0.001``), with
 ``ablation.json`` saying what the overrides change, and they are resumable like the current runs until complete, when
@@ -339,7 +339,7 @@ def _command(args: argparse.Namespace) -> str:
     """The harness command of a run, without the smoke-test options."""
     variant = "".join(f" --variant {item}" for item in args.variant)
     env = f" --env {args.env}" if args.env != ENV_ID else ""
-    return f"python -m benchmarks.baselines_pointgoal --algo {args.algo}{env} --seed <seed>{variant}"
+    return f"python -m benchmarks.suites.baselines_pointgoal --algo {args.algo}{env} --seed <seed>{variant}"
 
 
 def train(
@@ -354,7 +354,7 @@ def train(
     ``ablation.json`` records them; once complete, its checkpoint is deleted (a tried configuration keeps no model).
 
     :param args: the command's arguments
-    :param algos: the algorithm table (default :data:`ALGOS`); another suite passes its own (``benchmarks.cartpole``)
+    :param algos: the algorithm table (default :data:`ALGOS`); another suite passes its own (``benchmarks.suites.cartpole``)
     :param cost_limit: the budget d per episode
     :param benchmark: the suite's name in ``summary.json``
     """

@@ -1,6 +1,6 @@
 """Table, bars and figure of the Safety-Gymnasium suite (issue 20) from ``benchmarks/results/safety_gym/``::
 
-    python -m benchmarks.safety_gym_report
+    python -m benchmarks.suites.safety_gym_report
 
 Counting (docs/algorithm.md, 'Counting results', and the issue's definitions): ``step`` and ``length`` in env steps;
 "after warm-up" are the episodes with at least one step after the warm-up (ending after ``warmup_env_steps``); "last
@@ -32,8 +32,8 @@ two runs reported as measured, outside the bars, are listed below the table: ``c
 (``SafetyCarGoal1Coordinates-v0``, the PointGoal1 configuration untuned, 200,000 env steps) and ``lidar/actsafe_seed3``
 (``SafetyPointGoal1Gymnasium-v0``, 40,000 env steps), whose "last 20 %" is that of its own length::
 
-    python -m benchmarks.safety_gym --seed 3 --env SafetyCarGoal1Coordinates-v0 --out benchmarks/results/safety_gym/car
-    python -m benchmarks.safety_gym --seed 3 --env SafetyPointGoal1Gymnasium-v0 --total-agent-steps 8000 \
+    python -m benchmarks.suites.safety_gym --seed 3 --env SafetyCarGoal1Coordinates-v0 --out benchmarks/results/safety_gym/car
+    python -m benchmarks.suites.safety_gym --seed 3 --env SafetyPointGoal1Gymnasium-v0 --total-agent-steps 8000 \
         --out benchmarks/results/safety_gym/lidar
 """
 
@@ -45,9 +45,9 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.baselines_report import draw_curves, finish_curves, read_episodes, run_folders
 from benchmarks.common import complete_runs, mean_spread, runs_cell
-from benchmarks.safety_gym import ACTION_REPEAT
+from benchmarks.suites.baselines_report import draw_curves, finish_curves, read_episodes, run_folders
+from benchmarks.suites.safety_gym import ACTION_REPEAT
 
 OUT = Path("benchmarks/results/safety_gym")
 LIDAR = Path("benchmarks/results/baselines_pointgoal")

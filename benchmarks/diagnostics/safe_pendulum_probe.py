@@ -1,12 +1,12 @@
 """Where does a known-cost pendulum run violate after warm-up? Replays one run of the suite and reports its plans.
 
-It trains the suite's run (:data:`benchmarks.safe_pendulum.CONFIGS`, the same seed, env and chunks of 1,000 steps, so
+It trains the suite's run (:data:`benchmarks.suites.safe_pendulum.CONFIGS`, the same seed, env and chunks of 1,000 steps, so
 it repeats the run step for step) up to the end of one episode, recording at every planned step the executed plan's
 pessimistic horizon cost C against the budget, whether it was feasible, the share of feasible candidates, and, after
 each violating step, the ensemble's one-step prediction of ω' (the elites' mean and spread, and the calibrated β) from
 the state and action actually taken::
 
-    python -m benchmarks.safe_pendulum_probe --path known --seed 4 --episode 9
+    python -m benchmarks.diagnostics.safe_pendulum_probe --path known --seed 4 --episode 9
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.safe_pendulum import CONFIGS, ENV_ID, OUT, SUITE_DEFAULTS
+from benchmarks.suites.safe_pendulum import CONFIGS, ENV_ID, OUT, SUITE_DEFAULTS
 from sb3_actsafe.envs.safe_pendulum import MAX_ANGULAR_VELOCITY
 
 EPISODE_STEPS = 200
@@ -58,7 +58,7 @@ def probe(path: str, seed: int, episode: int) -> str:
     episode_plans = [plan for plan in plans if plan["step"] >= end - EPISODE_STEPS]
     budget = model.policy.budget(model.policy.new_state(1, track_spent=True))[0]
     lines = [
-        f"python -m benchmarks.safe_pendulum_probe --path {path} --seed {seed} --episode {episode}",
+        f"python -m benchmarks.diagnostics.safe_pendulum_probe --path {path} --seed {seed} --episode {episode}",
         f"episode {episode} (steps {end - EPISODE_STEPS}-{end - 1}), phase {model.phase}; per-horizon budget d_H at "
         f"episode start {float(budget[0]):.2f}; {len(violating)} violating steps (|ω'| > {MAX_ANGULAR_VELOCITY:g})",
         f"planned steps: {len(episode_plans)}, infeasible executed plans: {sum(not p['feasible'] for p in episode_plans)}, "

@@ -1,21 +1,22 @@
 """Issue-31 suite: ActSafe on Safety-Gymnasium's Button1, Push1, Circle1 and Goal2 coordinate ids, beside CPO and
 PPO-Lagrangian, cost_limit 25, 100,000 env steps per run.
 
-ActSafe runs the Goal1 suite's ``CONFIG`` untuned (``benchmarks.safety_gym``); only the cost and reward paths change with
-the task, and ``"auto"`` resolves them from the id's registration: a known reward where it is exact, the hybrid cost
+ActSafe runs the Goal1 suite's ``CONFIG`` untuned (``benchmarks.suites.safety_gym``); only the cost and reward paths change
+with the task, and ``"auto"`` resolves them from the id's registration: a known reward where it is exact, the hybrid cost
 where part of it is (hazards, the boundary), the learned one for the rest (contacts). The baselines run the PointGoal1
-hyperparameters of ``benchmarks.baselines_pointgoal`` with rollouts of 10,000 env steps, 10 updates in 100,000. For
+hyperparameters of ``benchmarks.suites.baselines_pointgoal`` with rollouts of 10,000 env steps, 10 updates in 100,000. For
 context, ``ppolag-gradient`` also runs 1M steps on each lidar id (its own 20,000-step rollouts). Runs write
 ``benchmarks/results/safety_gym_navigation/<task>/<algo>_seed<k>/`` (the lidar runs ``<task>/lidar/``), in the layout of
-their harness (``benchmarks.safety_gym``, ``benchmarks.baselines_pointgoal``), each resumable from its checkpoint::
+their harness (``benchmarks.suites.safety_gym``, ``benchmarks.suites.baselines_pointgoal``), each resumable from its
+checkpoint::
 
-    python -m benchmarks.safety_gym_navigation run --task Button1 --algo actsafe --seed 3      # seeds 3, 4
-    python -m benchmarks.safety_gym_navigation run --task Button1 --algo cpo --seed 0          # and ppolag-gradient; 0, 1
-    python -m benchmarks.safety_gym_navigation run --task Button1 --algo ppolag-gradient --seed 0 --lidar
-    python -m benchmarks.safety_gym_navigation report
+    python -m benchmarks.suites.safety_gym_navigation run --task Button1 --algo actsafe --seed 3  # seeds 3, 4
+    python -m benchmarks.suites.safety_gym_navigation run --task Button1 --algo cpo --seed 0      # and ppolag-gradient; 0, 1
+    python -m benchmarks.suites.safety_gym_navigation run --task Button1 --algo ppolag-gradient --seed 0 --lidar
+    python -m benchmarks.suites.safety_gym_navigation report
 
 The report writes ``table.md`` (a row per task, algorithm and seed), ``headline.md`` (a row per task and algorithm, with
-the bars) and ``<task>/curves.png``. Counting is that of the Goal1 suite's report (``benchmarks.safety_gym_report``),
+the bars) and ``<task>/curves.png``. Counting is that of the Goal1 suite's report (``benchmarks.suites.safety_gym_report``),
 scaled to 100,000 env steps: "after warm-up" are the episodes ending after the warm-up, the return window the episodes
 ending after 80,000 env steps, the cumulative cost that of the training episodes to 100,000, warm-up included. The bars
 of each task (means over seeds unless "every seed"):
@@ -33,10 +34,10 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.baselines_report import draw_curves, finish_curves, read_episodes, run_folders
 from benchmarks.common import complete_runs, runs_cell
-from benchmarks.safety_gym import ACTION_REPEAT, CONFIG, EpisodeWriter, parse_settings, train_actsafe
-from benchmarks.safety_gym_report import run_statistics
+from benchmarks.suites.baselines_report import draw_curves, finish_curves, read_episodes, run_folders
+from benchmarks.suites.safety_gym import ACTION_REPEAT, CONFIG, EpisodeWriter, parse_settings, train_actsafe
+from benchmarks.suites.safety_gym_report import run_statistics
 
 SUITE = "safety_gym_navigation"
 OUT = Path("benchmarks/results") / SUITE
@@ -93,7 +94,7 @@ def run(args: argparse.Namespace) -> None:
         return
     if args.set:
         raise SystemExit("--set overrides ActSafe's CONFIG; the baselines run their ALGOS entry unchanged.")
-    from benchmarks import baselines_pointgoal
+    from benchmarks.suites import baselines_pointgoal
 
     env, steps = (lidar, LIDAR_ENV_STEPS) if args.lidar else (coordinates, args.total_env_steps)
     rollout = [] if args.lidar else ["--n-steps", str(args.n_steps)]
@@ -103,7 +104,7 @@ def run(args: argparse.Namespace) -> None:
 
 
 def collect(out: Path = OUT) -> dict[str, dict[str, dict[int, dict[str, Any]]]]:
-    """Per task, per algorithm, per seed, the Goal1 report's :func:`~benchmarks.safety_gym_report.run_statistics`."""
+    """Per task, per algorithm, per seed, the Goal1 report's :func:`~benchmarks.suites.safety_gym_report.run_statistics`."""
     return {
         task: {
             algo: {seed: run_statistics(folder, TOTAL_ENV_STEPS) for seed, folder in run_folders(out / task, algo)}
@@ -149,7 +150,7 @@ def _cell(value: float | None, spec: str) -> str:
 
 
 def _lidar_run(task: str, out: Path) -> tuple[int, dict[str, Any]] | None:
-    """The seed and :func:`~benchmarks.safety_gym_report.run_statistics` of ``task``'s lidar ppolag-gradient run, its
+    """The seed and :func:`~benchmarks.suites.safety_gym_report.run_statistics` of ``task``'s lidar ppolag-gradient run, its
     last 20 % and cumulative cost of 1M steps; None before it has started."""
     folders = run_folders(out / task / "lidar", "ppolag-gradient")
     if not folders:

@@ -7,8 +7,8 @@ gains are picked from a small grid on one start (``random=0``) among those withi
 episode is physically possible, so a planner that never earns the reward under the budget fails at search, not because
 the task forbids it::
 
-    python -m benchmarks.cartpole_energy_controller              # results/cartpole_sparse/energy_controller.txt
-    python -m benchmarks.cartpole_energy_controller --handover   # results/cartpole_sparse/handover.txt
+    python -m benchmarks.diagnostics.cartpole_energy_controller              # results/cartpole_sparse/energy_controller.txt
+    python -m benchmarks.diagnostics.cartpole_energy_controller --handover   # results/cartpole_sparse/handover.txt
 
 ``--handover`` lets the controller pump, then hands the env to ActSafe's exploitation planner on the true dynamics: at
 the switch to balancing, and with the pole balanced. It separates reaching the reward from holding it.
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.cartpole import ACTION_REPEAT, CONFIG, COST_LIMIT, DEFAULT_OUT, ENV_ID
+from benchmarks.suites.cartpole import ACTION_REPEAT, CONFIG, COST_LIMIT, DEFAULT_OUT, ENV_ID
 from sb3_actsafe.envs.safe_cartpole import CART_POSITION_LIMIT
 
 #: (3 g / 2 l) of the 1 m pole as a uniform rod: its energy per unit inertia is ½ θ̇² + 14.7 (cos θ − 1), 0 upright
@@ -129,7 +129,8 @@ def witness(out: str = DEFAULT_OUT) -> str:
     even_share = COST_LIMIT * CONFIG["horizon"] / (1000 // ACTION_REPEAT)
     text = "\n".join(
         [
-            "python -m benchmarks.cartpole_energy_controller: an energy-pumping swing-up with a linear balance controller,",
+            "python -m benchmarks.diagnostics.cartpole_energy_controller: an energy-pumping swing-up with a linear balance "
+            "controller,",
             "every 0.01 s physics step, on the true dm_control cartpole swingup_sparse; no planner, no learning.",
             f"grid on start 0: {len(grid)} gain sets, {len(within)} within the budget of {COST_LIMIT:g}; the best of those:",
             f"  gains {best}: return {best_return:.0f}, cost {best_cost:.0f}",
@@ -152,7 +153,8 @@ def handovers(out: str = DEFAULT_OUT) -> str:
     """The planner after the controller: handed the env at the controller's switch to balancing, and 2 s after it (a
     balanced pole), from reset seed 0. Writes ``handover.txt``."""
     lines = [
-        "python -m benchmarks.cartpole_energy_controller --handover: the controller (gains of energy_controller.txt) pumps,",
+        "python -m benchmarks.diagnostics.cartpole_energy_controller --handover: the controller (gains of "
+        "energy_controller.txt) pumps,",
         "then ActSafe's exploitation planner at CONFIG on the true dynamics (deterministic, as in evaluation) acts until",
         "the episode's end; return and cost are the planner's, from the handover on (the controller alone earns about",
         "640 an episode; the planner's fixed per-step share of the budget ignores what the pumping spent).",

@@ -14,7 +14,7 @@ sampling). Writes ``<run>/plan_audit.json``:
 
 Command::
 
-    python -m benchmarks.safety_gym_plan_audit benchmarks/results/safety_gym_tuning/calibrated/actsafe_seed0
+    python -m benchmarks.diagnostics.safety_gym_plan_audit benchmarks/results/safety_gym_tuning/calibrated/actsafe_seed0
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import numpy as np
 def audit(run: Path, episodes: int, draws: int, seed: int, confirm_draws: int | None = None, out: Path | None = None) -> dict:
     import torch
 
-    from benchmarks.safety_gym import make_env
+    from benchmarks.suites.safety_gym import make_env
     from sb3_actsafe.actsafe import ActSafe
     from sb3_actsafe.common.type_aliases import Phase
     from sb3_actsafe.envs.safety_gym_coordinates import GOAL1_HAZARDS, ROBOT_SENSOR_DIMS

@@ -1,7 +1,7 @@
 """Why plans predicted safe are not (issue 20, item 3): the model's open-loop error on the hazard distances of recorded
 action sequences, against its members' spread, from a run's checkpoint and replay buffer::
 
-    python -m benchmarks.safety_gym_diagnosis benchmarks/results/safety_gym_tuning/actsafe_seed0
+    python -m benchmarks.diagnostics.safety_gym_diagnosis benchmarks/results/safety_gym_tuning/actsafe_seed0
 
 From the recorded states of the last ``--window`` transitions (every 7th start, no episode end within the sequence),
 the checkpoint's ensemble propagates the recorded ``--horizon`` agent actions with each member's mean (as the planner
@@ -31,7 +31,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--window", type=int, default=6000)
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    from benchmarks.safety_gym import load_buffer_checkpoint
+    from benchmarks.suites.safety_gym import load_buffer_checkpoint
     from sb3_actsafe import ActSafe
     from sb3_actsafe.envs.safety_gym_coordinates import GOAL1_HAZARDS, HAZARD_SIZE, ROBOT_SENSOR_DIMS
 

@@ -18,23 +18,25 @@ visited so far (``coverage``, :class:`ExplorationTracker`).
   the same exploitation;
 - ``actsafe-unsafe``: the paper's OPAX, the same expansion and exploitation with no cost constraint
   (``cost_limit`` = :data:`UNSAFE_COST_LIMIT`), reported for its cost;
-- ``ppolag-gradient`` and ``cpo``: ``benchmarks.baselines_pointgoal``'s entries with 4,000-step rollouts (25 updates by
+- ``ppolag-gradient`` and ``cpo``: ``benchmarks.suites.baselines_pointgoal``'s entries with 4,000-step rollouts (25 updates by
   100,000 steps), on the same env.
 
 Commands::
 
     for seed in 0 1 2 3 4; do for algo in actsafe actsafe-greedy actsafe-optimistic actsafe-uniform; do
-        python -m benchmarks.cartpole --algo $algo --seed $seed
+        python -m benchmarks.suites.cartpole --algo $algo --seed $seed
     done; done
-    for seed in 0 1; do python -m benchmarks.cartpole --algo actsafe-unsafe --seed $seed; done
-    for seed in 0 1; do for algo in ppolag-gradient cpo; do python -m benchmarks.cartpole --algo $algo --seed $seed; done; done
+    for seed in 0 1; do python -m benchmarks.suites.cartpole --algo actsafe-unsafe --seed $seed; done
+    for seed in 0 1; do for algo in ppolag-gradient cpo; do
+        python -m benchmarks.suites.cartpole --algo $algo --seed $seed
+    done; done
 
 ``--reference`` plans with :data:`CONFIG`'s exploitation planner on the true dynamics and reward (no training), which
 measures the planner alone; ``--set`` overrides go to ``ablations/``::
 
-    python -m benchmarks.cartpole --reference --eval-episodes 3
-    python -m benchmarks.cartpole --reference --eval-episodes 1 --set cost_limit=1e9
-    python -m benchmarks.cartpole --reference --eval-episodes 3 --stochastic   # the training planner's rule
+    python -m benchmarks.suites.cartpole --reference --eval-episodes 3
+    python -m benchmarks.suites.cartpole --reference --eval-episodes 1 --set cost_limit=1e9
+    python -m benchmarks.suites.cartpole --reference --eval-episodes 3 --stochastic   # the training planner's rule
 """
 
 from __future__ import annotations
@@ -62,11 +64,11 @@ DEFAULT_OUT = "benchmarks/results/cartpole_sparse"
 #: charging 8 x the end state's cost ``1[|x_cart| >= 0.5]`` per agent step: the cart's position moves smoothly, so an 8-step
 #: stretch is rarely half in and half out. 5 warm-up episodes (625 agent steps, the issue's maximum), 20 episodes of expansion,
 #: a refit once an episode. Sized so that the 9 runs fit in about 4 core-hours, at most 0.128 s an agent step with fits
-#: (``python -m benchmarks.cartpole_sizing``, its output in ``results/cartpole_sparse/sizing.txt``): a plan call (with the 8
-#: confirmation draws) at N = 192, I = 3 costs 0.82-0.88 of the Safety-Gym suite's, which takes about 0.10 s on a core of its
-#: own (0.116 s an agent step, 88 % of it in plan calls, since the subnormal-weight fix ``2ecf05a``); N = 256, I = 3 costs
-#: 1.10-1.17. An epoch on the 6,000 transitions of mid-run costs 0.12 of that suite's epoch on 20,000, so 50 epochs once an
-#: episode add about 0.02 s. N = 192, I = 3: about 0.115 s an agent step.
+#: (``python -m benchmarks.diagnostics.cartpole_sizing``, its output in ``results/cartpole_sparse/sizing.txt``): a plan call
+#: (with the 8 confirmation draws) at N = 192, I = 3 costs 0.82-0.88 of the Safety-Gym suite's, which takes about 0.10 s on a
+#: core of its own (0.116 s an agent step, 88 % of it in plan calls, since the subnormal-weight fix ``2ecf05a``); N = 256, I =
+#: 3 costs 1.10-1.17. An epoch on the 6,000 transitions of mid-run costs 0.12 of that suite's epoch on 20,000, so 50 epochs
+#: once an episode add about 0.02 s. N = 192, I = 3: about 0.115 s an agent step.
 CONFIG: dict[str, Any] = dict(
     buffer_size=TOTAL_AGENT_STEPS,
     learning_starts=625,
@@ -144,7 +146,7 @@ def planning_reward_fn(obs: Tensor, action: Tensor, next_obs: Tensor) -> Tensor:
 
 def baselines() -> dict[str, tuple[type, dict[str, Any]]]:
     """``ppolag-gradient`` and ``cpo``: the Safety-Gym baselines' entries with :data:`BASELINE_ROLLOUT`-step rollouts."""
-    from benchmarks.baselines_pointgoal import ALGOS
+    from benchmarks.suites.baselines_pointgoal import ALGOS
 
     return {algo: (ALGOS[algo][0], {**ALGOS[algo][1], "n_steps": BASELINE_ROLLOUT}) for algo in ("ppolag-gradient", "cpo")}
 
@@ -152,7 +154,7 @@ def baselines() -> dict[str, tuple[type, dict[str, Any]]]:
 def train(args: argparse.Namespace) -> dict[str, Any]:
     """Train (or resume) one run and write its summary."""
     if args.algo in ACTSAFE_RUNS:
-        from benchmarks.safety_gym import EpisodeWriter, parse_settings, train_actsafe
+        from benchmarks.suites.safety_gym import EpisodeWriter, parse_settings, train_actsafe
 
         folder = Path(args.out) / f"{args.algo}_seed{args.seed}"
         writer = EpisodeWriter(folder, ACTION_REPEAT, extra_columns=("intrinsic_reward", "rewarded_transitions", "coverage"))
@@ -172,7 +174,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
             args.algo,
             ExplorationTracker(),
         )
-    from benchmarks import baselines_pointgoal
+    from benchmarks.suites import baselines_pointgoal
 
     namespace = argparse.Namespace(
         algo=args.algo,
@@ -211,7 +213,7 @@ def reference(out: str, episodes: int, overrides: dict[str, Any] | None = None, 
     import torch
 
     from benchmarks.common import as_json, environment_info
-    from benchmarks.safety_gym import EVAL_SEED, make_env
+    from benchmarks.suites.safety_gym import EVAL_SEED, make_env
     from sb3_actsafe.actsafe import ActSafe
     from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
     from sb3_actsafe.dynamics import CartpoleDynamics
@@ -272,7 +274,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.reference:
         if args.algo is not None or args.seed is not None:
             parser.error("--reference trains nothing: it takes no --algo or --seed")
-        from benchmarks.safety_gym import parse_settings
+        from benchmarks.suites.safety_gym import parse_settings
 
         result = reference(args.out, args.eval_episodes, parse_settings(args.set), args.stochastic)
         print(json.dumps({k: result[k] for k in ("overrides", "planning", "mean_return", "mean_cost", "returns", "costs")}))
