@@ -7,6 +7,9 @@ Differences from ``python -m rl_zoo3.train``:
 - ``--eval-freq`` evaluation logs ``eval/mean_cost`` too, and ``-optimize`` maximises the cost-penalised return
   ``mean_return - cost_penalty * max(0, mean_cost - cost_limit)``;
 - one extra flag, ``--cost-penalty`` (default 100), the weight of the objective's penalty;
+- ``-optimize --storage`` (workers sharing one study: a journal file ``*.log`` or a database URL) needs
+  ``--study-name``, and a worker whose ``--cost-penalty`` differs from the study's is refused
+  (:func:`~sb3_actsafe.zoo.join_study`);
 - on an env with a cost, for every ``--algo`` (``ppo`` too), the run folder's one training monitor file
   ``monitor.csv`` has the episode-cost column ``c`` and ``cost_limit`` in its header, in place of rl_zoo3's per-env
   ``<rank>.monitor.csv`` (:class:`~sb3_actsafe.zoo.CostExperimentManager`); ``python -m sb3_actsafe.plot <run folder>``
@@ -30,6 +33,8 @@ EXTRA_HELP = f"""{PROG}: rl_zoo3's train with sb3_actsafe's algorithms ({", ".jo
 For those, --conf-file defaults to {zoo.CONFIG_DIR}/<algo>.yml. Extra flag:
   --cost-penalty X   -optimize maximises mean_return - X * max(0, mean_cost - cost_limit)
                      (default {zoo.DEFAULT_COST_PENALTY:g})
+Distributed tuning: start N workers with the same -optimize --storage logs/tuning/study.log
+(or a database URL) and --study-name NAME, and the same --cost-penalty.
 On an env with a cost, the run folder's monitor.csv has the episode cost (column c) and the
 cost_limit; plot it with: python -m sb3_actsafe.plot <run folder>
 rl_zoo3's flags follow.
@@ -85,6 +90,8 @@ def main(argv: list[str] | None = None) -> None:
     sys.argv = [PROG, *argv]
     try:
         rl_zoo3.train.train()
+    except zoo.TuningSetupError as error:
+        sys.exit(f"{PROG}: error: {error}")
     finally:
         sys.argv = saved
 

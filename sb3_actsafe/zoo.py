@@ -15,7 +15,8 @@ runs our algorithms:
   excess of the model's ``cost_limit``;
 - ``rl_zoo3.train.ExperimentManager`` becomes :class:`CostExperimentManager`, whose training monitor file on an env
   with a cost is a :class:`~sb3_actsafe.common.monitor.VecCostMonitor` CSV with the episode-cost column ``c`` and
-  ``cost_limit`` in its header, for every algorithm (``--algo ppo`` too).
+  ``cost_limit`` in its header, for every algorithm (``--algo ppo`` too), and which checks a shared ``--storage``
+  study before the workers of a distributed ``-optimize`` add trials to it (:func:`join_study`).
 """
 
 from __future__ import annotations
@@ -24,7 +25,9 @@ import argparse
 import difflib
 import functools
 import importlib
+import re
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -63,6 +66,9 @@ ZOO_ALGOS: dict[str, str] = {
 
 #: Default weight of one unit of mean episode cost over ``cost_limit`` in the ``-optimize`` objective.
 DEFAULT_COST_PENALTY = 100.0
+
+#: Study and trial user attribute that holds the ``--cost-penalty`` of the objective.
+COST_PENALTY_ATTR = "cost_penalty"
 
 
 @functools.cache
@@ -137,8 +143,9 @@ class CostTrialEvalCallback(TrialEvalCallback, ZooEvalCallback):
     After each evaluation the trial reports :func:`cost_penalised_score` (mean return, penalised by
     :attr:`cost_penalty` per unit of mean eval cost over the model's ``cost_limit``) and stores it in
     ``last_mean_reward``, which is what ``ExperimentManager.objective`` returns. The raw values are kept in
-    ``last_mean_return`` / ``last_mean_cost`` and in the trial's user attributes ``mean_return``, ``mean_cost`` and
-    ``cost_limit`` (columns of rl_zoo3's report CSV). For other algorithms it is rl_zoo3's callback unchanged.
+    ``last_mean_return`` / ``last_mean_cost`` and in the trial's user attributes ``mean_return``, ``mean_cost``,
+    ``cost_limit`` and ``cost_penalty`` (columns of rl_zoo3's report CSV). For other algorithms it is rl_zoo3's callback
+    unchanged.
     """
 
     #: Weight of one unit of mean eval cost over ``cost_limit``; set by :func:`register` (``--cost-penalty``).
@@ -161,6 +168,7 @@ class CostTrialEvalCallback(TrialEvalCallback, ZooEvalCallback):
             for key, value in (("mean_return", self.last_mean_return), ("mean_cost", self.last_mean_cost)):
                 self.trial.set_user_attr(key, value)
             self.trial.set_user_attr("cost_limit", cost_limit)
+            self.trial.set_user_attr(COST_PENALTY_ATTR, self.cost_penalty)
             self.eval_idx += 1
             self.trial.report(score, self.eval_idx)
             if self.trial.should_prune():
@@ -181,6 +189,100 @@ def _names_cost_wrapper(env_wrapper: Any) -> bool:
     return False
 
 
+class TuningSetupError(ValueError):
+    """A ``-optimize --storage`` that the workers cannot share: a bad storage, no study name, or another objective."""
+
+
+def _shown(storage: str) -> str:
+    """``storage`` for a message, with the password of a database URL masked."""
+    return re.sub(r"(://[^/:@]*:)[^/@]*@", r"\1***@", storage)
+
+
+def optuna_storage(storage: str, attempts: int = 5) -> optuna.storages.BaseStorage:
+    """Open ``--storage`` as rl_zoo3 reads it: a journal file for a path ending in ``.log``, else an RDB URL.
+
+    A new RDB database is created by the first worker that opens it; when several start at once, the others can fail
+    on the half-made schema (sqlite: ``UNIQUE constraint failed: alembic_version``), so an RDB storage is opened up to
+    ``attempts`` times, a moment apart.
+
+    :param storage: a journal file path ``*.log`` (its folder is created), or a SQLAlchemy URL such as
+        ``sqlite:///tuning.db`` or ``postgresql://user:password@host/db``
+    :param attempts: number of tries to open an RDB storage
+    :return: the Optuna storage
+    :raises TuningSetupError: when ``storage`` is neither, when SQLAlchemy or the database's driver is missing, or
+        when the database cannot be opened
+    """
+    if storage.endswith(".log"):
+        Path(storage).parent.mkdir(parents=True, exist_ok=True)
+        return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))
+    if "://" not in storage:
+        raise TuningSetupError(
+            f"--storage {_shown(storage)} is neither a journal file (a path ending in .log, e.g. logs/tuning/study.log) nor "
+            "a database URL (e.g. sqlite:///tuning.db, postgresql://user:password@host/db)."
+        )
+    try:
+        from sqlalchemy.exc import SQLAlchemyError
+    except ImportError as error:
+        raise TuningSetupError(
+            f"--storage {_shown(storage)} is a database URL, which needs SQLAlchemy (a dependency of Optuna: "
+            "`pip install sqlalchemy alembic`) and the database's driver (psycopg2-binary for postgresql://, PyMySQL for "
+            "mysql+pymysql://); or share a journal file on one machine: --storage logs/tuning/study.log."
+        ) from error
+    attempt = 1
+    while True:
+        try:
+            return optuna.storages.RDBStorage(storage)
+        except ImportError as error:  # Optuna's message for a missing driver names none
+            raise TuningSetupError(
+                f"--storage {_shown(storage)}: the database's Python driver is not installed ({error}); e.g. "
+                "`pip install psycopg2-binary` for postgresql://, `pip install PyMySQL` for mysql+pymysql://."
+            ) from error
+        except SQLAlchemyError as error:
+            if attempt >= attempts:
+                raise TuningSetupError(f"--storage {_shown(storage)}: cannot open the database: {error}") from error
+        time.sleep(0.5 * attempt)
+        attempt += 1
+
+
+def join_study(storage: str, study_name: str | None, cost_penalty: float | None) -> optuna.Study:
+    """Create or load the ``-optimize`` study that workers share, and check it maximises this worker's objective.
+
+    The first worker records ``cost_penalty`` in the study's user attributes; a worker with another penalty is refused,
+    since the trials' values would not be comparable (two workers that create the study at the same instant are both
+    let in).
+
+    :param storage: the ``--storage`` value (see :func:`optuna_storage`)
+    :param study_name: the ``--study-name``; required, since without one Optuna names a new study for every worker
+    :param cost_penalty: the objective's ``--cost-penalty``, or None for rl_zoo3's own objective (other algorithms)
+    :return: the study
+    :raises TuningSetupError: when the study cannot be shared with this worker
+    """
+    if study_name is None:
+        raise TuningSetupError(
+            f"--storage {_shown(storage)} needs --study-name NAME: start every worker of one study with the same "
+            "--storage and --study-name (without a name, Optuna creates a new study for each worker)."
+        )
+    study = optuna.create_study(
+        storage=optuna_storage(storage), study_name=study_name, load_if_exists=True, direction="maximize"
+    )
+    if study.directions != [optuna.study.StudyDirection.MAXIMIZE]:
+        directions = ", ".join(direction.name.lower() for direction in study.directions)
+        raise TuningSetupError(
+            f"study {study_name!r} in {_shown(storage)} has direction(s) {directions}, but -optimize maximises one score: "
+            "pass another --study-name."
+        )
+    if cost_penalty is not None:
+        stored = study.user_attrs.get(COST_PENALTY_ATTR)
+        if stored is None:
+            study.set_user_attr(COST_PENALTY_ATTR, float(cost_penalty))
+        elif float(stored) != float(cost_penalty):
+            raise TuningSetupError(
+                f"study {study_name!r} in {_shown(storage)} scores trials with --cost-penalty {float(stored):g}, this worker "
+                f"with {float(cost_penalty):g}: pass --cost-penalty {float(stored):g}, or another --study-name."
+            )
+    return study
+
+
 class CostExperimentManager(ExperimentManager):
     """rl_zoo3's ``ExperimentManager`` whose training monitor file holds the episode cost on an env with a cost.
 
@@ -194,6 +296,8 @@ class CostExperimentManager(ExperimentManager):
     ``cost_limit`` is the algorithm's ``cost_limit`` hyperparameter, else the env registration's, else null.
 
     Envs without a cost keep rl_zoo3's ``<rank>.monitor.csv`` files. Eval envs write no monitor file, as in rl_zoo3.
+
+    With ``--storage``, :meth:`hyperparameters_optimization` first checks the shared study (:func:`join_study`).
     Takes ``ExperimentManager``'s arguments.
     """
 
@@ -219,6 +323,16 @@ class CostExperimentManager(ExperimentManager):
                 info_keywords=tuple(self.monitor_kwargs.get("info_keywords", ())),
             )
         return processed
+
+    def hyperparameters_optimization(self) -> None:
+        """rl_zoo3's ``-optimize``, after :func:`join_study` on a ``--storage`` (distributed tuning).
+
+        :raises TuningSetupError: when the storage or study cannot be shared (see :func:`join_study`)
+        """
+        if self.storage is not None:
+            penalty = CostTrialEvalCallback.cost_penalty if self.algo in ZOO_ALGOS else None
+            join_study(self.storage, self.study_name, penalty)
+        super().hyperparameters_optimization()
 
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
         """rl_zoo3's ``create_envs``, with the training monitor of an env with a cost replaced (see the class).
