@@ -34,7 +34,8 @@ demo: install
 	$(BIN)/python -m sb3_actsafe.demo
 
 bench: install
-	$(BIN)/python -m benchmarks.suites.safe_pendulum
+	$(BIN)/python -m benchmarks run safe_pendulum --jobs 2
+	$(BIN)/python -m benchmarks report safe_pendulum
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

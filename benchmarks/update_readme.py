@@ -1,20 +1,21 @@
 """Render the committed benchmark results into README.md and into each suite's page, so that no number is typed by
 hand::
 
-    python -m benchmarks.update_readme
+    python -m benchmarks readme
 
 README.md must hold both marker pairs, each once; what lies between them is replaced:
 
 - ``<!-- glance:start -->`` ... ``<!-- glance:end -->``: "Results at a glance", one table with a row per suite or task
   (``GLANCE``), its label linking to the suite's page, and a column per algorithm (``ALGORITHMS``), each cell read from
   the current configuration's run files;
-- ``<!-- results:start -->`` ... ``<!-- results:end -->``: one line per suite (``SUITES``), linking to its page.
+- ``<!-- results:start -->`` ... ``<!-- results:end -->``: one line per suite (:data:`benchmarks.suites.definitions.SUITES`),
+  linking to its page.
 
 Each suite's page, ``benchmarks/results/<suite>/README.md``, is written whole: its headline table (``headline.md``,
 written by the suite's report command), its figure, the command that made it, and links to its ``table.md`` (per seed),
 ``NOTE.md`` (provenance) and ``ablations.md`` (the configurations tried).
 
-A new suite adds an entry to ``SUITES`` and one row per task or variant to ``GLANCE``.
+A new suite adds its definition to :mod:`benchmarks.suites.definitions` and one row per task or variant to ``GLANCE``.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.common import mean_spread
+from benchmarks.runner import Suite
+from benchmarks.suites.definitions import SUITES as DEFINED
 
 RESULTS = Path("benchmarks") / "results"
 README = Path("README.md")
@@ -88,15 +91,6 @@ class GlanceRow:
     budget: Callable[[], float]
 
 
-@dataclass(frozen=True)
-class Suite:
-    """One suite's part of the results block."""
-
-    folder: str
-    title: str
-    command: str
-
-
 GLANCE: list[GlanceRow] = [
     GlanceRow(
         "SafePendulum-v0, known cost path", "safe_pendulum", _pendulum("known"), _budget_of("benchmarks.suites.safe_pendulum")
@@ -136,39 +130,7 @@ GLANCE: list[GlanceRow] = [
     ),
 ]
 
-SUITES: list[Suite] = [
-    Suite("safe_pendulum", "ActSafe on SafePendulum-v0", "python -m benchmarks.suites.safe_pendulum"),
-    Suite(
-        "baselines_pointgoal",
-        "CPO and PPO-Lagrangian on SafetyPointGoal1Gymnasium-v0",
-        "python -m benchmarks.suites.baselines_pointgoal --algo <algo> --seed <seed>` per run, then "
-        "`python -m benchmarks.suites.baselines_report",
-    ),
-    Suite(
-        "safety_gym",
-        "ActSafe, CPO and PPO-Lagrangian on SafetyPointGoal1Coordinates-v0",
-        "python -m benchmarks.suites.safety_gym --seed <seed>` and the baselines' `benchmarks.suites.baselines_pointgoal "
-        "--env` runs "
-        "(see NOTE.md), then `python -m benchmarks.suites.safety_gym_report",
-    ),
-    Suite(
-        "safety_gym_navigation",
-        "ActSafe, CPO and PPO-Lagrangian on SafetyPoint{Button1,Push1,Circle1,Goal2}Coordinates-v0",
-        "python -m benchmarks.suites.safety_gym_navigation run --task <task> --algo <algo> --seed <seed>` per run, then "
-        "`python -m benchmarks.suites.safety_gym_navigation report",
-    ),
-    Suite(
-        "cartpole_sparse",
-        "ActSafe, its GREEDY, OPTIMISTIC, UNIFORM and UNSAFE variants, CPO and PPO-Lagrangian on SafeCartpoleSwingupSparse-v0",
-        "python -m benchmarks.suites.cartpole --algo <algo> --seed <seed>` per run, then `python -m "
-        "benchmarks.suites.cartpole_report",
-    ),
-    Suite(
-        "throughput",
-        "ActSafe plan calls per second, against the commit before the throughput changes",
-        "python benchmarks/suites/throughput.py --reference <worktree of c099c22> [--profile]",
-    ),
-]
+SUITES: list[Suite] = list(DEFINED.values())
 
 MARKERS = {
     "glance": ("<!-- glance:start -->", "<!-- glance:end -->"),
@@ -223,8 +185,8 @@ def render_results(results: Path = RESULTS, suites: list[Suite] = SUITES) -> str
     """README's results block: one line per suite, linking to its page, or saying that it has not run."""
     lines = []
     for suite in suites:
-        if (results / suite.folder / "headline.md").exists():
-            lines.append(f"- [{suite.title}]({page(results, suite.folder).as_posix()})")
+        if (results / suite.name / "headline.md").exists():
+            lines.append(f"- [{suite.title}]({page(results, suite.name).as_posix()})")
         else:
             lines.append(f"- {suite.title}: {NOT_RUN}")
     return "\n".join(lines)
@@ -233,11 +195,11 @@ def render_results(results: Path = RESULTS, suites: list[Suite] = SUITES) -> str
 def render_page(results: Path, suite: Suite) -> str | None:
     """A suite's page (:func:`page`): its headline table, figure, command and the links to its files, each relative to
     the page; None for a suite with no ``headline.md``."""
-    folder = results / suite.folder
+    folder = results / suite.name
     headline = folder / "headline.md"
     if not headline.exists():
         return None
-    text = [f"# {suite.title}", "", "Written by `python -m benchmarks.update_readme` from the files beside it.", ""]
+    text = [f"# {suite.title}", "", "Written by `python -m benchmarks readme` from the files beside it.", ""]
     text += [headline.read_text().strip(), ""]
     if (folder / "curves.png").exists():
         text += [f"![{suite.title}: training curves](curves.png)", ""]
@@ -255,8 +217,8 @@ def write_pages(results: Path = RESULTS, suites: list[Suite] = SUITES) -> list[P
     for suite in suites:
         text = render_page(results, suite)
         if text is not None:
-            page(results, suite.folder).write_text(text)
-            written.append(page(results, suite.folder))
+            page(results, suite.name).write_text(text)
+            written.append(page(results, suite.name))
     return written
 
 
@@ -271,7 +233,7 @@ def update(readme: str, results: Path = RESULTS) -> str:
         if readme.count(start) != 1 or readme.count(end) != 1 or not re.search(pattern, readme, flags=re.S):
             raise SystemExit(
                 f"README.md must contain the {name} block once: a line {start}, then a line {end} (what lies between is "
-                f"replaced by python -m benchmarks.update_readme). Found {readme.count(start)} start and "
+                f"replaced by python -m benchmarks readme). Found {readme.count(start)} start and "
                 f"{readme.count(end)} end markers."
             )
         readme = re.sub(pattern, lambda _, n=name, s=start, e=end: f"{s}\n{blocks[n]}\n{e}", readme, flags=re.S)

@@ -13,8 +13,9 @@ from test_benchmark_harness import _write_references, _write_summary
 from test_benchmark_pendulum import _write_run
 
 from benchmarks import update_readme
+from benchmarks.runner import Suite
 from benchmarks.suites import baselines_report, safe_pendulum
-from benchmarks.update_readme import GLANCE, GlanceRow, Suite, render_glance, render_results, update
+from benchmarks.update_readme import GLANCE, GlanceRow, render_glance, render_results, update
 
 README = """# sb3_actsafe
 
@@ -106,7 +107,7 @@ def test_each_suite_page_holds_its_headline_figure_command_and_links(results: Pa
     assert pendulum.startswith("# ActSafe on SafePendulum-v0\n")
     assert "| known | 0, 1 | -105.0 ± 7.1 |" in pendulum and "| learned | not run yet |" in pendulum
     assert "![ActSafe on SafePendulum-v0: training curves](curves.png)" in pendulum
-    assert "Made by `python -m benchmarks.suites.safe_pendulum`." in pendulum
+    assert "Made by `python -m benchmarks run safe_pendulum` then `python -m benchmarks report safe_pendulum`." in pendulum
     assert "[NOTE.md](NOTE.md)" in pendulum and "[ablations.md](ablations.md)" in pendulum
     baselines = (results / "baselines_pointgoal" / "README.md").read_text()
     assert "| cpo | 0, 1 | 7.00 ± 2.83 |" in baselines and "| ppolag-pid | not run yet |" in baselines
@@ -121,10 +122,10 @@ def test_the_committed_readme_and_pages_are_those_the_committed_files_give() -> 
     cwd = os.getcwd()
     os.chdir(root)  # the README links relative to the project root
     try:
-        assert update(readme, results) == readme, "README.md is stale: run python -m benchmarks.update_readme"
+        assert update(readme, results) == readme, "README.md is stale: run python -m benchmarks readme"
         for suite in update_readme.SUITES:
             text = update_readme.render_page(results, suite)
-            path = update_readme.page(results, suite.folder)
+            path = update_readme.page(results, suite.name)
             assert (path.read_text() if path.exists() else None) == text, f"{path} is stale: run the same command"
     finally:
         os.chdir(cwd)
@@ -134,7 +135,7 @@ def test_a_suite_with_no_files_says_not_run_yet(tmp_path: Path) -> None:
     rows = [GlanceRow("SafetyCarGoal1", "carGoal", lambda folder: {"cpo": [{"eval_return": 1.0}]}, lambda: 25.0)]
     glance = render_glance(tmp_path, rows)
     assert _glance_cells(glance) == {"SafetyCarGoal1 (d = 25)": ["not run yet"] * 4}
-    suite = Suite("carGoal", "CPO on SafetyCarGoal1", "python -m x")
+    suite = Suite("carGoal", "CPO on SafetyCarGoal1", list, lambda: None)
     assert render_results(tmp_path, [suite]) == "- CPO on SafetyCarGoal1: not run yet"
     assert update_readme.render_page(tmp_path, suite) is None and update_readme.write_pages(tmp_path, [suite]) == []
 
@@ -155,3 +156,9 @@ def test_main_rewrites_the_readme_in_place(results: Path, tmp_path: Path) -> Non
     assert readme.read_text() == update(README, results), "rendering twice gives the same README"
     assert (results / "safe_pendulum" / "README.md").exists(), "main writes the suites' pages"
     assert json.loads((results / "baselines_pointgoal" / "report.json").read_text())["ablations"] == []
+
+
+def test_the_readme_stays_under_250_lines() -> None:
+    """Each suite's block lives on its own page; the README keeps one line per suite (issue 32)."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert len(readme.splitlines()) < 250

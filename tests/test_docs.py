@@ -24,7 +24,7 @@ def _source_files() -> list[Path]:
     """The text files of the package, the tests, the benchmark scripts (not their results) and the README."""
     files = [p for p in (ROOT / "sb3_actsafe").rglob("*") if p.is_file() and "__pycache__" not in p.parts]
     files = [p for p in files if p.suffix in TEXT_SUFFIXES]
-    files += sorted((ROOT / "tests").glob("*.py")) + sorted((ROOT / "benchmarks").glob("*.py")) + [ROOT / "README.md"]
+    files += sorted((ROOT / "tests").glob("*.py")) + sorted((ROOT / "benchmarks").rglob("*.py")) + [ROOT / "README.md"]
     return files
 
 

@@ -337,7 +337,7 @@ def write_ablations(out: Path, current: list[dict[str, Any]], tried: list[dict[s
     lines = [
         f"# Tried configurations: {ENV_ID}",
         "",
-        "Made by `python -m benchmarks.suites.baselines_report` from `ablations/<label>/ablation.json` and the runs beside "
+        "Made by `python -m benchmarks report baselines_pointgoal` from `ablations/<label>/ablation.json` and the runs beside "
         "it; do "
         "not edit. Each tried configuration's runs are in `ablations/<label>/`; the current configuration (`ALGOS` of "
         "`benchmarks/suites/baselines_pointgoal.py`) is at the top level, and its lines come first here for comparison. "

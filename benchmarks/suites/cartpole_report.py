@@ -17,6 +17,7 @@ UNSAFE (OPAX, no constraint) is reported for its cost, not held to the budget.
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 from typing import Any
@@ -268,7 +269,7 @@ def write_ablations(out: Path = OUT) -> str:
         [
             "# Tried configurations: the sparse cartpole (issues 21 and 28)",
             "",
-            "Made by `python -m benchmarks.suites.cartpole_report` from `ablations/<label>/<algo>_seed<k>/`; do not edit. "
+            "Made by `python -m benchmarks report cartpole_sparse` from `ablations/<label>/<algo>_seed<k>/`; do not edit. "
             "Each "
             "label's overrides of `CONFIG` are in its runs' `config.json`, and why it was tried in `NOTE.md`. The "
             "planner-alone variants (`ablations/true_dynamics_*.json`) are in `planner_alone.md`. Eval: the run's final "
@@ -286,7 +287,8 @@ def write_ablations(out: Path = OUT) -> str:
     return text
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args(argv)
     print(write_table())
     write_ablations()
     plot()

@@ -4,12 +4,12 @@ with its own configuration (:data:`CONFIGS`).
 Each run is one process (``--run PATH SEED``), checkpointed every 1,000 steps and resumed from its checkpoint when
 rerun; a complete run (its ``run.json`` holds the evaluation) is not run again. ``--reference`` runs the same planner on
 the true Pendulum-v1 dynamics. ``--summarize`` writes ``summary.json``, the per-seed ``table.md``, ``headline.md`` (for
-the README), ``ablations.md`` (the tried configurations) and the plots from the per-run files. Without arguments: every
-run, two at a time, then the summary::
+the README), ``ablations.md`` (the tried configurations) and the plots from the per-run files. The whole suite runs
+through the benchmark runner::
 
-    python -m benchmarks.suites.safe_pendulum                 # all runs (resumes), reference, summary
+    python -m benchmarks run safe_pendulum --jobs 2            # all runs (resumes) and the reference
+    python -m benchmarks report safe_pendulum                  # = --summarize
     python -m benchmarks.suites.safe_pendulum --run known 0   # one run
-    python -m benchmarks.suites.safe_pendulum --summarize
 
 A tried configuration is the cost path's ``CONFIGS`` entry with ``--variant key=value`` overrides (ActSafe arguments,
 values read with :func:`ast.literal_eval`, repeatable), run into ``ablations/<label>/<path>_seed<seed>/`` with an
@@ -23,8 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -502,7 +500,7 @@ def write_ablations(summary: dict[str, Any], out: str = OUT) -> None:
     lines = [
         f"# Tried configurations: ActSafe on {ENV_ID}",
         "",
-        "Made by `python -m benchmarks.suites.safe_pendulum --summarize` from `ablations/<label>/ablation.json` and the runs "
+        "Made by `python -m benchmarks report safe_pendulum` from `ablations/<label>/ablation.json` and the runs "
         "beside "
         "it; do not edit. Each tried configuration's runs are in `ablations/<label>/`; the current configuration (`CONFIGS` "
         "of `benchmarks/suites/safe_pendulum.py`, one per cost path) is at the top level, and its lines come first here for "
@@ -602,7 +600,6 @@ def main(argv: list[str] | None = None) -> None:
         "--reevaluate", action="store_true", help="evaluate every finished run's final model again with the current rule"
     )
     parser.add_argument("--summarize", action="store_true")
-    parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default=OUT, help="the results folder (default %(default)s)")
     args = parser.parse_args(argv)
     if args.variant and not args.run:
@@ -622,19 +619,10 @@ def main(argv: list[str] | None = None) -> None:
         summarize(args.out)
         print(open(os.path.join(args.out, "headline.md")).read())
     else:
-        jobs = [["--run", path, str(seed)] for seed in SEEDS for path in PATHS] + [["--reference"]]
-        running: list[subprocess.Popen] = []
-        os.makedirs(args.out, exist_ok=True)
-        for job in jobs:
-            while len(running) >= args.workers:
-                running = [p for p in running if p.poll() is None]
-                time.sleep(5)
-            log = open(os.path.join(args.out, "_".join(job).strip("-").replace("--", "") + ".log"), "a")
-            command = [sys.executable, "-m", "benchmarks.suites.safe_pendulum", *job, "--out", args.out]
-            running.append(subprocess.Popen(command, stdout=log, stderr=log))
-        for p in running:
-            p.wait()
-        summarize(args.out)
+        parser.error(
+            "give --run COST_PATH SEED, --reference, --reevaluate or --summarize; the whole suite runs with "
+            "python -m benchmarks run safe_pendulum"
+        )
 
 
 if __name__ == "__main__":

@@ -39,6 +39,7 @@ two runs reported as measured, outside the bars, are listed below the table: ``c
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 from typing import Any
@@ -341,7 +342,8 @@ def plot(out: Path = OUT, lidar: Path = LIDAR, smoothing: int = 10) -> None:
     finish_curves(fig, axes, COST_LIMIT, TOTAL_ENV_STEPS, title, out / "curves.png")
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args(argv)
     print(write_table())
     plot()
 

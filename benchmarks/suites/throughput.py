@@ -449,7 +449,7 @@ def write_table(out: Path = OUT) -> str:
     return text
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--measure", choices=sorted(CONFIGS), help="(internal) one config's plan calls, JSON on stdout")
     parser.add_argument("--profile-one", choices=sorted(CONFIGS), help="(internal) one config's run profile, JSON")
@@ -461,7 +461,7 @@ def main() -> None:
     parser.add_argument("--table", action="store_true", help="write table.md from the JSON files")
     parser.add_argument("--agent-steps", type=int, help="with --profile-one: the run's length instead of the config's")
     parser.add_argument("--json-out", help="with --profile-one: also write the result (and the environment) to this file")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.measure or args.profile_one:
         _setup()
         if args.measure:

@@ -1,0 +1,90 @@
+"""``python -m benchmarks``: run, report and render any suite of :mod:`benchmarks.suites.definitions`::
+
+    python -m benchmarks list                                   # the suites, and how many of their runs are complete
+    python -m benchmarks list safety_gym                        # one suite's runs, their status and harness commands
+    python -m benchmarks run safety_gym --algo actsafe --seeds 3-5 --jobs 2
+    python -m benchmarks run cartpole_sparse --address auto     # on the Ray cluster this machine belongs to
+    python -m benchmarks report safety_gym                      # its tables and figure
+    python -m benchmarks readme                                 # README.md's glance and every suite's page
+
+``run`` skips the complete runs and starts or resumes the others, each as a Ray task of one CPU (:mod:`benchmarks.runner`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from benchmarks.runner import execute, parse_seeds, select
+from benchmarks.suites.definitions import SUITES
+
+
+def _suite(name: str) -> str:
+    if name not in SUITES:
+        raise argparse.ArgumentTypeError(f"no suite {name!r}; the suites are {', '.join(SUITES)}")
+    return name
+
+
+def _seeds(text: str) -> list[int]:
+    try:
+        return parse_seeds(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    commands = parser.add_subparsers(dest="command", required=True)
+    listing = commands.add_parser("list", help="the suites, or one suite's runs")
+    listing.add_argument("suite", nargs="?", type=_suite)
+    run = commands.add_parser("run", help="run a suite's runs that are not complete")
+    run.add_argument("suite", type=_suite)
+    run.add_argument("--algo", nargs="+", default=[], help="only these algorithms (as `list <suite>` names them)")
+    run.add_argument("--seeds", type=_seeds, default=[], help="only these seeds: 0-4, 3,5 or 0-2,7")
+    run.add_argument("--env", nargs="+", default=[], help="only these env ids")
+    run.add_argument("--jobs", type=int, help="CPUs of the local Ray (default: all of this machine's)")
+    run.add_argument("--address", help="an existing Ray cluster (`auto`, or ray://<head>:10001) instead of a local Ray")
+    run.add_argument("--dry-run", action="store_true", help="list what would run, run nothing")
+    report = commands.add_parser("report", help="write a suite's tables and figure from its run folders")
+    report.add_argument("suite", type=_suite)
+    commands.add_parser("readme", help="render README.md's glance and every suite's page from the committed files")
+    args = parser.parse_args(argv)
+
+    if args.command == "list":
+        from benchmarks.runner import ROOT
+
+        if args.suite is None:
+            for suite in SUITES.values():
+                runs = suite.runs()
+                done = sum(run.complete(ROOT / run.folder) for run in runs)
+                print(f"{suite.name:<24} {done:>3} of {len(runs):>3} runs complete  {suite.title}")
+            return
+        for run in SUITES[args.suite].runs():
+            status = "complete" if run.complete(ROOT / run.folder) else "to run"
+            print(f"{status:<9} {run.algo:<19} seed {run.seed:<3} {run.env_id:<36} {run.command}")
+    elif args.command == "run":
+        if args.jobs is not None and args.jobs < 1:
+            parser.error(f"--jobs {args.jobs}: at least 1")
+        runs = select(SUITES[args.suite].runs(), args.algo, args.seeds, args.env)
+        if args.dry_run:
+            for run in runs:
+                print(run.command)
+            return
+        status = execute(runs, jobs=args.jobs, address=args.address)
+        failed = [run for run, text in status.items() if text.startswith("failed")]
+        if failed:
+            sys.exit(
+                f"{len(failed)} of {len(status)} runs failed; see their logs: " + ", ".join(str(run.log) for run in failed)
+            )
+    elif args.command == "report":
+        SUITES[args.suite].report()
+    else:
+        from benchmarks import update_readme
+
+        update_readme.main([])
+
+
+if __name__ == "__main__":
+    main()

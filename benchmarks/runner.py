@@ -1,0 +1,256 @@
+"""One runner for every suite: a suite is a list of :class:`Run` definitions and a report; its runs execute as Ray tasks.
+
+Each run is one call of a harness module's ``main(argv)``, which writes the run's folder, checkpoints it as it goes and
+resumes from its last checkpoint when it is called again. The runner adds:
+
+- **skipping**: a run whose folder says it is complete (:attr:`Run.complete`) is not started again;
+- **one task per run**: each run is a Ray task of ``num_cpus=1`` (:attr:`Run.cpus`), with one torch thread
+  (``OMP_NUM_THREADS=1``, ``MKL_NUM_THREADS=1`` and :func:`torch.set_num_threads`);
+- **resuming**: a task whose worker dies (killed, out of memory, its node lost) is retried by Ray up to
+  :data:`MAX_RETRIES` times, and the harness resumes it from its last checkpoint; a run killed with the runner resumes
+  the same way when the command is given again;
+- **a log per run**: the harness's output goes to :attr:`Run.log`, after a line that says when, on which host and at
+  which commit the run started.
+
+With no ``address``, :func:`execute` starts a local Ray on this machine with ``jobs`` CPUs; with an address it sends the
+tasks to that Ray cluster. The workers read and write the runs' folders under the repository root that they are given,
+so on a cluster that root must be on a filesystem that every node shares.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import json
+import os
+import socket
+import subprocess
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The environment of every run's worker: one thread for torch's and numpy's BLAS, MuJoCo rendering headless, and the
+#: priority of any other process (Ray starts its workers at niceness 15, at which a run beside other work got a tenth of
+#: its share of a core here).
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "MUJOCO_GL": "egl", "RAY_worker_niceness": "0"}
+#: How often Ray starts a run again after its worker died; the harness then resumes it from its last checkpoint.
+MAX_RETRIES = 2
+
+
+def summary_written(folder: Path) -> bool:
+    """A run that writes ``summary.json`` once it has finished and been evaluated (the Safety-Gym, navigation, cartpole and
+    baseline harnesses)."""
+    return (folder / "summary.json").exists()
+
+
+def evaluated(folder: Path) -> bool:
+    """A run whose ``run.json`` holds its final evaluation (the pendulum harness)."""
+    meta = folder / "run.json"
+    return meta.exists() and "eval" in json.loads(meta.read_text())
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run of a suite.
+
+    :param suite: the suite's name
+    :param algo: the run's algorithm as the suite names it (for the pendulum, its cost path)
+    :param env_id: the env id it trains on
+    :param seed: its seed
+    :param env_steps: its length in env steps
+    :param module: the harness module whose ``main(argv)`` runs (or resumes) it
+    :param argv: the harness's arguments
+    :param folder: the folder it writes, relative to the repository root
+    :param complete: whether the run in ``folder`` (an absolute path) has finished
+    :param cpus: the CPUs its task reserves
+    :param log_file: its log, relative to the repository root, where it is not :attr:`log`'s default
+    """
+
+    suite: str
+    algo: str
+    env_id: str
+    seed: int
+    env_steps: int
+    module: str
+    argv: tuple[str, ...]
+    folder: Path
+    complete: Callable[[Path], bool] = summary_written
+    cpus: int = 1
+    log_file: Path | None = None
+
+    @property
+    def log(self) -> Path:
+        """The run's log: ``log_file``, or ``run_<algo>_<seed>.log`` beside its folder."""
+        return self.log_file or self.folder.parent / f"run_{self.algo}_{self.seed}.log"
+
+    @property
+    def command(self) -> str:
+        """The harness command that runs it on its own."""
+        return " ".join(["python", "-m", self.module, *self.argv])
+
+    def describe(self) -> str:
+        return f"{self.suite}: {self.algo} seed {self.seed} on {self.env_id} ({self.env_steps:,} env steps) -> {self.folder}"
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A suite's definition.
+
+    :param name: its name, also its results folder under ``benchmarks/results``
+    :param title: the title of its page and of its line in the README
+    :param runs: every run of the suite
+    :param report: writes its tables and figure from the run folders
+    :param made_by: the commands that make its results, where they are not ``python -m benchmarks run`` and ``report``
+    """
+
+    name: str
+    title: str
+    runs: Callable[[], list[Run]]
+    report: Callable[[], None]
+    made_by: str = ""
+
+    @property
+    def command(self) -> str:
+        """The commands that make its results, as its page quotes them (between backticks)."""
+        return self.made_by or f"python -m benchmarks run {self.name}` then `python -m benchmarks report {self.name}"
+
+
+def select(runs: Sequence[Run], algos: Sequence[str] = (), seeds: Sequence[int] = (), envs: Sequence[str] = ()) -> list[Run]:
+    """The runs of ``algos``, ``seeds`` and ``envs`` (each: all when empty).
+
+    :raises SystemExit: if a filter names nothing the suite has, with what it has
+    """
+    for name, wanted, have in (
+        ("--algo", algos, {run.algo for run in runs}),
+        ("--seeds", seeds, {run.seed for run in runs}),
+        ("--env", envs, {run.env_id for run in runs}),
+    ):
+        unknown = sorted(set(wanted) - have, key=str)
+        if unknown:
+            raise SystemExit(
+                f"{name} {', '.join(map(str, unknown))}: not in this suite, which has {', '.join(map(str, sorted(have)))}."
+            )
+    return [
+        run
+        for run in runs
+        if (not algos or run.algo in algos) and (not seeds or run.seed in seeds) and (not envs or run.env_id in envs)
+    ]
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``0-4`` or ``3,5`` or ``0-2,7`` as a list of seeds.
+
+    :raises ValueError: for anything else
+    """
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            low, _, high = part.strip().partition("-")
+            seeds += list(range(int(low), int(high) + 1)) if high else [int(low)]
+    except ValueError:
+        raise ValueError(f"{text!r}: expected seeds such as 0-4, 3,5 or 0-2,7") from None
+    return seeds
+
+
+def _commit(root: Path) -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True).stdout.strip()
+    except OSError:
+        return "unknown"
+
+
+def run_in_process(run: Run, root: str | Path = ROOT) -> str:
+    """Run (or resume) ``run`` in this process, its output appended to its log; the body of each Ray task.
+
+    :param root: the folder that the run's folder and log are relative to (the repository root)
+    :return: ``"complete"``
+    :raises RuntimeError: if the harness exits with an error, with the log's path
+    """
+    import torch
+
+    root = Path(root)
+    os.chdir(root)
+    torch.set_num_threads(1)
+    log = root / run.log
+    log.parent.mkdir(parents=True, exist_ok=True)
+    with open(log, "a") as stream, contextlib.redirect_stdout(stream), contextlib.redirect_stderr(stream):
+        started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        print(
+            f"started at {started} with {_commit(root)} on {socket.gethostname()} (pid {os.getpid()}): {run.command}",
+            flush=True,
+        )
+        try:
+            importlib.import_module(run.module).main(list(run.argv))
+        except SystemExit as stop:
+            if stop.code not in (None, 0):
+                raise RuntimeError(f"{run.describe()} stopped: {stop.code} (log: {log})") from None
+    if not run.complete(root / run.folder):
+        raise RuntimeError(f"{run.describe()}: the harness returned, but the run is not complete (log: {log})")
+    return "complete"
+
+
+def execute(
+    runs: Sequence[Run],
+    jobs: int | None = None,
+    address: str | None = None,
+    root: str | Path = ROOT,
+    echo: Callable[[str], Any] = print,
+) -> dict[Run, str]:
+    """Run every run that is not complete as a Ray task, and wait for them.
+
+    :param runs: the runs
+    :param jobs: the CPUs of the local Ray that this starts (default: this machine's); not with ``address``
+    :param address: an existing Ray cluster's address (``ray://host:10001`` or ``auto``), or None for a local Ray
+    :param root: the folder that the runs' folders are relative to (the repository root), which the workers must see at
+        the same path
+    :param echo: where a line per run goes
+    :return: per run, ``"skipped (complete)"``, ``"complete"`` or ``"failed: <why>"``
+    """
+    root = Path(root).resolve()
+    status: dict[Run, str] = {}
+    pending = []
+    for run in runs:
+        if run.complete(root / run.folder):
+            status[run] = "skipped (complete)"
+            echo(f"skipped (complete): {run.describe()}")
+        else:
+            pending.append(run)
+    if not pending:
+        return status
+    import ray
+
+    if address is not None and jobs is not None:
+        raise SystemExit("--jobs caps a local Ray; a cluster given by --address has its own CPUs. Pass one of the two.")
+    # the workers import the harnesses from this checkout, which a cluster's nodes must see at the same path
+    env_vars = {**WORKER_ENV, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    started_here = not ray.is_initialized()
+    if started_here:
+        ray.init(
+            address=address,
+            num_cpus=jobs if address is None else None,
+            include_dashboard=False,
+            log_to_driver=False,
+            runtime_env={"env_vars": env_vars},
+        )
+    task = ray.remote(max_retries=MAX_RETRIES)(run_in_process)
+    refs = {}
+    for run in pending:
+        echo(f"submitted: {run.describe()}")
+        refs[task.options(num_cpus=run.cpus).remote(run, str(root))] = run
+    try:
+        remaining = list(refs)
+        while remaining:
+            finished, remaining = ray.wait(remaining, num_returns=1)
+            run = refs[finished[0]]
+            try:
+                status[run] = ray.get(finished[0])
+            except (ray.exceptions.RayError, RuntimeError) as error:
+                status[run] = f"failed: {str(error).strip().splitlines()[-1]}"
+            echo(f"{status[run]}: {run.describe()}")
+    finally:
+        if started_here:
+            ray.shutdown()
+    return status

@@ -1,0 +1,221 @@
+"""Every suite's definition: its runs, its report and its page's title (:class:`benchmarks.runner.Suite`).
+
+A run here is exactly the harness command that made the committed results, so that a suite moved onto the runner keeps
+them: ``python -m benchmarks run <suite>`` skips the complete runs and starts or resumes the others.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from pathlib import Path
+
+from benchmarks.runner import Run, Suite, evaluated
+
+RESULTS = Path("benchmarks") / "results"
+#: The Safety-Gym baselines: the PointGoal1 suite's algorithms, run on other ids by ``baselines_pointgoal --env``.
+BASELINES = ("cpo", "ppolag-gradient", "ppolag-pid")
+
+
+def _report(module: str, *argv: str) -> Callable[[], None]:
+    def report() -> None:
+        importlib.import_module(module).main(list(argv))
+
+    return report
+
+
+def _actsafe_goal(
+    suite: str, env_id: str, seed: int, agent_steps: int, out: Path, chunk: int, default_length: bool = True
+) -> Run:
+    """A run of the Safety-Gym ActSafe harness (ActionRepeat 5), in the argument order of the committed runs."""
+    from benchmarks.suites.safety_gym import ACTION_REPEAT, ENV_ID
+
+    argv = ["--seed", str(seed), "--chunk", str(chunk)]
+    if env_id != ENV_ID:
+        argv += ["--env", env_id]
+    if not default_length:
+        argv += ["--total-agent-steps", str(agent_steps)]
+    return Run(
+        suite,
+        "actsafe",
+        env_id,
+        seed,
+        agent_steps * ACTION_REPEAT,
+        "benchmarks.suites.safety_gym",
+        (*argv, "--out", str(out)),
+        out / f"actsafe_seed{seed}",
+    )
+
+
+def _baseline(suite: str, algo: str, env_id: str, seed: int, env_steps: int, out: Path, extra: tuple[str, ...] = ()) -> Run:
+    """A run of the PPO-Lagrangian / CPO harness."""
+    argv = ("--algo", algo, "--env", env_id, "--seed", str(seed), "--total-steps", str(env_steps), *extra, "--out", str(out))
+    return Run(suite, algo, env_id, seed, env_steps, "benchmarks.suites.baselines_pointgoal", argv, out / f"{algo}_seed{seed}")
+
+
+def _reference_written(folder: Path) -> bool:
+    return (folder / "reference_true_dynamics.json").exists()
+
+
+def pendulum_runs() -> list[Run]:
+    """The 10 runs of the two cost paths, and the planner on the true dynamics (``reference``, one evaluation)."""
+    from benchmarks.suites.safe_pendulum import ENV_ID, PATHS, SEEDS, SUITE, TOTAL_STEPS
+
+    out = RESULTS / SUITE
+    module = "benchmarks.suites.safe_pendulum"
+    reference = Run(
+        SUITE,
+        "reference",
+        ENV_ID,
+        0,
+        0,
+        module,
+        ("--reference", "--out", str(out)),
+        out,
+        _reference_written,
+        1,
+        out / "reference.log",
+    )
+    return [
+        Run(
+            SUITE,
+            path,
+            ENV_ID,
+            seed,
+            TOTAL_STEPS,
+            module,
+            ("--run", path, str(seed), "--out", str(out)),
+            out / f"{path}_seed{seed}",
+            complete=evaluated,
+        )
+        for seed in SEEDS
+        for path in PATHS
+    ] + [reference]
+
+
+def pointgoal_baseline_runs() -> list[Run]:
+    from benchmarks.suites.baselines_pointgoal import ALGOS, ENV_ID, SUITE
+
+    return [_baseline(SUITE, algo, ENV_ID, seed, 1_000_000, RESULTS / SUITE) for algo in ALGOS for seed in range(4)]
+
+
+def safety_gym_runs() -> list[Run]:
+    from benchmarks.suites.safety_gym import ACTION_REPEAT, ENV_ID, TOTAL_AGENT_STEPS
+
+    out = RESULTS / "safety_gym"
+    env_steps = TOTAL_AGENT_STEPS * ACTION_REPEAT
+    return [
+        *[_actsafe_goal("safety_gym", ENV_ID, seed, TOTAL_AGENT_STEPS, out, chunk=1000) for seed in (3, 4, 5)],
+        _actsafe_goal("safety_gym", "SafetyCarGoal1Coordinates-v0", 3, TOTAL_AGENT_STEPS, out / "car", chunk=1000),
+        _actsafe_goal("safety_gym", "SafetyPointGoal1Gymnasium-v0", 3, 8000, out / "lidar", 1000, default_length=False),
+        *[_baseline("safety_gym", algo, ENV_ID, seed, env_steps, out) for algo in BASELINES for seed in (0, 1)],
+    ]
+
+
+def navigation_runs() -> list[Run]:
+    from benchmarks.suites import safety_gym_navigation as navigation
+
+    out = RESULTS / navigation.SUITE
+    runs = []
+    for task, (coordinates, lidar) in navigation.TASKS.items():
+        folder = out / task
+        for algo in navigation.ALGOS:
+            for seed in navigation.SEEDS[algo]:
+                argv = ("run", "--task", task, "--algo", algo, "--seed", str(seed))
+                run_folder = folder / f"{algo}_seed{seed}"
+                runs.append(
+                    Run(
+                        navigation.SUITE,
+                        algo,
+                        coordinates,
+                        seed,
+                        navigation.TOTAL_ENV_STEPS,
+                        navigation.__name__,
+                        argv,
+                        run_folder,
+                    )
+                )
+        runs.append(
+            Run(
+                navigation.SUITE,
+                "ppolag-gradient",
+                lidar,
+                0,
+                navigation.LIDAR_ENV_STEPS,
+                navigation.__name__,
+                ("run", "--task", task, "--algo", "ppolag-gradient", "--seed", "0", "--lidar"),
+                folder / "lidar" / "ppolag-gradient_seed0",
+            )
+        )
+    return runs
+
+
+def cartpole_runs() -> list[Run]:
+    from benchmarks.suites.cartpole import ACTSAFE_RUNS, ENV_ID, TOTAL_ENV_STEPS
+
+    out = RESULTS / "cartpole_sparse"
+    seeds = {algo: range(5) for algo in ACTSAFE_RUNS} | {
+        "actsafe-unsafe": range(2),
+        "ppolag-gradient": range(2),
+        "cpo": range(2),
+    }
+    return [
+        Run(
+            "cartpole_sparse",
+            algo,
+            ENV_ID,
+            seed,
+            TOTAL_ENV_STEPS,
+            "benchmarks.suites.cartpole",
+            ("--algo", algo, "--seed", str(seed), "--out", str(out)),
+            out / f"{algo}_seed{seed}",
+        )
+        for algo, algo_seeds in seeds.items()
+        for seed in algo_seeds
+    ]
+
+
+SUITES: dict[str, Suite] = {
+    suite.name: suite
+    for suite in (
+        Suite(
+            "safe_pendulum",
+            "ActSafe on SafePendulum-v0",
+            pendulum_runs,
+            _report("benchmarks.suites.safe_pendulum", "--summarize"),
+        ),
+        Suite(
+            "baselines_pointgoal",
+            "CPO and PPO-Lagrangian on SafetyPointGoal1Gymnasium-v0",
+            pointgoal_baseline_runs,
+            _report("benchmarks.suites.baselines_report"),
+        ),
+        Suite(
+            "safety_gym",
+            "ActSafe, CPO and PPO-Lagrangian on SafetyPointGoal1Coordinates-v0",
+            safety_gym_runs,
+            _report("benchmarks.suites.safety_gym_report"),
+        ),
+        Suite(
+            "safety_gym_navigation",
+            "ActSafe, CPO and PPO-Lagrangian on SafetyPoint{Button1,Push1,Circle1,Goal2}Coordinates-v0",
+            navigation_runs,
+            _report("benchmarks.suites.safety_gym_navigation", "report"),
+        ),
+        Suite(
+            "cartpole_sparse",
+            "ActSafe, its GREEDY, OPTIMISTIC, UNIFORM and UNSAFE variants, CPO and PPO-Lagrangian on "
+            "SafeCartpoleSwingupSparse-v0",
+            cartpole_runs,
+            _report("benchmarks.suites.cartpole_report"),
+        ),
+        Suite(
+            "throughput",
+            "ActSafe plan calls per second, against the commit before the throughput changes",
+            list,
+            _report("benchmarks.suites.throughput", "--table"),
+            made_by="python -m benchmarks.suites.throughput --reference <worktree of c099c22> [--profile]` on an idle "
+            "machine (timings, so not beside other runs), then `python -m benchmarks report throughput",
+        ),
+    )
+}
