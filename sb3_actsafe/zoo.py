@@ -400,7 +400,8 @@ def sample_actsafe_params(trial: optuna.Trial, n_actions: int, n_envs: int, addi
         "iterations": trial.suggest_int("iterations", 1, 3),
         "n_members": trial.suggest_categorical("n_members", [3, 5]),
         "cost_pessimism": trial.suggest_float("cost_pessimism", 0.0, 2.0),
-        "exploration_scale": trial.suggest_float("exploration_scale", 0.1, 10.0, log=True),
+        # None: the paper's expansion, for the intrinsic reward alone; a number: reward + that weight x intrinsic
+        "exploration_scale": trial.suggest_categorical("exploration_scale", [None, 0.1, 0.3, 1.0, 3.0, 10.0]),
         "model_epochs": trial.suggest_categorical("model_epochs", [10, 25, 50]),
         "learning_rate": trial.suggest_float("learning_rate", 1e-4, 3e-3, log=True),
         "net_arch": trial.suggest_categorical("net_arch", list(_NET_ARCH_OFF)),

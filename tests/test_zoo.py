@@ -284,3 +284,13 @@ def test_safety_gym_entries_are_the_benchmark_config(algo: str, benchmark_name: 
     for key, value in benchmark.items():
         assert (eval(entry[key]) if key == "policy_kwargs" else entry[key]) == value, key
     assert entry["n_timesteps"] == 1e6 and eval(entry["normalize"]) == dict(norm_obs=True, norm_reward=False)
+
+
+def test_the_actsafe_search_space_includes_the_papers_expansion() -> None:
+    """``exploration_scale=None`` (the intrinsic reward alone, the default) is one of the choices, and every choice is
+    a valid ActSafe argument."""
+    trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0)).ask()
+    params = zoo.sample_actsafe_params(trial, n_actions=1, n_envs=1, additional_args={})
+    choices = trial.distributions["exploration_scale"].choices
+    assert None in choices and params["exploration_scale"] in choices
+    assert set(params) <= set(inspect.signature(zoo.algorithm_classes()["actsafe"]).parameters)
