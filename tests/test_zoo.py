@@ -190,7 +190,7 @@ def test_shipped_configs(algo: str) -> None:
 
 @pytest.mark.parametrize(("suite", "env_id"), [("safety_gym", "SafetyPointGoal1Coordinates-v0"), ("cartpole", SPARSE)])
 def test_the_actsafe_entry_of_a_suite_is_its_config(suite: str, env_id: str) -> None:
-    module = importlib.import_module(f"benchmarks.{suite}")
+    module = importlib.import_module(f"benchmarks.suites.{suite}")
     config = module.CONFIG
     entry = dict(shipped("actsafe")[env_id])
     assert entry.pop("env_wrapper") == [{"sb3_actsafe.wrappers.ActionRepeat": {"k": module.ACTION_REPEAT}}]
