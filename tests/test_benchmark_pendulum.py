@@ -136,3 +136,6 @@ def test_reevaluate_keeps_the_mean_rule_evaluation_and_runs_once(
     assert "already evaluated with the training rule" in capsys.readouterr().out
     row = safe_pendulum.run_row(str(folder))
     assert row is not None and "training rule (re-evaluated" in safe_pendulum._eval_rule_text([row])
+    # a run trained since issue 28 was evaluated with the training rule at its end: nothing was re-evaluated
+    fresh = {**row, "reevaluated": False}
+    assert safe_pendulum._eval_rule_text([fresh]) == "`predict(deterministic=True)` with the training rule"

@@ -98,9 +98,12 @@ def planning_cost_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Te
 #: seed 4 had one violating expansion episode, |ω'| = 6.02 and 6.01 against the limit 6, where the ensemble predicted
 #: ω' within 0.01 (``probe_known_seed4_episode9.txt``); an exact model and an exact cost leave no margin for that
 #: 0.02, and the calibrated pessimism (the first attempt, ``ablations/superseded_calibrated/``) measured β = 1 and
-#: changed nothing.
+#: changed nothing. With that margin seed 3 had one violating expansion episode (``ablations/superseded_confirm_draws_0/``)
+#: after a plan that was feasible on its single draw of the particles when 6 % of the candidates were; since issue 30 the
+#: known path confirms its finalists on 8 fresh draws, ActSafe's default (``confirm_draws=8``), which the suite had set
+#: to 0 since its first runs (:data:`SUITE_DEFAULTS`).
 CONFIGS: dict[str, dict[str, Any]] = {
-    "known": {**CONFIG, "cost_fn": "benchmarks.suites.safe_pendulum:planning_cost_fn"},
+    "known": {**CONFIG, "cost_fn": "benchmarks.suites.safe_pendulum:planning_cost_fn", "confirm_draws": 8},
     "learned": {**CONFIG, "cost_tolerance": 0.3},
 }
 
@@ -160,6 +163,10 @@ def planner_calls_per_second(model: Any, n_calls: int = 30) -> float:
         for _ in range(n_calls):
             model.policy.plan(obs, state, Phase.EXPLOITATION, deterministic=False, generator=generator)
     return n_calls / (time.perf_counter() - start)
+
+
+#: the rule of ``predict(deterministic=True)`` since issue 28, recorded with each final evaluation
+EVAL_RULE = "training rule, reproducible"
 
 
 def train_run(path: str, seed: int, variant: dict[str, Any] | None = None, out: str = OUT) -> None:
@@ -227,6 +234,7 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None, out: 
         returns, _, costs = evaluate_policy_with_cost(model, eval_env, n_eval_episodes=N_EVAL, return_episode_rewards=True)
         tracker = model.cost_tracker
         meta["eval"] = {"returns": [float(r) for r in returns], "costs": [float(c) for c in costs]}
+        meta["eval_rule"] = EVAL_RULE
         meta["safety"] = {
             "episodes": tracker.episodes,
             "violating_episodes": tracker.violating_episodes,
@@ -245,10 +253,6 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None, out: 
             os.remove(leftover)
     mean_return, mean_cost = np.mean(meta["eval"]["returns"]), np.mean(meta["eval"]["costs"])
     print(f"[{path} seed {seed}] eval return {mean_return:.1f}, cost {mean_cost:.2f}")
-
-
-#: the rule of ``predict(deterministic=True)`` since issue 28, recorded with each final evaluation
-EVAL_RULE = "training rule, reproducible"
 
 
 def reevaluate(path: str, seed: int, out: str = OUT) -> None:
@@ -332,6 +336,7 @@ def run_row(folder: str) -> dict[str, Any] | None:
         "complete": "eval" in meta,
         "changes": config_changes(meta["config"], CONFIGS[path]),
         "eval_rule": meta.get("eval_rule", "mean rule"),
+        "reevaluated": "eval_mean_rule" in meta,
     }
     if "eval" in meta:
         safety = meta["safety"]
@@ -401,12 +406,16 @@ def summarize(out: str = OUT) -> dict[str, Any]:
 
 
 def _eval_rule_text(rows: list[dict[str, Any]]) -> str:
-    """How the final evaluations of ``rows`` planned: the training rule (re-evaluated for issue 28), or the mean rule."""
-    rules = {row["eval_rule"] for row in rows if row["complete"]}
+    """How the final evaluations of ``rows`` planned: the training rule (runs trained before issue 28 re-evaluated with
+    it), or the mean rule."""
+    complete = [row for row in rows if row["complete"]]
+    rules = {row["eval_rule"] for row in complete}
     if rules == {EVAL_RULE}:
+        if not any(row["reevaluated"] for row in complete):
+            return "`predict(deterministic=True)` with the training rule"
         return (
-            "`predict(deterministic=True)` with the training rule (re-evaluated with `--reevaluate`; the mean rule's "
-            "evaluations stay in each run.json as `eval_mean_rule`)"
+            "`predict(deterministic=True)` with the training rule (re-evaluated with `--reevaluate` for the runs trained "
+            "before issue 28, whose mean rule's evaluations stay in each run.json as `eval_mean_rule`)"
         )
     return "`predict(deterministic=True)` with " + " and ".join(sorted(rules))
 
