@@ -209,6 +209,8 @@ def execute(
     :param echo: where a line per run goes
     :return: per run, ``"skipped (complete)"``, ``"complete"`` or ``"failed: <why>"``
     """
+    if address is not None and jobs is not None:
+        raise SystemExit("--jobs caps a local Ray; a cluster given by --address has its own CPUs. Pass one of the two.")
     root = Path(root).resolve()
     status: dict[Run, str] = {}
     pending = []
@@ -222,8 +224,6 @@ def execute(
         return status
     import ray
 
-    if address is not None and jobs is not None:
-        raise SystemExit("--jobs caps a local Ray; a cluster given by --address has its own CPUs. Pass one of the two.")
     # the workers import the harnesses from this checkout, which a cluster's nodes must see at the same path
     env_vars = {**WORKER_ENV, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
     started_here = not ray.is_initialized()

@@ -52,6 +52,11 @@ def test_the_cli_names_what_is_wrong(capsys: pytest.CaptureFixture[str]) -> None
         assert message in capsys.readouterr().err
 
 
+def test_jobs_and_an_address_are_refused_together() -> None:
+    with pytest.raises(SystemExit, match="Pass one of the two"):
+        execute(SUITES["safety_gym"].runs(), jobs=2, address="auto")
+
+
 @pytest.mark.parametrize("name", ["safe_pendulum", "baselines_pointgoal", "safety_gym", "cartpole_sparse"])
 def test_every_committed_run_is_a_run_of_its_suite(name: str) -> None:
     """Each run folder of the current configuration that is committed is defined, with a command that names its seed."""
