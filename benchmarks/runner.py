@@ -243,7 +243,10 @@ def execute(
     try:
         remaining = list(refs)
         while remaining:
-            finished, remaining = ray.wait(remaining, num_returns=1)
+            # a bounded wait, so that Ctrl-C reaches Python (and the shutdown below stops the workers)
+            finished, remaining = ray.wait(remaining, num_returns=1, timeout=1.0)
+            if not finished:
+                continue
             run = refs[finished[0]]
             try:
                 status[run] = ray.get(finished[0])

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -106,3 +108,37 @@ def test_a_toy_suite_runs_on_local_ray_skips_when_rerun_and_resumes_a_killed_run
     status = execute(runs, jobs=2, root=tmp_path, echo=lines.append)
     assert set(status.values()) == {"skipped (complete)"} and len(lines) == 2
     assert not ray.is_initialized()
+
+
+def test_ctrl_c_stops_the_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A KeyboardInterrupt reaches the runner while it waits, and the local Ray it started goes down with its workers."""
+    ray = pytest.importorskip("ray", reason="ray is in the [benchmarks] extra that `make test` installs")
+    (tmp_path / "sleeper.py").write_text(
+        "import os, time\n\ndef main(argv):\n    open('pid', 'w').write(str(os.getpid()))\n    time.sleep(300)\n"
+    )
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
+    run = Run("toy", "sleeper", ENV_ID, 0, 0, "sleeper", (), Path("sleeper_run"))
+
+    def interrupt_once_running() -> None:
+        deadline = time.monotonic() + 120
+        while not (tmp_path / "pid").exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=interrupt_once_running, daemon=True).start()
+    with pytest.raises(KeyboardInterrupt):
+        execute([run], jobs=1, root=tmp_path, echo=lambda line: None)
+    assert not ray.is_initialized()
+    worker = int((tmp_path / "pid").read_text())
+    deadline = time.monotonic() + 30
+    while _alive(worker) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert not _alive(worker), "the run's worker outlived the runner"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
