@@ -4,7 +4,7 @@ Each run is one call of a harness module's ``main(argv)``, which writes the run'
 resumes from its last checkpoint when it is called again. The runner adds:
 
 - **skipping**: a run whose folder says it is complete (:attr:`Run.complete`) is not started again;
-- **one task per run**: each run is a Ray task of ``num_cpus=1`` (:attr:`Run.cpus`), with one torch thread
+- **one task per run**: each run is a Ray task of ``num_cpus=1``, with one torch thread
   (``OMP_NUM_THREADS=1``, ``MKL_NUM_THREADS=1`` and :func:`torch.set_num_threads`);
 - **resuming**: a task whose worker dies (killed, out of memory, its node lost) is retried by Ray up to
   :data:`MAX_RETRIES` times, and the harness resumes it from its last checkpoint; a run killed with the runner resumes
@@ -65,7 +65,6 @@ class Run:
     :param argv: the harness's arguments
     :param folder: the folder it writes, relative to the repository root
     :param complete: whether the run in ``folder`` (an absolute path) has finished
-    :param cpus: the CPUs its task reserves
     :param log_file: its log, relative to the repository root, where it is not :attr:`log`'s default
     """
 
@@ -78,7 +77,6 @@ class Run:
     argv: tuple[str, ...]
     folder: Path
     complete: Callable[[Path], bool] = summary_written
-    cpus: int = 1
     log_file: Path | None = None
 
     @property
@@ -235,11 +233,11 @@ def execute(
             log_to_driver=False,
             runtime_env={"env_vars": env_vars},
         )
-    task = ray.remote(max_retries=MAX_RETRIES)(run_in_process)
+    task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(run_in_process)
     refs = {}
     for run in pending:
         echo(f"submitted: {run.describe()}")
-        refs[task.options(num_cpus=run.cpus).remote(run, str(root))] = run
+        refs[task.remote(run, str(root))] = run
     try:
         remaining = list(refs)
         while remaining:

@@ -72,9 +72,8 @@ def pendulum_runs() -> list[Run]:
         module,
         ("--reference", "--out", str(out)),
         out,
-        _reference_written,
-        1,
-        out / "reference.log",
+        complete=_reference_written,
+        log_file=out / "reference.log",
     )
     return [
         Run(
