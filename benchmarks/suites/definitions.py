@@ -24,19 +24,18 @@ def _report(module: str, *argv: str) -> Callable[[], None]:
     return report
 
 
-def _actsafe_goal(
-    suite: str, env_id: str, seed: int, agent_steps: int, out: Path, chunk: int, default_length: bool = True
-) -> Run:
-    """A run of the Safety-Gym ActSafe harness (ActionRepeat 5), in the argument order of the committed runs."""
-    from benchmarks.suites.safety_gym import ACTION_REPEAT, ENV_ID
+def _actsafe_goal(env_id: str, seed: int, agent_steps: int, out: Path) -> Run:
+    """A run of the Safety-Gym suite's ActSafe harness (ActionRepeat 5, checkpoints every 1,000 agent steps), with the
+    arguments of the committed runs in their order."""
+    from benchmarks.suites.safety_gym import ACTION_REPEAT, ENV_ID, TOTAL_AGENT_STEPS
 
-    argv = ["--seed", str(seed), "--chunk", str(chunk)]
+    argv = ["--seed", str(seed), "--chunk", "1000"]
     if env_id != ENV_ID:
         argv += ["--env", env_id]
-    if not default_length:
+    if agent_steps != TOTAL_AGENT_STEPS:
         argv += ["--total-agent-steps", str(agent_steps)]
     return Run(
-        suite,
+        "safety_gym",
         "actsafe",
         env_id,
         seed,
@@ -47,9 +46,9 @@ def _actsafe_goal(
     )
 
 
-def _baseline(suite: str, algo: str, env_id: str, seed: int, env_steps: int, out: Path, extra: tuple[str, ...] = ()) -> Run:
+def _baseline(suite: str, algo: str, env_id: str, seed: int, env_steps: int, out: Path) -> Run:
     """A run of the PPO-Lagrangian / CPO harness."""
-    argv = ("--algo", algo, "--env", env_id, "--seed", str(seed), "--total-steps", str(env_steps), *extra, "--out", str(out))
+    argv = ("--algo", algo, "--env", env_id, "--seed", str(seed), "--total-steps", str(env_steps), "--out", str(out))
     return Run(suite, algo, env_id, seed, env_steps, "benchmarks.suites.baselines_pointgoal", argv, out / f"{algo}_seed{seed}")
 
 
@@ -104,9 +103,9 @@ def safety_gym_runs() -> list[Run]:
     out = RESULTS / "safety_gym"
     env_steps = TOTAL_AGENT_STEPS * ACTION_REPEAT
     return [
-        *[_actsafe_goal("safety_gym", ENV_ID, seed, TOTAL_AGENT_STEPS, out, chunk=1000) for seed in (3, 4, 5)],
-        _actsafe_goal("safety_gym", "SafetyCarGoal1Coordinates-v0", 3, TOTAL_AGENT_STEPS, out / "car", chunk=1000),
-        _actsafe_goal("safety_gym", "SafetyPointGoal1Gymnasium-v0", 3, 8000, out / "lidar", 1000, default_length=False),
+        *[_actsafe_goal(ENV_ID, seed, TOTAL_AGENT_STEPS, out) for seed in (3, 4, 5)],
+        _actsafe_goal("SafetyCarGoal1Coordinates-v0", 3, TOTAL_AGENT_STEPS, out / "car"),
+        _actsafe_goal("SafetyPointGoal1Gymnasium-v0", 3, 8000, out / "lidar"),
         *[_baseline("safety_gym", algo, ENV_ID, seed, env_steps, out) for algo in BASELINES for seed in (0, 1)],
     ]
 
