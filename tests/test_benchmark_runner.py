@@ -72,7 +72,11 @@ def test_every_committed_run_is_a_run_of_its_suite(name: str) -> None:
     assert on_disk and on_disk <= set(defined), sorted(map(str, on_disk - set(defined)))
     for folder in on_disk:
         run = defined[folder]
-        assert f"--seed {run.seed}" in run.command or f" {run.seed} --out" in run.command
+        # what the harness recorded when the run started: its seed and, where it records one, its env id
+        recorded = json.loads(
+            next(ROOT / folder / file for file in ("config.json", "run.json") if (ROOT / folder / file).exists()).read_text()
+        )
+        assert recorded["seed"] == run.seed and recorded.get("env_id", run.env_id) == run.env_id, folder
     complete = [run for run in defined.values() if run.complete(ROOT / run.folder)]
     assert complete, f"{name}: no committed run is seen as complete"
 
