@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from benchmarks.runner import execute, parse_seeds, select
 from benchmarks.suites.definitions import SUITES
@@ -46,6 +47,12 @@ def main(argv: list[str] | None = None) -> None:
     run.add_argument("--env", nargs="+", default=[], help="only these env ids")
     run.add_argument("--jobs", type=int, help="CPUs of the local Ray (default: all of this machine's)")
     run.add_argument("--address", help="an existing Ray cluster (`auto`, or ray://<head>:10001) instead of a local Ray")
+    run.add_argument(
+        "--root",
+        default=None,
+        help="the checkout whose benchmarks/results the runs read and write (default: this one), so that a frozen copy "
+        "of the code can run into a checkout that is being edited",
+    )
     run.add_argument("--dry-run", action="store_true", help="list what would run, run nothing")
     report = commands.add_parser("report", help="write a suite's tables and figure from its run folders")
     report.add_argument("suite", type=_suite)
@@ -72,7 +79,12 @@ def main(argv: list[str] | None = None) -> None:
             for run in runs:
                 print(run.command)
             return
-        status = execute(runs, jobs=args.jobs, address=args.address)
+        from benchmarks.runner import ROOT
+
+        root = ROOT if args.root is None else Path(args.root)
+        if not (root / "benchmarks" / "results").is_dir():
+            parser.error(f"--root {args.root}: no benchmarks/results under it; pass the root of a checkout of this project")
+        status = execute(runs, jobs=args.jobs, address=args.address, root=root)
         failed = [run for run, text in status.items() if text.startswith("failed")]
         if failed:
             sys.exit(

@@ -177,7 +177,8 @@ def run_in_process(run: Run, root: str | Path = ROOT) -> str:
     with open(log, "a") as stream, contextlib.redirect_stdout(stream), contextlib.redirect_stderr(stream):
         started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
         print(
-            f"started at {started} with {_commit(root)} on {socket.gethostname()} (pid {os.getpid()}): {run.command}",
+            f"started at {started} with {_commit(ROOT)}{'' if root.resolve() == ROOT else f' (code in {ROOT})'} on "
+            f"{socket.gethostname()} (pid {os.getpid()}): {run.command}",
             flush=True,
         )
         try:

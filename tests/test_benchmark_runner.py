@@ -48,6 +48,7 @@ def test_the_cli_names_what_is_wrong(capsys: pytest.CaptureFixture[str]) -> None
         (["run", "safety_gym", "--jobs", "0"], "--jobs 0: at least 1"),
         (["run", "no_such_suite"], "no suite 'no_such_suite'; the suites are safe_pendulum,"),
         (["run", "safety_gym", "--seeds", "x"], "expected seeds such as 0-4"),
+        (["run", "safety_gym", "--root", "/no/such/checkout"], "no benchmarks/results under it"),
     ):
         with pytest.raises(SystemExit):
             cli.main(argv)
@@ -105,7 +106,9 @@ def test_a_toy_suite_runs_on_local_ray_skips_when_rerun_and_resumes_a_killed_run
     for run in runs:
         episodes = pd.read_csv(tmp_path / run.folder / "episodes.csv")
         assert episodes["step"].tolist() == [1000, 2000]
-        assert "started at" in (tmp_path / run.log).read_text().splitlines()[0]
+        header = (tmp_path / run.log).read_text().splitlines()[0]
+        # the runs wrote under tmp_path with the code of this checkout, and the log says so
+        assert header.startswith("started at") and f"(code in {ROOT})" in header
     assert not ray.is_initialized()
 
     lines.clear()
