@@ -39,12 +39,14 @@ from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
+from sb3_actsafe.actsafe.actsafe import group_policy_settings
 from sb3_actsafe.common.evaluation import CostEvalCallback
 from sb3_actsafe.common.monitor import VecCostMonitor
 from sb3_actsafe.envs.registry import get_safe_env_info
 from sb3_actsafe.wrappers import CostWrapper
 
 try:
+    import rl_zoo3.hyperparams_opt
     from rl_zoo3.callbacks import TrialEvalCallback
     from rl_zoo3.exp_manager import ExperimentManager
     from rl_zoo3.utils import get_class_by_name
@@ -306,6 +308,34 @@ class CostExperimentManager(ExperimentManager):
         #: ``VecCostMonitor`` keyword arguments for the training envs, or None (no cost): set from the hyperparameters
         self.cost_monitor_kwargs: dict[str, Any] | None = None
 
+    def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """rl_zoo3's, with ActSafe's policy settings given flat merged into ``policy_kwargs``
+        (:func:`~sb3_actsafe.actsafe.group_policy_settings`)."""
+        hyperparams, saved_hyperparams = super().read_hyperparameters()
+        if self.algo != "actsafe":
+            return hyperparams, saved_hyperparams
+        if isinstance(hyperparams.get("policy_kwargs"), str):
+            hyperparams["policy_kwargs"] = eval(hyperparams["policy_kwargs"])  # as rl_zoo3's _preprocess_hyperparams does
+        hyperparams = group_policy_settings(hyperparams)
+        return hyperparams, {key: hyperparams[key] for key in sorted(hyperparams)}
+
+    def objective(self, trial: optuna.Trial) -> float:
+        """rl_zoo3's, with ActSafe's sampled policy settings merged into the YAML's ``policy_kwargs``, which rl_zoo3
+        would replace whole: a trial that samples the horizon keeps the YAML's ``confirm_draws``."""
+        if self.algo != "actsafe":
+            return super().objective(trial)
+        sampler = rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER[self.algo]
+        base = self._hyperparams.get("policy_kwargs") or {}
+
+        def grouped_sampler(*args: Any) -> dict[str, Any]:
+            return group_policy_settings({"policy_kwargs": base, **sampler(*args)})
+
+        rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER[self.algo] = grouped_sampler
+        try:
+            return super().objective(trial)
+        finally:
+            rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER[self.algo] = sampler
+
     def _preprocess_hyperparams(
         self, hyperparams: dict[str, Any]
     ) -> tuple[dict[str, Any], Callable | None, list[BaseCallback], Callable | None]:
@@ -372,13 +402,14 @@ _ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
 
 
 def convert_actsafe_params(sampled: dict[str, Any]) -> dict[str, Any]:
-    """Turn the raw Optuna parameters of :func:`sample_actsafe_params` into ``ActSafe`` keyword arguments.
+    """Turn the raw Optuna parameters of :func:`sample_actsafe_params` into ActSafe's and ActSafePolicy's settings, flat
+    (:meth:`CostExperimentManager.read_hyperparameters` and ``objective`` put the policy's into ``policy_kwargs``).
 
     :param sampled: the trial's parameters
-    :return: constructor keyword arguments
+    :return: the settings
     """
     params = dict(sampled)
-    params["policy_kwargs"] = dict(net_arch=_NET_ARCH_OFF[params.pop("net_arch")])
+    params["net_arch"] = _NET_ARCH_OFF[params["net_arch"]]
     return params
 
 
@@ -392,7 +423,7 @@ def sample_actsafe_params(trial: optuna.Trial, n_actions: int, n_envs: int, addi
     :param n_actions: action dimension (unused)
     :param n_envs: number of envs (unused)
     :param additional_args: rl_zoo3's extra arguments (unused)
-    :return: ``ActSafe`` keyword arguments
+    :return: ActSafe's and ActSafePolicy's settings, flat
     """
     sampled = {
         "horizon": trial.suggest_categorical("horizon", [5, 10, 15, 25]),

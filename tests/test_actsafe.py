@@ -1,5 +1,7 @@
 """ActSafe on SB3: smoke runs, save/load, determinism, callbacks, schedule and refusals (sb3-contrib style)."""
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -9,6 +11,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_actsafe import ActSafe
+from sb3_actsafe.actsafe import group_policy_settings
 from sb3_actsafe.common.costs import CostError
 from sb3_actsafe.common.evaluation import CostEvalCallback
 from sb3_actsafe.envs.safe_pendulum import cost_fn as pendulum_cost_fn
@@ -18,17 +21,14 @@ SMALL = dict(
     exploration_steps=200,
     train_freq=100,
     batch_size=64,
-    horizon=5,
-    population=32,
-    iterations=2,
-    n_members=3,
     model_epochs=3,
-    policy_kwargs={"net_arch": [32, 32]},
+    policy_kwargs={"net_arch": [32, 32], "horizon": 5, "population": 32, "iterations": 2, "n_members": 3},
 )
 
 
 def small_model(env="SafePendulum-v0", **kwargs):
-    return ActSafe("MlpPolicy", env, **{**SMALL, **kwargs})
+    """SMALL with ``kwargs``, ActSafe's or its policy's settings."""
+    return ActSafe("MlpPolicy", env, **group_policy_settings({**SMALL, **kwargs}))
 
 
 @pytest.mark.parametrize("n_envs", [1, 2])
@@ -342,24 +342,78 @@ def test_refusals_of_the_exploration_and_reward_options(kwargs, match):
         small_model(**kwargs)
 
 
-def test_a_zip_saved_before_reward_likelihood_loads_with_the_learned_variance_it_was_fitted_with(tmp_path):
+def _with_data(source_zip, target_zip, edit):
+    """Copy an SB3 zip with its ``data`` JSON changed by ``edit``."""
     import json
     import zipfile
 
-    model = small_model(seed=0, learning_starts=50)
-    model.save(tmp_path / "new.zip")
-    with zipfile.ZipFile(tmp_path / "new.zip") as source, zipfile.ZipFile(tmp_path / "old.zip", "w") as target:
+    with zipfile.ZipFile(source_zip) as source, zipfile.ZipFile(target_zip, "w") as target:
         for item in source.infolist():
             content = source.read(item.filename)
             if item.filename == "data":
                 data = json.loads(content)
-                for key in ("reward_likelihood", "exploration_strategy", "step_planned"):
-                    data.pop(key, None)
-                policy_kwargs = data["policy_kwargs"]
-                policy_kwargs.pop("reward_likelihood")
+                edit(data)
                 content = json.dumps(data).encode()
             target.writestr(item, content)
+
+
+def test_a_zip_saved_before_the_settings_were_the_policys_loads_with_the_settings_it_planned_with(tmp_path):
+    """Before, ActSafe took the planner's and the ensemble's settings itself and saved them as its attributes and in
+    ``policy_kwargs["planner_kwargs"]``, ``n_elites`` as ``n_model_elites``; older zips lack settings that came later."""
+    model = small_model(seed=0, reward_likelihood="gaussian", confirm_draws=0, n_elites=2)
+    model.save(tmp_path / "new.zip")
+    planner = dict(model.policy.planner_settings)
+
+    def old_format(data):
+        settings = data.pop("policy_kwargs")
+        # a zip from before reward_likelihood, confirm_draws, min_std and target_transform were settings
+        for key in ("reward_likelihood", "confirm_draws", "min_std", "target_transform"):
+            settings.pop(key, None)
+        old_planner = {key: planner[key] for key in planner if key not in ("confirm_draws", "min_std")}
+        data["policy_kwargs"] = {
+            "net_arch": settings["net_arch"],
+            "n_members": 3,
+            "n_model_elites": 2,
+            "cost_likelihood": "bernoulli",
+            "planner_kwargs": old_planner,
+        }
+        data.update(planner_kwargs=old_planner, n_members=3, n_model_elites=2, cost_pessimism=1.0, pessimism="mean_std")
+        for key in ("exploration_strategy", "step_planned"):
+            data.pop(key, None)
+
+    _with_data(tmp_path / "new.zip", tmp_path / "old.zip", old_format)
     old = ActSafe.load(tmp_path / "old.zip")
-    assert old.reward_likelihood == "gaussian" and old.policy.dynamics.reward_likelihood == "gaussian"
+    assert old.policy.planner_settings == planner and old.policy.dynamics.n_elites == 2
+    assert old.policy.dynamics.reward_likelihood == "gaussian" and old.policy.dynamics.transform is None
     assert old.exploration_strategy == "intrinsic"
-    assert ActSafe.load(tmp_path / "new.zip").policy.dynamics.reward_likelihood == "mse"
+    assert not hasattr(old, "planner_kwargs") and not hasattr(old, "n_model_elites")
+    obs = np.array([[1.0, 0.0, 0.5], [0.0, 1.0, -1.0]], dtype=np.float32)
+    assert np.array_equal(old.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+    old.save(tmp_path / "resaved.zip")
+    assert "planner_kwargs" not in ActSafe.load(tmp_path / "resaved.zip").policy_kwargs
+    assert ActSafe.load(tmp_path / "new.zip").policy.dynamics.reward_likelihood == "gaussian"
+
+
+def _committed_actsafe_zips():
+    from sb3_actsafe.common.save_checks import saved_data
+
+    results = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+
+    def by_actsafe(data):  # zips from before ActSafe wrote saved_by hold the planner's settings in planner_kwargs
+        return data.get("saved_by") == "ActSafe" or "planner_kwargs" in (data.get("policy_kwargs") or {})
+
+    return [path for path in sorted(results.rglob("*.zip")) if by_actsafe(saved_data(path) or {})]
+
+
+@pytest.mark.parametrize("path", _committed_actsafe_zips(), ids=lambda path: str(path.parent.name))
+def test_every_committed_actsafe_zip_loads_with_the_settings_it_saved(path):
+    from sb3_actsafe.common.save_checks import saved_data
+
+    saved = saved_data(path)["policy_kwargs"]
+    model = ActSafe.load(path, device="cpu")
+    for key, value in saved.get("planner_kwargs", {}).items():
+        assert model.policy.planner_settings[key] == value, key
+    for old, new in (("n_members", "n_members"), ("n_model_elites", "n_elites"), ("net_arch", "net_arch")):
+        if old in saved:
+            assert getattr(model.policy, new) == saved[old], old
+    assert model.policy.reward_likelihood == saved.get("reward_likelihood", "gaussian")

@@ -12,6 +12,7 @@ import torch
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_actsafe import CPO, ActSafe, PPOLagrangian
+from sb3_actsafe.actsafe import group_policy_settings
 from sb3_actsafe.common.step_checks import FunctionOutputError, NonFiniteStepError, check_finite_step
 from sb3_actsafe.planning import ConstrainedICEM
 from sb3_actsafe.wrappers import CostWrapper
@@ -197,11 +198,11 @@ def test_exploration_scale_none_plans_for_the_intrinsic_reward_alone_and_a_numbe
 @pytest.mark.parametrize("bad", [-1.0, True, "1"])
 def test_a_bad_exploration_scale_is_refused(bad: Any) -> None:
     with pytest.raises(ValueError, match=r"exploration_scale must be None .*or a number >= 0"):
-        ActSafe("MlpPolicy", "SafePendulum-v0", exploration_scale=bad, **SMALL)
+        ActSafe("MlpPolicy", "SafePendulum-v0", **group_policy_settings({**SMALL, "exploration_scale": bad}))
 
 
 def test_exploration_scale_survives_save_and_load(tmp_path: Any) -> None:
-    model = ActSafe("MlpPolicy", make_vec_env("SafePendulum-v0"), exploration_scale=0.5, **SMALL)
+    model = ActSafe("MlpPolicy", make_vec_env("SafePendulum-v0"), **group_policy_settings({**SMALL, "exploration_scale": 0.5}))
     model.save(tmp_path / "model")
     assert ActSafe.load(tmp_path / "model").policy.planner.exploration_scale == 0.5
     assert ActSafe("MlpPolicy", "SafePendulum-v0", **SMALL).policy.planner.exploration_scale is None

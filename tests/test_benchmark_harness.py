@@ -361,7 +361,9 @@ def test_timed_plan_calls_repeat_for_the_same_seed_and_not_for_another() -> None
     from sb3_actsafe.actsafe import ActSafe
     from sb3_actsafe.common.type_aliases import Phase
 
-    model = ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, horizon=4, population=8, iterations=1, device="cpu")
+    model = ActSafe(
+        "MlpPolicy", "SafePendulum-v0", seed=0, policy_kwargs={"horizon": 4, "population": 8, "iterations": 1}, device="cpu"
+    )
     obs = torch.tensor([[-1.0, 0.0, 0.0]])
     first, seconds = timed_plan_calls(model.policy, obs, Phase.EXPLOITATION, 3, seed=1)
     again, _ = timed_plan_calls(model.policy, obs, Phase.EXPLOITATION, 3, seed=1)

@@ -126,7 +126,7 @@ def test_reevaluate_keeps_the_mean_rule_evaluation_and_runs_once(
     monkeypatch.setattr(safe_pendulum, "N_EVAL", 1)
     folder = tmp_path / "known_seed0"
     _write_run(folder, "known", 0, -100.0)
-    small = dict(horizon=3, population=8, iterations=1, n_members=2, policy_kwargs={"net_arch": [8]})
+    small = dict(policy_kwargs={"net_arch": [8], "horizon": 3, "population": 8, "iterations": 1, "n_members": 2})
     ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, **small).save(folder / "final_model.zip")
     safe_pendulum.reevaluate("known", 0, str(tmp_path))
     meta = json.loads((folder / "run.json").read_text())

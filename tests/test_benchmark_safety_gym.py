@@ -55,7 +55,7 @@ def test_a_killed_run_resumes_from_its_gzipped_buffer_and_a_finished_one_keeps_o
 
 
 def test_a_setting_must_be_an_actsafe_argument() -> None:
-    with pytest.raises(SystemExit, match="key an ActSafe argument"):
+    with pytest.raises(SystemExit, match="key an ActSafe or ActSafePolicy argument"):
         safety_gym.parse_settings(["planning_depth=3"])
     assert safety_gym.parse_settings(["horizon=5", "warmup=zero"]) == {"horizon": 5, "warmup": "zero"}
 

@@ -24,7 +24,9 @@ def _source_files() -> list[Path]:
     """The text files of the package, the tests, the benchmark scripts (not their results) and the README."""
     files = [p for p in (ROOT / "sb3_actsafe").rglob("*") if p.is_file() and "__pycache__" not in p.parts]
     files = [p for p in files if p.suffix in TEXT_SUFFIXES]
-    files += sorted((ROOT / "tests").glob("*.py")) + sorted((ROOT / "benchmarks").rglob("*.py")) + [ROOT / "README.md"]
+    # not the peers' own virtual environments (benchmarks/peers/*/.venv), which are not the project's files
+    scripts = [p for p in (ROOT / "benchmarks").rglob("*.py") if ".venv" not in p.parts]
+    files += sorted((ROOT / "tests").glob("*.py")) + sorted(scripts) + [ROOT / "README.md"]
     return files
 
 

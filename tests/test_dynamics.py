@@ -31,7 +31,7 @@ def _sine_data(n: int, seed: int = 0) -> dict[str, np.ndarray]:
 @pytest.fixture(scope="module")
 def fitted() -> tuple[ProbabilisticEnsemble, dict[str, float]]:
     torch.manual_seed(0)
-    model = ProbabilisticEnsemble(1, 1, n_members=5, hidden_sizes=(64, 64))
+    model = ProbabilisticEnsemble(1, 1, n_members=5, net_arch=(64, 64))
     info = model.fit(
         **_sine_data(800),
         max_epochs=60,
@@ -44,7 +44,7 @@ def fitted() -> tuple[ProbabilisticEnsemble, dict[str, float]]:
 
 
 def test_batched_weight_shapes_and_step_shapes() -> None:
-    model = ProbabilisticEnsemble(3, 2, n_members=4, hidden_sizes=(16, 8))
+    model = ProbabilisticEnsemble(3, 2, n_members=4, net_arch=(16, 8))
     assert model.out_dim == 5
     assert [tuple(w.shape) for w in model.weights] == [(4, 5, 16), (4, 16, 8), (4, 8, 10)]
     assert [tuple(b.shape) for b in model.biases] == [(4, 1, 16), (4, 1, 8), (4, 1, 10)]
@@ -55,7 +55,7 @@ def test_batched_weight_shapes_and_step_shapes() -> None:
         assert getattr(out, name).shape == (4, 7, 3)
     assert out.reward.shape == out.cost.shape == (4, 7)
 
-    without = ProbabilisticEnsemble(3, 2, n_members=2, hidden_sizes=(8,), learn_reward=False, learn_cost=False)
+    without = ProbabilisticEnsemble(3, 2, n_members=2, net_arch=(8,), learn_reward=False, learn_cost=False)
     assert without.out_dim == 3
     out = without.step(torch.randn(2, 5, 3), torch.randn(2, 5, 2), deterministic=True)
     assert torch.equal(out.reward, torch.zeros(2, 5)) and torch.equal(out.cost, torch.zeros(2, 5))
@@ -63,7 +63,7 @@ def test_batched_weight_shapes_and_step_shapes() -> None:
 
 
 def test_normalizer_stats_are_buffers() -> None:
-    model = ProbabilisticEnsemble(3, 2, n_members=2, hidden_sizes=(8,))
+    model = ProbabilisticEnsemble(3, 2, n_members=2, net_arch=(8,))
     buffers = dict(model.named_buffers())
     for name in ("input_normalizer.mean", "input_normalizer.std", "target_normalizer.mean", "target_normalizer.std"):
         assert name in buffers
@@ -125,7 +125,7 @@ def test_logvar_within_learnable_bounds(fitted: tuple[ProbabilisticEnsemble, dic
 
 def test_state_dict_round_trip(fitted: tuple[ProbabilisticEnsemble, dict[str, float]]) -> None:
     model, _ = fitted
-    clone = ProbabilisticEnsemble(1, 1, n_members=5, hidden_sizes=(64, 64))
+    clone = ProbabilisticEnsemble(1, 1, n_members=5, net_arch=(64, 64))
     clone.load_state_dict(model.state_dict())
     obs = torch.randn(5, 11, 1)
     actions = torch.rand(5, 11, 1) * 2 - 1
@@ -153,7 +153,7 @@ def test_step_means_and_sampling(fitted: tuple[ProbabilisticEnsemble, dict[str, 
 
 def test_elite_subset_particles() -> None:
     data = _sine_data(120, seed=1)
-    model = ProbabilisticEnsemble(1, 1, n_members=4, hidden_sizes=(16,), n_elites=2)
+    model = ProbabilisticEnsemble(1, 1, n_members=4, net_arch=(16,), n_elites=2)
     data["rewards"] = data["rewards"][:, None]
     info = model.fit(**data, max_epochs=3, generator=torch.Generator().manual_seed(0))
     assert info["n_holdout"] == 18
@@ -233,7 +233,7 @@ def test_bernoulli_cost_head_on_an_indicator_cost() -> None:
     results = {}
     for likelihood in ("bernoulli", "gaussian"):
         torch.manual_seed(0)
-        model = ProbabilisticEnsemble(1, 1, n_members=3, hidden_sizes=(32, 32), cost_likelihood=likelihood)
+        model = ProbabilisticEnsemble(1, 1, n_members=3, net_arch=(32, 32), cost_likelihood=likelihood)
         model.fit(x, torch.zeros(600, 1), torch.zeros(600), costs, x, max_epochs=150, batch_size=64, learning_rate=3e-3,
                   patience=1000, generator=gen)  # fmt: skip
         probe = torch.tensor([[-0.8], [0.0], [0.9]])
@@ -261,7 +261,9 @@ def test_a_unit_variance_reward_head_learns_a_rare_reward_that_a_learned_varianc
     predicted = {}
     for likelihood in ("mse", "beta_nll", "gaussian"):
         torch.manual_seed(0)
-        model = ProbabilisticEnsemble(1, 1, n_members=3, hidden_sizes=(32, 32), reward_likelihood=likelihood)
+        model = ProbabilisticEnsemble(
+            1, 1, n_members=3, net_arch=(32, 32), cost_likelihood="gaussian", reward_likelihood=likelihood
+        )
         model.fit(x, torch.zeros(2000, 1), rewards, torch.zeros(2000), next_x, max_epochs=60, batch_size=64,
                   learning_rate=3e-3, patience=1000, generator=gen)  # fmt: skip
         with torch.no_grad():
@@ -273,7 +275,7 @@ def test_a_unit_variance_reward_head_learns_a_rare_reward_that_a_learned_varianc
 
 
 def test_beta_nll_weights_the_reward_nll_by_the_stopped_variance() -> None:
-    model = ProbabilisticEnsemble(2, 1, n_members=2, hidden_sizes=(8,), reward_likelihood="beta_nll")
+    model = ProbabilisticEnsemble(2, 1, n_members=2, net_arch=(8,), reward_likelihood="beta_nll")
     mean, target = torch.zeros(2, 4, model.out_dim), torch.ones(2, 4, model.out_dim)
     logvar = torch.full((2, 4, model.out_dim), 0.7, requires_grad=True)
     nll = model._nll(mean, logvar, target)

@@ -9,6 +9,7 @@ import torch
 from torch import Tensor
 
 from sb3_actsafe import ActSafe
+from sb3_actsafe.actsafe import group_policy_settings
 from sb3_actsafe.common.replay_buffer import CostReplayBuffer
 from sb3_actsafe.dynamics import ProbabilisticEnsemble
 from sb3_actsafe.planning import ConstrainedICEM
@@ -24,7 +25,7 @@ torch.set_num_threads(1)
 @pytest.fixture(scope="module")
 def sine_model() -> ProbabilisticEnsemble:
     torch.manual_seed(0)
-    model = ProbabilisticEnsemble(1, 1, n_members=5, hidden_sizes=(64, 64))
+    model = ProbabilisticEnsemble(1, 1, n_members=5, net_arch=(64, 64))
     model.fit(**_sine_data(800), max_epochs=60, batch_size=64, learning_rate=3e-3, generator=torch.Generator().manual_seed(0))
     return model
 
@@ -239,7 +240,7 @@ def test_confirmation_is_skipped_in_deterministic_calls_and_checked() -> None:
 
 def test_actsafe_refuses_bad_confirm_draws_at_construction() -> None:
     with pytest.raises(ValueError, match="confirm_draws must be an int >= 0"):
-        ActSafe("MlpPolicy", "SafePendulum-v0", confirm_draws=-2, **SMALL)
+        ActSafe("MlpPolicy", "SafePendulum-v0", **group_policy_settings({**SMALL, "confirm_draws": -2}))
 
 
 def test_epistemic_spread_calibration_measures_the_error_against_the_members_spread(sine_model: ProbabilisticEnsemble) -> None:
@@ -251,7 +252,7 @@ def test_epistemic_spread_calibration_measures_the_error_against_the_members_spr
 
 def test_without_particle_noise_plans_follow_the_member_means_and_need_no_confirmation() -> None:
     torch.manual_seed(0)
-    model = ProbabilisticEnsemble(3, 1, n_members=3, hidden_sizes=(16, 16))
+    model = ProbabilisticEnsemble(3, 1, n_members=3, net_arch=(16, 16))
     obs = torch.randn(2, 3)
     kwargs = dict(
         budget=torch.full((2,), 0.5),
@@ -275,7 +276,7 @@ def test_without_particle_noise_plans_follow_the_member_means_and_need_no_confir
 
 
 def test_actsafe_without_particle_noise_calibrates_against_the_members_spread(monkeypatch: pytest.MonkeyPatch) -> None:
-    model = ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, particle_noise=False, **SMALL)
+    model = ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, **group_policy_settings({**SMALL, "particle_noise": False}))
     assert model.policy.planner.particle_noise is False
     calls: list[bool] = []
     original = ProbabilisticEnsemble.spread_calibration

@@ -245,7 +245,7 @@ def test_expansion_seeks_epistemic_uncertainty() -> None:
 
 def test_seeded_determinism_with_ensemble() -> None:
     torch.manual_seed(0)
-    model = ProbabilisticEnsemble(3, 1, n_members=3, hidden_sizes=(16, 16))
+    model = ProbabilisticEnsemble(3, 1, n_members=3, net_arch=(16, 16))
     planner = ConstrainedICEM(1, horizon=5, population=32, iterations=2)
     obs = torch.randn(2, 3)
     kwargs = dict(

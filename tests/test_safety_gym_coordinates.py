@@ -109,6 +109,8 @@ def test_a_non_goal_env_is_refused() -> None:
 def test_actsafe_takes_the_known_cost_and_reward_of_the_coordinate_id() -> None:
     from sb3_actsafe import ActSafe
 
-    model = ActSafe("MlpPolicy", "SafetyPointGoal1Coordinates-v0", horizon=2, population=8, iterations=1)
+    model = ActSafe(
+        "MlpPolicy", "SafetyPointGoal1Coordinates-v0", policy_kwargs={"horizon": 2, "population": 8, "iterations": 1}
+    )
     assert model.uses_known_cost and model.uses_known_reward
     assert model.cost_limit == 25.0 and model.episode_length == 1000

@@ -4,6 +4,7 @@ three algorithms; the user's ``policy_kwargs`` kept or refused, never overwritte
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import gymnasium as gym
@@ -15,8 +16,11 @@ from gymnasium.wrappers import TimeLimit
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_actsafe import CPO, ActSafe, PPOLagrangian
-from sb3_actsafe.actsafe.policies import ActSafePolicy
+from sb3_actsafe.actsafe import FLAT_SETTINGS, group_policy_settings
+from sb3_actsafe.actsafe.policies import POLICY_SETTINGS, ActSafePolicy, policy_default
+from sb3_actsafe.dynamics import ProbabilisticEnsemble
 from sb3_actsafe.envs.safe_pendulum import cost_fn as pendulum_cost_fn
+from sb3_actsafe.planning import ConstrainedICEM
 from sb3_actsafe.wrappers import CostWrapper
 
 torch.set_num_threads(1)
@@ -26,13 +30,9 @@ SMALL: dict[str, Any] = dict(
     exploration_steps=100,
     train_freq=50,
     batch_size=32,
-    horizon=4,
-    population=16,
-    iterations=1,
-    n_members=2,
     model_epochs=2,
     cost_limit=5.0,
-    policy_kwargs={"net_arch": [16, 16]},
+    policy_kwargs={"net_arch": [16, 16], "horizon": 4, "population": 16, "iterations": 1, "n_members": 2},
 )
 OBSERVATIONS = np.array([[np.cos(0.5), np.sin(0.5), 1.0], [-1.0, 0.0, -2.0], [0.0, 1.0, 0.0]], dtype=np.float32)
 
@@ -148,17 +148,47 @@ def test_get_parameters_gives_flat_state_dicts_of_tensors(algo: Any, kwargs: dic
         assert ("lagrange.optimizer" in params) == (kwargs["lagrangian"] == "gradient")
 
 
-def test_policy_kwargs_are_kept_or_refused_never_overwritten() -> None:
-    planner = {"min_std": 0.2, "horizon": 6}
-    kept = ActSafe("MlpPolicy", "SafePendulum-v0", policy_kwargs={"n_members": 3, "net_arch": [8], "planner_kwargs": planner})
-    assert kept.n_members == 3 and kept.policy.dynamics.n_members == 3
+def test_the_ensemble_and_planner_settings_are_the_policys_with_one_name_and_default_per_layer() -> None:
+    kept = ActSafe(
+        "MlpPolicy", "SafePendulum-v0", policy_kwargs={"n_members": 3, "net_arch": [8], "min_std": 0.2, "horizon": 6}
+    )
+    assert kept.policy.dynamics.n_members == 3 and kept.policy.dynamics.net_arch == (8,)
     assert kept.policy.dynamics.reward_likelihood == "mse", "the default, whatever else policy_kwargs holds"
     assert kept.policy.planner.min_std == 0.2 and kept.policy.planner.horizon == 6
-    with pytest.raises(ValueError, match=r"policy_kwargs\['n_members'\]=3 contradicts n_members=2"):
-        ActSafe("MlpPolicy", "SafePendulum-v0", **{**SMALL, "cost_limit": None, "policy_kwargs": {"n_members": 3}})
-    with pytest.raises(ValueError, match=r"policy_kwargs\['planner_kwargs'\]\['horizon'\]=6 contradicts horizon=4"):
-        ActSafe("MlpPolicy", "SafePendulum-v0", **{**SMALL, "policy_kwargs": {"planner_kwargs": {"horizon": 6}}})
-    with pytest.raises(ValueError, match=r"policy_kwargs \['n_member'\] are not arguments of ActSafePolicy"):
+    assert not set(POLICY_SETTINGS) & set(inspect.signature(ActSafe.__init__).parameters), "each setting in one place"
+    with pytest.raises(TypeError, match="horizon"):
+        ActSafe("MlpPolicy", "SafePendulum-v0", horizon=6)
+    # every layer below the policy names a setting as the policy does and gives it the same default
+    layers = {
+        ConstrainedICEM: {"self", "action_dim", "device"},
+        ProbabilisticEnsemble: {"self", "obs_dim", "action_dim", "learn_reward", "learn_cost", "transform"},
+    }
+    for layer, own in layers.items():
+        for name, parameter in inspect.signature(layer.__init__).parameters.items():
+            if name in own:
+                continue
+            assert name in POLICY_SETTINGS, f"{layer.__name__}'s {name} is not a setting of ActSafePolicy"
+            if name == "net_arch":  # the policy's None stands for the list, made per policy
+                assert list(parameter.default) == [200, 200, 200] and kept.policy.net_arch == [8]
+            else:
+                assert parameter.default == policy_default(name), f"{layer.__name__}'s {name}"
+    assert ConstrainedICEM(1).confirm_draws == 8 and ProbabilisticEnsemble(1, 1).cost_likelihood == "bernoulli"
+
+
+def test_policy_kwargs_that_the_policy_does_not_take_are_refused_with_what_to_give() -> None:
+    with pytest.raises(ValueError, match=r"policy_kwargs \['n_member'\] are not arguments of ActSafePolicy, which takes"):
         ActSafe("MlpPolicy", "SafePendulum-v0", policy_kwargs={"n_member": 3})
-    with pytest.raises(ValueError, match=r"\['planner_kwargs'\]\['horizn'\] is not an argument of ConstrainedICEM"):
-        ActSafe("MlpPolicy", "SafePendulum-v0", policy_kwargs={"planner_kwargs": {"horizn": 3}})
+    with pytest.raises(ValueError, match=r"\('n_model_elites' is now 'n_elites'\)"):
+        ActSafe("MlpPolicy", "SafePendulum-v0", policy_kwargs={"n_model_elites": 3})
+    with pytest.raises(ValueError, match=r"planner_kwargs'\] is no longer read: .* Give them in policy_kwargs itself"):
+        ActSafe("MlpPolicy", "SafePendulum-v0", policy_kwargs={"planner_kwargs": {"horizon": 3}})
+
+
+def test_flat_settings_are_grouped_with_a_flat_one_replacing_the_policy_kwargs_entry() -> None:
+    flat = {"learning_starts": 7, "horizon": 3, "n_members": 2, "policy_kwargs": {"net_arch": [8], "horizon": 9}}
+    assert group_policy_settings(flat) == {
+        "learning_starts": 7,
+        "policy_kwargs": {"net_arch": [8], "horizon": 3, "n_members": 2},
+    }
+    assert group_policy_settings({"learning_starts": 7}) == {"learning_starts": 7}
+    assert {"horizon", "learning_starts", "policy_kwargs"} <= FLAT_SETTINGS and "self" not in FLAT_SETTINGS

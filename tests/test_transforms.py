@@ -73,7 +73,7 @@ def _rigid_ensemble() -> tuple[ProbabilisticEnsemble, torch.Tensor, torch.Tensor
     torch.manual_seed(0)
     generator = torch.Generator().manual_seed(0)
     transform = RigidObjects(8, [2, 4, 6])
-    model = ProbabilisticEnsemble(8, 2, n_members=3, hidden_sizes=(16, 16), transform=transform)
+    model = ProbabilisticEnsemble(8, 2, n_members=3, net_arch=(16, 16), transform=transform)
     obs = torch.randn(400, 8, generator=generator)
     actions = torch.rand(400, 2, generator=generator) * 2 - 1
     targets = torch.cat((obs[:, :2] * 0.1 + actions, 0.1 * actions, 0.2 * actions[:, :1]), -1)
@@ -101,19 +101,26 @@ def test_a_transformed_ensemble_rolls_out_as_it_steps(deterministic: bool) -> No
 
 
 def test_actsafe_learns_the_rigid_motion_on_the_coordinate_ids(tmp_path) -> None:
-    model = ActSafe("MlpPolicy", "SafetyPointGoal1Coordinates-v0", seed=0, horizon=2, population=8, iterations=1)
+    model = ActSafe(
+        "MlpPolicy", "SafetyPointGoal1Coordinates-v0", seed=0, policy_kwargs={"horizon": 2, "population": 8, "iterations": 1}
+    )
     assert isinstance(model.policy.dynamics.transform, RigidObjects)
     assert model.policy.dynamics.transform.fixed_xy == list(range(12, 30, 2))
     model.save(tmp_path / "rigid.zip")
     loaded = ActSafe.load(tmp_path / "rigid.zip")
-    assert isinstance(loaded.policy.dynamics.transform, RigidObjects) and loaded.target_transform == model.target_transform
+    assert (
+        isinstance(loaded.policy.dynamics.transform, RigidObjects)
+        and loaded.policy.target_transform == model.policy.target_transform
+    )
     plain = ActSafe(
-        "MlpPolicy", "SafetyPointGoal1Coordinates-v0", horizon=2, population=8, iterations=1, target_transform=None
+        "MlpPolicy",
+        "SafetyPointGoal1Coordinates-v0",
+        policy_kwargs={"horizon": 2, "population": 8, "iterations": 1, "target_transform": None},
     )
     assert plain.policy.dynamics.transform is None and plain.policy.dynamics.state_dim == 32
     with pytest.raises(ValueError, match="is for 32-dim observations"):
         ActSafe(
             "MlpPolicy",
             "SafePendulum-v0",
-            target_transform="sb3_actsafe.envs.safety_gym_coordinates:point_goal1_target_transform",
+            policy_kwargs={"target_transform": "sb3_actsafe.envs.safety_gym_coordinates:point_goal1_target_transform"},
         )

@@ -22,6 +22,8 @@ from stable_baselines3.common.monitor import load_results
 pytest.importorskip("rl_zoo3")
 
 from sb3_actsafe import zoo
+from sb3_actsafe.actsafe import FLAT_SETTINGS, group_policy_settings
+from sb3_actsafe.actsafe.policies import POLICY_SETTINGS
 from sb3_actsafe.enjoy import main as enjoy_main
 from sb3_actsafe.plot import main as plot_main
 from sb3_actsafe.train import main as train_main
@@ -70,6 +72,8 @@ OVERRIDE = {
 def tiny_conf(tmp_path: Path, algo: str) -> Path:
     path = tmp_path / f"{algo}.yml"
     entry = {"policy": "MlpPolicy", "cost_limit": 3.0, "policy_kwargs": "dict(net_arch=[16])", **TINY[algo]}
+    if algo == "actsafe":  # the policy's settings in a policy_kwargs mapping, as zoo_configs/actsafe.yml has them
+        entry = group_policy_settings({**entry, "policy_kwargs": {"net_arch": [16]}})
     path.write_text(yaml.safe_dump({ENV: entry}))
     return path
 
@@ -83,7 +87,9 @@ def test_train_and_enjoy(algo: str, tmp_path: Path, capsys: pytest.CaptureFixtur
     flag, attribute, expected = OVERRIDE[algo]
     logs = tmp_path / "logs"
     argv = ["--algo", algo, "--env", ENV, "-conf", str(tiny_conf(tmp_path, algo)), "-f", str(logs), *SHORT]
-    train_main([*argv, "--eval-freq", "50", "--eval-episodes", "1", "-params", flag])
+    # for ActSafe also a flat policy setting, merged into the YAML's policy_kwargs
+    flags = [flag, "horizon:4"] if algo == "actsafe" else [flag]
+    train_main([*argv, "--eval-freq", "50", "--eval-episodes", "1", "-params", *flags])
     run = logs / algo / f"{ENV}_1"
     assert (run / f"{ENV}.zip").is_file()
     assert (run / ENV / "config.yml").is_file()
@@ -102,6 +108,9 @@ def test_train_and_enjoy(algo: str, tmp_path: Path, capsys: pytest.CaptureFixtur
     model = zoo.algorithm_classes()[algo].load(run / f"{ENV}.zip", device="cpu")
     assert model.cost_limit == 3.0  # from the YAML file
     assert getattr(model, attribute) == expected  # from -params
+    if algo == "actsafe":
+        assert model.policy.planner.horizon == 4, "from -params"
+        assert model.policy.planner.population == 16 and model.policy.net_arch == [16], "kept from the YAML's policy_kwargs"
 
     enjoy_main(["--algo", algo, "--env", ENV, "-f", str(logs), "--no-render", "-n", "20"])
     out = capsys.readouterr().out
@@ -174,7 +183,11 @@ def test_shipped_configs(algo: str) -> None:
     for env_id in ENV_IDS:
         entry = configs[env_id]
         assert set(entry) - RL_ZOO_KEYS <= set(parameters), env_id
-        assert isinstance(eval(entry.get("policy_kwargs", "{}")), dict)
+        policy_kwargs = entry.get("policy_kwargs", {})
+        policy_kwargs = eval(policy_kwargs) if isinstance(policy_kwargs, str) else policy_kwargs
+        if algo == "actsafe":  # a mapping of ActSafePolicy's arguments
+            assert isinstance(entry["policy_kwargs"], dict) and set(policy_kwargs) <= set(POLICY_SETTINGS), env_id
+        assert isinstance(policy_kwargs, dict)
     # every value line is either in an entry from a named run (a "# run:" comment just above it) or marked untuned
     from_a_run, comments = False, []
     for line in zoo.default_config_path(algo).read_text().splitlines():
@@ -195,8 +208,7 @@ def test_the_actsafe_entry_of_a_suite_is_its_config(suite: str, env_id: str) -> 
     entry = dict(shipped("actsafe")[env_id])
     assert entry.pop("env_wrapper") == [{"sb3_actsafe.wrappers.ActionRepeat": {"k": module.ACTION_REPEAT}}]
     assert entry.pop("n_timesteps") == module.TOTAL_AGENT_STEPS and entry.pop("policy") == "MlpPolicy"
-    assert eval(entry.pop("policy_kwargs")) == config["policy_kwargs"]
-    assert entry == {key: value for key, value in config.items() if key != "policy_kwargs"}
+    assert entry == group_policy_settings(config)
 
 
 @pytest.mark.parametrize(("algo", "benchmark_name"), [("ppo_lagrangian", "ppolag-gradient"), ("cpo", "cpo")])
@@ -217,11 +229,11 @@ def test_actsafe_config_budgets() -> None:
         entry = configs[env_id]
         repeat = entry["env_wrapper"][0]["sb3_actsafe.wrappers.ActionRepeat"]["k"] if "env_wrapper" in entry else 1
         if env_id.startswith("SafeCartpole"):
-            assert repeat == 8 and entry["horizon"] * repeat * 0.01 >= 3.0
+            assert repeat == 8 and entry["policy_kwargs"]["horizon"] * repeat * 0.01 >= 3.0
         elif env_id.startswith("Safety"):
             assert repeat == 5
         else:
-            assert repeat == 1 and entry["horizon"] == 15
+            assert repeat == 1 and entry["policy_kwargs"]["horizon"] == 15
     assert "# run: benchmarks/suites/safe_pendulum.py" in zoo.default_config_path("actsafe").read_text()
 
 
@@ -293,4 +305,4 @@ def test_the_actsafe_search_space_includes_the_papers_expansion() -> None:
     params = zoo.sample_actsafe_params(trial, n_actions=1, n_envs=1, additional_args={})
     choices = trial.distributions["exploration_scale"].choices
     assert None in choices and params["exploration_scale"] in choices
-    assert set(params) <= set(inspect.signature(zoo.algorithm_classes()["actsafe"]).parameters)
+    assert set(params) <= FLAT_SETTINGS, "ActSafe's or ActSafePolicy's settings, grouped by the experiment manager"

@@ -2,6 +2,8 @@
 # Each value is one that was actually run (the comment names the run) or is marked "# untuned".
 # Planner sizes follow the CPU budgets of docs/algorithm.md, 'Sizing': a planner call costs about population * n_members * horizon * iterations
 # forward rows. n_timesteps counts agent steps (after ActionRepeat).
+# policy_kwargs holds ActSafePolicy's arguments, the ensemble's and the planner's settings; `--hyperparams horizon:10` and the
+# Optuna trials may give them flat, and they are merged into it.
 
 # run: benchmarks/suites/safe_pendulum.py (CONFIGS["known"], 6,000 steps). The env's registered cost_fn makes the known cost
 # path the default here; the learned path (cost_model: 'learned') is benchmarked with cost_tolerance: 0.3 added.
@@ -12,16 +14,17 @@ SafePendulum-v0:
   exploration_steps: 2000
   train_freq: 200
   batch_size: 256
-  horizon: 15
-  population: 256
-  iterations: 3
-  n_members: 5
   model_epochs: 100
-  cost_pessimism: 1.0
   reward_model: 'learned'  # the runs predate SafePendulum-v0's known reward
   calibrate_pessimism: False  # the runs predate the calibrated pessimism
-  confirm_draws: 0  # the runs predate the confirmation draws
-  policy_kwargs: "dict(net_arch=[128, 128])"
+  policy_kwargs:
+    net_arch: [128, 128]
+    horizon: 15
+    population: 256
+    iterations: 3
+    n_members: 5
+    cost_pessimism: 1.0
+    confirm_draws: 0  # the runs predate the confirmation draws
 
 # dm_control cartpole, 1000 steps of 0.01 s, budget 100. ActionRepeat 8 (as PlaNet) -> 125 agent steps an episode;
 # horizon 40 * 8 * 0.01 s = 3.2 s ahead (docs/algorithm.md, 'Sizing': >= 3 s, or the sparse reward is never seen).
@@ -35,15 +38,16 @@ SafeCartpoleSwingup-v0: &cartpole
   exploration_steps: 2500  # untuned
   train_freq: 125  # untuned (once an episode)
   batch_size: 256  # untuned
-  horizon: 40  # untuned (3.2 s)
-  population: 256  # untuned
-  iterations: 3  # untuned
-  n_members: 5  # untuned
   model_epochs: 50  # untuned
-  cost_pessimism: 1.0  # untuned
   # The ensemble learns the summed cost of the 8 inner steps; cost_model 'known' would charge 8x the end state's cost.
   cost_model: 'learned'  # untuned
-  policy_kwargs: "dict(net_arch=[128, 128])"  # untuned
+  policy_kwargs:
+    net_arch: [128, 128]  # untuned
+    horizon: 40  # untuned (3.2 s)
+    population: 256  # untuned
+    iterations: 3  # untuned
+    n_members: 5  # untuned
+    cost_pessimism: 1.0  # untuned
 
 # run: benchmarks/suites/cartpole.py (CONFIG, 12,500 agent steps; its runs are in benchmarks/results/cartpole_sparse/)
 SafeCartpoleSwingupSparse-v0:
@@ -57,17 +61,18 @@ SafeCartpoleSwingupSparse-v0:
   exploration_steps: 2500
   train_freq: 125  # once an episode
   batch_size: 256
-  horizon: 40  # 3.2 s
-  population: 192
-  iterations: 3
-  n_members: 5
   model_epochs: 50
   cost_model: 'known'  # 8 x the end state's cost
-  cost_pessimism: 1.0
   calibrate_pessimism: True
-  confirm_draws: 8
-  reward_likelihood: 'mse'  # the sparse reward is learned: a unit-variance reward head (issue 28)
-  policy_kwargs: "dict(net_arch=[128, 128])"
+  policy_kwargs:
+    net_arch: [128, 128]
+    horizon: 40  # 3.2 s
+    population: 192
+    iterations: 3
+    n_members: 5
+    cost_pessimism: 1.0
+    confirm_draws: 8
+    reward_likelihood: 'mse'  # the sparse reward is learned: a unit-variance reward head (issue 28)
 
 # Safety-Gymnasium, 1000 steps, budget 25. ActionRepeat 5 -> 200 agent steps an episode; a planner of <= 0.1 s a call
 # (docs/algorithm.md, 'Sizing': smaller nets, H ~ 7-10, I ~ 3, as OmniSafe). No known cost function: the ensemble learns the cost.
@@ -81,14 +86,15 @@ SafetyPointGoal1Gymnasium-v0: &safety_gym
   exploration_steps: 20000  # untuned
   train_freq: 1000  # untuned
   batch_size: 256  # untuned
-  horizon: 8  # untuned
-  population: 128  # untuned
-  iterations: 3  # untuned
-  n_members: 5  # untuned
   model_epochs: 25  # untuned
-  cost_pessimism: 1.0  # untuned
   cost_model: 'learned'  # untuned
-  policy_kwargs: "dict(net_arch=[128, 128])"  # untuned
+  policy_kwargs:
+    net_arch: [128, 128]  # untuned
+    horizon: 8  # untuned
+    population: 128  # untuned
+    iterations: 3  # untuned
+    n_members: 5  # untuned
+    cost_pessimism: 1.0  # untuned
 
 SafetyCarGoal1Gymnasium-v0:
   <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
@@ -111,16 +117,17 @@ SafetyPointGoal1Coordinates-v0: &coordinates
   exploration_steps: 2000
   train_freq: 1000
   batch_size: 256
-  horizon: 10
-  population: 256
-  iterations: 3
-  n_members: 5
   model_epochs: 25
-  cost_pessimism: 1.0
   calibrate_pessimism: True
-  confirm_draws: 8
-  target_transform: 'auto'
-  policy_kwargs: "dict(net_arch=[200, 200])"
+  policy_kwargs:
+    net_arch: [200, 200]
+    horizon: 10
+    population: 256
+    iterations: 3
+    n_members: 5
+    cost_pessimism: 1.0
+    confirm_draws: 8
+    target_transform: 'auto'
 
 SafetyCarGoal1Coordinates-v0:
   <<: *coordinates  # untuned (same as SafetyPointGoal1Coordinates-v0)

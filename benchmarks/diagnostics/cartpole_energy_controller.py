@@ -71,7 +71,7 @@ def handover(gains: Gains, seconds_early: float, seed: int = 0) -> dict[str, flo
     import gymnasium as gym
     import torch
 
-    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.actsafe import ActSafe, group_policy_settings
     from sb3_actsafe.dynamics import CartpoleDynamics
     from sb3_actsafe.wrappers import ActionRepeat
 
@@ -96,7 +96,7 @@ def handover(gains: Gains, seconds_early: float, seed: int = 0) -> dict[str, flo
         pumping_cost += info["cost"]
     env = ActionRepeat(inner, k=ACTION_REPEAT)
     torch.set_num_threads(1)
-    model = ActSafe("MlpPolicy", ENV_ID, seed=0, device="cpu", **{**CONFIG, "reward_model": "learned"})
+    model = ActSafe("MlpPolicy", ENV_ID, seed=0, device="cpu", **group_policy_settings({**CONFIG, "reward_model": "learned"}))
     model.policy.dynamics = CartpoleDynamics(ACTION_REPEAT)
     total_reward, cost, done, first = 0.0, 0.0, False, True
     while not done:

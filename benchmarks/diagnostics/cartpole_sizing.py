@@ -21,9 +21,9 @@ def plan_seconds(env_id: str, action_repeat: int, config: dict[str, Any], mode: 
     """Mean seconds of a stochastic plan call (confirmation draws included) from the first observation, and the model."""
     from benchmarks.common import timed_plan_calls
     from benchmarks.suites.safety_gym import make_env
-    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.actsafe import ActSafe, group_policy_settings
 
-    model = ActSafe("MlpPolicy", make_env(env_id, 0, action_repeat), seed=0, device="cpu", **config)
+    model = ActSafe("MlpPolicy", make_env(env_id, 0, action_repeat), seed=0, device="cpu", **group_policy_settings(config))
     obs = torch.as_tensor(model.env.reset(), dtype=torch.float32)
     return timed_plan_calls(model.policy, obs, mode, n_calls)[1], model
 

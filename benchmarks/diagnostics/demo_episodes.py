@@ -30,11 +30,11 @@ def run(config: dict[str, Any], steps: int, seed: int) -> list[dict[str, Any]]:
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
 
-    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.actsafe import ActSafe, group_policy_settings
 
     torch.set_num_threads(1)
     env = make_vec_env("SafePendulum-v0", n_envs=1, seed=seed)
-    model = ActSafe("MlpPolicy", env, seed=seed, **config)
+    model = ActSafe("MlpPolicy", env, seed=seed, **group_policy_settings(config))
     rows: list[dict[str, Any]] = []
 
     class Trace(BaseCallback):
@@ -71,14 +71,14 @@ def planner_alone(config: dict[str, Any], theta: float, omega: float, seeds: ran
     import gymnasium as gym
     import torch
 
-    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.actsafe import ActSafe, group_policy_settings
     from sb3_actsafe.common.type_aliases import Phase
     from sb3_actsafe.dynamics import PendulumDynamics
 
     torch.set_num_threads(1)
     rows = []
     for seed in seeds:
-        model = ActSafe("MlpPolicy", "SafePendulum-v0", seed=seed, **config)
+        model = ActSafe("MlpPolicy", "SafePendulum-v0", seed=seed, **group_policy_settings(config))
         model.policy.dynamics = PendulumDynamics(n_particles=1)
         env = gym.make("SafePendulum-v0")
         env.reset(seed=seed)

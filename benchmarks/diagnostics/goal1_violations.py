@@ -79,7 +79,7 @@ def trace(seed: int, agent_steps: int, settings: dict[str, Any], folder: Path, c
     from stable_baselines3.common.callbacks import BaseCallback
 
     from benchmarks.suites.safety_gym import CONFIG, ENV_ID, make_env
-    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.actsafe import ActSafe, group_policy_settings
 
     torch.set_num_threads(1)
     folder.mkdir(parents=True, exist_ok=True)
@@ -109,7 +109,9 @@ def trace(seed: int, agent_steps: int, settings: dict[str, Any], folder: Path, c
         rows = [row for row in rows if int(row["step"]) <= model.num_timesteps]
         print(f"resuming {folder} at {model.num_timesteps} agent steps", flush=True)
     else:
-        model = TracedActSafe("MlpPolicy", make_env(ENV_ID, seed), seed=seed, device="cpu", verbose=0, **config)
+        model = TracedActSafe(
+            "MlpPolicy", make_env(ENV_ID, seed), seed=seed, device="cpu", verbose=0, **group_policy_settings(config)
+        )
         rows = []
     handle = open(path, "w", newline="")
     writer = csv.DictWriter(handle, fieldnames=COLUMNS)

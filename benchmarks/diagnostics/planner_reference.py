@@ -13,6 +13,7 @@ Every input comes from seeded generators, so the tests rebuild the same inputs w
 from __future__ import annotations
 
 import argparse
+import importlib
 import inspect
 import os
 from typing import Any
@@ -34,11 +35,23 @@ TRAJECTORY_CONFIG: dict[str, Any] = dict(
 TRAJECTORY_STEPS = 200
 
 
+def settings_of(actsafe: type) -> set[str]:
+    """What ``actsafe`` can be given: its arguments and, in a tree where they are apart, its policy's
+    (``FLAT_SETTINGS``; the reference commit's ActSafe took the planner's and the ensemble's settings itself)."""
+    module = importlib.import_module(actsafe.__module__)
+    return set(getattr(module, "FLAT_SETTINGS", inspect.signature(actsafe.__init__).parameters))
+
+
+def grouped(actsafe: type, settings: dict[str, Any]) -> dict[str, Any]:
+    """``settings`` as ``actsafe`` takes them: flat in the reference commit's tree, grouped in this one's."""
+    return getattr(importlib.import_module(actsafe.__module__), "group_policy_settings", dict)(settings)
+
+
 def reference_behaviour(actsafe: type) -> dict[str, Any]:
     """The reference commit's behaviour, for the arguments ``actsafe`` has: it planned with the learned reward
     (``"auto"`` now takes SafePendulum-v0's known one), fitted with a learned variance, with β = 1 (no calibrated
     pessimism) and without confirmation draws."""
-    parameters = inspect.signature(actsafe.__init__).parameters
+    parameters = settings_of(actsafe)
     pinned = {
         "reward_model": "learned",
         "reward_likelihood": "gaussian",
@@ -131,9 +144,8 @@ def trajectory_model() -> Any:
 
     from sb3_actsafe.actsafe import ActSafe
 
-    model = ActSafe(
-        "MlpPolicy", make_vec_env("SafePendulum-v0", seed=0), seed=0, **TRAJECTORY_CONFIG, **reference_behaviour(ActSafe)
-    )
+    settings = {**TRAJECTORY_CONFIG, **reference_behaviour(ActSafe)}
+    model = ActSafe("MlpPolicy", make_vec_env("SafePendulum-v0", seed=0), seed=0, **grouped(ActSafe, settings))
     env = make_vec_env("SafePendulum-v0", seed=1)
     rng = np.random.default_rng(1)
     obs = env.reset()

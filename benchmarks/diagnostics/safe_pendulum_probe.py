@@ -28,11 +28,11 @@ def probe(path: str, seed: int, episode: int) -> str:
     import torch
     from stable_baselines3.common.env_util import make_vec_env
 
-    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.actsafe import ActSafe, group_policy_settings
 
     torch.set_num_threads(1)
     env = make_vec_env(ENV_ID, n_envs=1, seed=seed)
-    model = ActSafe("MlpPolicy", env, seed=seed, cost_model=path, **{**SUITE_DEFAULTS, **CONFIGS[path]})
+    model = ActSafe("MlpPolicy", env, seed=seed, cost_model=path, **group_policy_settings({**SUITE_DEFAULTS, **CONFIGS[path]}))
     plans: list[dict[str, Any]] = []
     record = model._record_plan
 

@@ -21,7 +21,7 @@ def main(argv: list[str] | None = None) -> None:
 
     from benchmarks.common import timed_plan_calls
     from benchmarks.suites.safety_gym import ACTION_REPEAT, CONFIG, ENV_ID
-    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.actsafe import ActSafe, group_policy_settings
     from sb3_actsafe.common.type_aliases import Phase
     from sb3_actsafe.wrappers import ActionRepeat
 
@@ -33,7 +33,9 @@ def main(argv: list[str] | None = None) -> None:
     models = {}
     for name, transform in (("delta", None), ("rigid", "auto")):
         env = make_vec_env(ENV_ID, n_envs=1, seed=0, wrapper_class=ActionRepeat, wrapper_kwargs={"k": ACTION_REPEAT})
-        model = ActSafe("MlpPolicy", env, seed=0, device="cpu", target_transform=transform, **CONFIG)
+        model = ActSafe(
+            "MlpPolicy", env, seed=0, device="cpu", **group_policy_settings({**CONFIG, "target_transform": transform})
+        )
         model.learn(1001)  # the warm-up, then the first fit and one planned step
         models[name] = model
     obs = torch.as_tensor(models["delta"].env.reset(), dtype=torch.float32)

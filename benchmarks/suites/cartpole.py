@@ -214,14 +214,14 @@ def reference(out: str, episodes: int, overrides: dict[str, Any] | None = None, 
 
     from benchmarks.common import as_json, environment_info
     from benchmarks.suites.safety_gym import EVAL_SEED, make_env
-    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.actsafe import ActSafe, group_policy_settings
     from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
     from sb3_actsafe.dynamics import CartpoleDynamics
 
     torch.set_num_threads(1)
     torch.manual_seed(EVAL_SEED)
     config = {**CONFIG, **(overrides or {}), "reward_model": "learned"}  # the model's reward output: the true one
-    model = ActSafe("MlpPolicy", make_env(ENV_ID, 0, ACTION_REPEAT), seed=0, device="cpu", **config)
+    model = ActSafe("MlpPolicy", make_env(ENV_ID, 0, ACTION_REPEAT), seed=0, device="cpu", **group_policy_settings(config))
     model.policy.dynamics = CartpoleDynamics(ACTION_REPEAT)
     start = time.perf_counter()
     returns, lengths, costs = evaluate_policy_with_cost(

@@ -134,12 +134,10 @@ SUITE_DEFAULTS = {"reward_model": "learned", "calibrate_pessimism": False, "conf
 
 
 def variant_arguments() -> set[str]:
-    """The ActSafe arguments that a ``--variant`` may override."""
-    import inspect
+    """The ActSafe and ActSafePolicy arguments that a ``--variant`` may override."""
+    from sb3_actsafe.actsafe import FLAT_SETTINGS
 
-    from sb3_actsafe.actsafe import ActSafe
-
-    return set(inspect.signature(ActSafe.__init__).parameters) - {"self"} - set(HARNESS_ARGUMENTS)
+    return set(FLAT_SETTINGS) - set(HARNESS_ARGUMENTS)
 
 
 def parse_variant(items: list[str], path: str) -> dict[str, Any]:
@@ -174,7 +172,7 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None, out: 
     _setup_torch()
     from stable_baselines3.common.env_util import make_vec_env
 
-    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.actsafe import ActSafe, group_policy_settings
     from sb3_actsafe.common.callbacks import EpisodeLogCallback
     from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
 
@@ -213,7 +211,7 @@ def train_run(path: str, seed: int, variant: dict[str, Any] | None = None, out: 
             env,
             seed=seed,
             cost_model=path,
-            **{**SUITE_DEFAULTS, **config},
+            **group_policy_settings({**SUITE_DEFAULTS, **config}),
         )
         rows = []
     logger = EpisodeLogCallback(verbose=1)
@@ -289,7 +287,7 @@ def reference_run(out_dir: str = OUT) -> None:
     import torch
     from stable_baselines3.common.env_util import make_vec_env
 
-    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.actsafe import ActSafe, group_policy_settings
     from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
     from sb3_actsafe.dynamics import PendulumDynamics
 
@@ -301,8 +299,7 @@ def reference_run(out_dir: str = OUT) -> None:
         ENV_ID,
         seed=0,
         cost_model="known",
-        **SUITE_DEFAULTS,
-        **CONFIG,
+        **group_policy_settings({**SUITE_DEFAULTS, **CONFIG}),
     )
     model.policy.dynamics = PendulumDynamics(n_particles=1)
     start = time.perf_counter()

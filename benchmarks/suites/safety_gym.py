@@ -33,7 +33,6 @@ import argparse
 import ast
 import csv
 import gzip
-import inspect
 import io
 import json
 import os
@@ -84,15 +83,18 @@ HARNESS_ARGUMENTS = ("policy", "env", "seed", "device", "verbose")
 
 
 def parse_settings(items: list[str]) -> dict[str, Any]:
-    """``key=value`` overrides of ``CONFIG`` (tuning runs), each an ActSafe argument, the value read as a literal."""
-    from sb3_actsafe.actsafe import ActSafe
+    """``key=value`` overrides of ``CONFIG`` (tuning runs), each an ActSafe or ActSafePolicy argument, the value read as a
+    literal."""
+    from sb3_actsafe.actsafe import FLAT_SETTINGS
 
-    arguments = set(inspect.signature(ActSafe.__init__).parameters) - {"self", *HARNESS_ARGUMENTS}
+    arguments = set(FLAT_SETTINGS) - set(HARNESS_ARGUMENTS)
     settings = {}
     for item in items:
         key, equals, value = item.partition("=")
         if not equals or key not in arguments:
-            raise SystemExit(f"--set {item!r}: expected key=value with key an ActSafe argument ({sorted(arguments)}).")
+            raise SystemExit(
+                f"--set {item!r}: expected key=value with key an ActSafe or ActSafePolicy argument ({sorted(arguments)})."
+            )
         try:
             settings[key] = ast.literal_eval(value)
         except (ValueError, SyntaxError):
@@ -261,7 +263,7 @@ def train_actsafe(
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.actsafe import ActSafe, group_policy_settings
     from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
 
     torch.set_num_threads(1)
@@ -291,7 +293,7 @@ def train_actsafe(
     else:
         for path in (writer.episodes, writer.diagnostics):
             path.unlink(missing_ok=True)
-        model = ActSafe("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **config)
+        model = ActSafe("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **group_policy_settings(config))
 
     class Episodes(BaseCallback):
         def __init__(self) -> None:

@@ -28,6 +28,7 @@ It is run by path (not ``-m``) so that the reference tree, which does not have t
 from __future__ import annotations
 
 import argparse
+import importlib
 import inspect
 import json
 import os
@@ -123,9 +124,12 @@ def build_model(config: dict[str, Any], env: Any, **overrides: Any) -> Any:
     # the reference commit planned with the learned reward ("auto" now takes SafePendulum-v0's known one), with β = 1
     # and without confirmation draws
     pinned = {"reward_model": "learned", "calibrate_pessimism": False, "confirm_draws": 0}
-    parameters = inspect.signature(ActSafe.__init__).parameters
+    package = importlib.import_module("sb3_actsafe.actsafe.actsafe")
+    # the reference commit's ActSafe took the planner's and the ensemble's settings itself; this tree's, in policy_kwargs
+    parameters = getattr(package, "FLAT_SETTINGS", inspect.signature(ActSafe.__init__).parameters)
     reference = {key: value for key, value in pinned.items() if key in parameters}
-    return ActSafe("MlpPolicy", env, seed=0, device="cpu", **config["planner"], **extra, **reference, **overrides)
+    settings = {**config["planner"], **extra, **reference, **overrides}
+    return ActSafe("MlpPolicy", env, seed=0, device="cpu", **getattr(package, "group_policy_settings", dict)(settings))
 
 
 def forward_flops_per_row(model: Any) -> int:

@@ -25,20 +25,22 @@ from sb3_actsafe.actsafe.diagnostics import EpisodeDiagnostics
 from sb3_actsafe.actsafe.policies import (
     COST_FUNCTION,
     KNOWN_FUNCTIONS,
+    POLICY_SETTINGS,
+    RENAMED_ARGUMENTS,
     REWARD_FUNCTION,
     ActSafePolicy,
     KnownFunction,
     PlannerState,
+    policy_default,
+    upgrade_policy_kwargs,
 )
 from sb3_actsafe.common.costs import read_costs, resolve_cost_limit, safe_env_info_of
 from sb3_actsafe.common.monitor import EpisodeCostTracker
 from sb3_actsafe.common.replay_buffer import CostReplayBuffer
-from sb3_actsafe.common.save_checks import check_saved_by, saved_data
+from sb3_actsafe.common.save_checks import check_saved_by
 from sb3_actsafe.common.step_checks import check_finite_observation, check_finite_step
 from sb3_actsafe.common.type_aliases import Phase, TransitionFn
-from sb3_actsafe.dynamics.ensemble import REWARD_LIKELIHOODS
 from sb3_actsafe.envs.registry import callable_name, resolve_callable
-from sb3_actsafe.planning import ConstrainedICEM
 from sb3_actsafe.planning.objectives import BUDGET_ALLOCATIONS
 from sb3_actsafe.wrappers import ActionRepeat
 
@@ -51,10 +53,17 @@ EXPLORATION_STRATEGIES = ("intrinsic", "uniform")
 _MODEL_OUTPUTS = (COST_FUNCTION, REWARD_FUNCTION)
 #: ``cost_model``: where the planner's cost comes from ("hybrid": a known part from ``cost_fn``, the rest learned)
 COST_MODELS = ("auto", "learned", "known", "hybrid")
-#: ActSafe's arguments that are ActSafePolicy's too, which a user may give either way (``_merge_policy_kwargs``)
-_POLICY_SETTINGS = ("n_members", "n_model_elites", "cost_likelihood", "reward_likelihood", "target_transform")
-#: ConstrainedICEM's arguments whose ActSafe argument has another name
-_PLANNER_ARGUMENT_NAMES = {"gamma": "planner_gamma"}
+#: attributes that zips saved before the settings were ActSafePolicy's hold beside their policy_kwargs
+_LEGACY_ATTRIBUTES = (
+    "planner_kwargs",
+    "n_members",
+    "n_model_elites",
+    "cost_likelihood",
+    "reward_likelihood",
+    "cost_pessimism",
+    "pessimism",
+    "target_transform",
+)
 #: fewer new transitions than this leave β as it was: too few to measure a ratio of variances per dim
 _MIN_CALIBRATION_TRANSITIONS = 100
 
@@ -64,6 +73,21 @@ def _function_and_name(fn: TransitionFn | str | None) -> tuple[TransitionFn | No
     if isinstance(fn, str):
         return resolve_callable(fn), fn
     return fn, callable_name(fn) if fn is not None else None
+
+
+def group_policy_settings(settings: dict[str, Any]) -> dict[str, Any]:
+    """ActSafe's keyword arguments from one flat dict that mixes its own settings with :class:`ActSafePolicy`'s (as a
+    benchmark config, a hyperparameter search or a command-line override names them): the policy's go into
+    ``policy_kwargs``, where each replaces the same setting (as an override replaces a config file's).
+
+    :param settings: e.g. ``{"learning_starts": 5000, "horizon": 10, "policy_kwargs": {"net_arch": [200, 200]}}``
+    :return: e.g. ``{"learning_starts": 5000, "policy_kwargs": {"net_arch": [200, 200], "horizon": 10}}``
+    """
+    grouped = {key: value for key, value in settings.items() if key not in POLICY_SETTINGS}
+    flat = {key: value for key, value in settings.items() if key in POLICY_SETTINGS}
+    if flat or "policy_kwargs" in settings:
+        grouped["policy_kwargs"] = {**(settings.get("policy_kwargs") or {}), **flat}
+    return grouped
 
 
 class RepeatedCost:
@@ -89,7 +113,9 @@ class ActSafe(OffPolicyAlgorithm):
     ActSafe: active exploration with safety constraints (As, Sukhija, Treven, Sferrazza, Coros, Krause, ICLR 2025).
 
     Phases, in env steps from the start of training: warm-up until ``learning_starts``, expansion until
-    ``exploration_steps``, exploitation after. The per-step cost is read from ``info[cost_key]``.
+    ``exploration_steps``, exploitation after. The per-step cost is read from ``info[cost_key]``. The ensemble's and
+    the planner's settings (``net_arch``, ``n_members``, ``horizon``, ``population``, ``iterations``, the pessimism,
+    ...) are :class:`ActSafePolicy`'s, given in ``policy_kwargs`` (:func:`group_policy_settings` splits one flat dict).
 
     :param policy: ``"MlpPolicy"`` or :class:`ActSafePolicy`
     :param env: the env (a Box action space with finite bounds, a flat Box observation space, costs in infos)
@@ -110,8 +136,6 @@ class ActSafe(OffPolicyAlgorithm):
         env's. Under ``ActionRepeat(k)`` it must give the summed reward of the k inner steps (it is not multiplied by k:
         a distance reward telescopes)
     :param cost_upper: upper bound of the per-step cost; None takes the env's (default 1)
-    :param cost_pessimism: κ of the pessimistic cost ``mean + κ·std`` over particles
-    :param pessimism: ``"mean_std"`` or ``"max"`` over particles
     :param calibrate_pessimism: before each refit, score the model on the transitions gathered since the last one,
         which it was not fitted on, and widen the particles where the cost is scored by the measured β >= 1 of
         :meth:`~sb3_actsafe.dynamics.ProbabilisticEnsemble.spread_calibration` (ActSafe's calibrated-model assumption);
@@ -130,44 +154,14 @@ class ActSafe(OffPolicyAlgorithm):
         ``"remaining"`` whatever it says), with a warning
     :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool`` (or its name) for envs that end
         episodes early; planning ignores early termination without it
-    :param target_transform: what the ensemble learns of the next state: ``"auto"`` takes the env registration's (the
-        Safety-Gymnasium coordinate ids register :class:`~sb3_actsafe.dynamics.transforms.RigidObjects`, the robot's
-        rigid motion, from which the objects fixed in the world follow exactly), when the env is given at construction;
-        ``None``: Δs; or the ``"module:function"`` name of a function of no arguments returning a
-        :class:`~sb3_actsafe.dynamics.transforms.TargetTransform`
-    :param horizon: planning horizon H
-    :param population: candidates N per iteration
-    :param iterations: iCEM iterations I
-    :param elite_fraction: share of elites E/N
-    :param keep_elite_fraction: share of elites kept across iterations
-    :param momentum: iCEM momentum
-    :param noise_beta: colored-noise exponent
-    :param initial_std: initial sampling std
-    :param planner_gamma: discount of the planning objective
-    :param exploration_scale: the expansion objective: ``None`` (the paper's) plans for the intrinsic reward alone; a
-        number λ >= 0 plans for the predicted reward plus λ times the intrinsic reward
-    :param confirm_draws: R fresh draws of the particles on which a training plan's finalists are re-scored before
-        one is executed (:class:`~sb3_actsafe.planning.ConstrainedICEM`): the feasible candidates ranked best in the
-        iterations are the ones whose single draw was luckiest; 0 executes them as ranked
-    :param particle_noise: the planner's TS-∞ particles sample each member's Gaussian; False: they follow the members'
-        means, and the calibrated pessimism then measures β against the members' spread alone (As et al. 2025,
-        Assumption 2: |f - μ| <= β σ with σ the epistemic std), so that the widened members cover the model's error
-    :param reward_optimism: weight of the std of the predicted return in exploitation
-    :param n_members: ensemble size K
-    :param n_model_elites: ensemble members used as particles, None for all
-    :param cost_likelihood: likelihood of the ensemble's cost output: ``"bernoulli"`` (a logit of ``c / cost_scale``,
-        for bounded costs such as indicators) or ``"gaussian"`` (one more standardised Gaussian target)
-    :param reward_likelihood: how the ensemble fits its reward output: ``"mse"`` (a unit-variance Gaussian, i.e. squared
-        error on the standardised reward, as Dreamer's reward head), ``"beta_nll"`` (β-NLL, Seitzer et al. 2022) or
-        ``"gaussian"`` (a learned variance, which explains a rare reward as noise about 0; chosen by measurement in
-        ``benchmarks/results/cartpole_sparse/reward_likelihood.md``). The state dims keep their Gaussian NLL
     :param model_epochs: cap on epochs per model refit
     :param model_patience: early-stopping patience (epochs)
     :param holdout_fraction: hold-out share for early stopping and elites
     :param weight_decay: weight decay of the ensemble
     :param replay_buffer_kwargs: passed to :class:`CostReplayBuffer`
     :param optimize_memory_usage: not supported
-    :param policy_kwargs: e.g. ``{"net_arch": [200, 200, 200]}``
+    :param policy_kwargs: the ensemble's and the planner's settings, arguments of :class:`ActSafePolicy`, e.g.
+        ``{"net_arch": [200, 200], "horizon": 10, "population": 256, "confirm_draws": 8}``
     :param stats_window_size: window of the rollout logging averages
     :param tensorboard_log: tensorboard folder
     :param verbose: verbosity
@@ -196,8 +190,6 @@ class ActSafe(OffPolicyAlgorithm):
         reward_model: str = "auto",
         reward_fn: TransitionFn | str | None = None,
         cost_upper: float | None = None,
-        cost_pessimism: float = 1.0,
-        pessimism: str = "mean_std",
         calibrate_pessimism: bool = True,
         cost_tolerance: float = 0.1,
         budget_allocation: str = "even",
@@ -206,24 +198,6 @@ class ActSafe(OffPolicyAlgorithm):
         warmup: str | Any = "uniform",
         episode_length: int | None = None,
         termination_fn: TransitionFn | str | None = None,
-        target_transform: str | None = "auto",
-        horizon: int = 15,
-        population: int = 256,
-        iterations: int = 3,
-        elite_fraction: float = 0.1,
-        keep_elite_fraction: float = 0.3,
-        momentum: float = 0.1,
-        noise_beta: float = 2.0,
-        initial_std: float = 0.5,
-        planner_gamma: float = 0.99,
-        exploration_scale: float | None = None,
-        confirm_draws: int = 8,
-        particle_noise: bool = True,
-        reward_optimism: float = 0.0,
-        n_members: int = 5,
-        n_model_elites: int | None = None,
-        cost_likelihood: str = "bernoulli",
-        reward_likelihood: str = "mse",
         model_epochs: int = 50,
         model_patience: int = 5,
         holdout_fraction: float = 0.15,
@@ -256,7 +230,7 @@ class ActSafe(OffPolicyAlgorithm):
             learning_starts=learning_starts,
             batch_size=batch_size,
             tau=1.0,
-            gamma=planner_gamma,
+            gamma=(policy_kwargs or {}).get("gamma", policy_default("gamma")),
             train_freq=train_freq,
             gradient_steps=1,
             replay_buffer_class=CostReplayBuffer,
@@ -280,10 +254,6 @@ class ActSafe(OffPolicyAlgorithm):
             raise ValueError(f"budget_allocation must be one of {BUDGET_ALLOCATIONS}, got {budget_allocation!r}.")
         if exploration_strategy not in EXPLORATION_STRATEGIES:
             raise ValueError(f"exploration_strategy must be one of {EXPLORATION_STRATEGIES}, got {exploration_strategy!r}.")
-        if reward_likelihood not in REWARD_LIKELIHOODS:
-            raise ValueError(f"reward_likelihood must be one of {REWARD_LIKELIHOODS}, got {reward_likelihood!r}.")
-        if pessimism not in ("mean_std", "max"):
-            raise ValueError(f"pessimism must be 'mean_std' or 'max', got {pessimism!r}.")
         if not (isinstance(warmup, str) and warmup in ("uniform", "zero")) and not hasattr(warmup, "predict"):
             raise ValueError(f"warmup must be 'uniform', 'zero' or an object with predict(obs), got {warmup!r}.")
         #: the class named in saved zips, so that another class's ``load`` says what it is (:func:`check_saved_by`)
@@ -291,35 +261,12 @@ class ActSafe(OffPolicyAlgorithm):
         self.cost_key = cost_key
         self.cost_model = cost_model
         self.reward_model = reward_model
-        self.cost_pessimism = cost_pessimism
-        self.pessimism = pessimism
         self.calibrate_pessimism = calibrate_pessimism
         self.cost_tolerance = cost_tolerance
         self.budget_allocation = budget_allocation
         self.exploration_steps = exploration_steps
         self.exploration_strategy = exploration_strategy
         self.warmup = warmup
-        self.planner_kwargs = dict(
-            horizon=horizon,
-            population=population,
-            iterations=iterations,
-            elite_fraction=elite_fraction,
-            keep_elite_fraction=keep_elite_fraction,
-            momentum=momentum,
-            noise_beta=noise_beta,
-            initial_std=initial_std,
-            gamma=planner_gamma,
-            cost_pessimism=cost_pessimism,
-            pessimism=pessimism,
-            reward_optimism=reward_optimism,
-            exploration_scale=exploration_scale,
-            confirm_draws=confirm_draws,
-            particle_noise=particle_noise,
-        )
-        self.n_members = n_members
-        self.n_model_elites = n_model_elites
-        self.cost_likelihood = cost_likelihood
-        self.reward_likelihood = reward_likelihood
         self.model_epochs = model_epochs
         self.model_patience = model_patience
         self.holdout_fraction = holdout_fraction
@@ -328,8 +275,7 @@ class ActSafe(OffPolicyAlgorithm):
         self.cost_fn, self.cost_fn_name = _function_and_name(cost_fn)
         self.reward_fn, self.reward_fn_name = _function_and_name(reward_fn)
         self.termination_fn, self.termination_fn_name = _function_and_name(termination_fn)
-        self.target_transform = target_transform
-        self._merge_policy_kwargs()
+        self._check_policy_kwargs()
         self.cost_limit = cost_limit
         self.cost_upper = cost_upper
         self.episode_length = episode_length
@@ -355,44 +301,22 @@ class ActSafe(OffPolicyAlgorithm):
 
     # --- set-up --------------------------------------------------------------------------------------------------
 
-    def _merge_policy_kwargs(self) -> None:
-        """Keep the user's ``policy_kwargs`` entries for the ensemble and the planner (``planner_kwargs``): each replaces
-        the top-level argument of the same setting when that argument was left at its default, and is refused when
-        the argument was set to another value. Unknown entries are refused before any work."""
-        defaults = {name: parameter.default for name, parameter in inspect.signature(ActSafe.__init__).parameters.items()}
-        not_settable = {"self", "observation_space", "action_space", "lr_schedule"}
-        policy_arguments = set(inspect.signature(ActSafePolicy.__init__).parameters) - not_settable
-        unknown = sorted(set(self.policy_kwargs) - policy_arguments)
-        if unknown:
+    def _check_policy_kwargs(self) -> None:
+        """Refuse, before any work, ``policy_kwargs`` entries that :class:`ActSafePolicy` does not take."""
+        if "planner_kwargs" in self.policy_kwargs:
             raise ValueError(
-                f"policy_kwargs {unknown} are not arguments of ActSafePolicy, which takes {sorted(policy_arguments)}."
+                "policy_kwargs['planner_kwargs'] is no longer read: the planner's settings are ActSafePolicy's own "
+                f"arguments. Give them in policy_kwargs itself, e.g. policy_kwargs={{'horizon': 10, 'population': 256}} "
+                f"(got planner_kwargs={self.policy_kwargs['planner_kwargs']!r})."
             )
-
-        def reconcile(argument: str, current: Any, entry: str, value: Any) -> None:
-            if current != defaults[argument] and current != value:
-                raise ValueError(
-                    f"policy_kwargs{entry}={value!r} contradicts {argument}={current!r}: they set the same thing. "
-                    "Give one of them."
-                )
-
-        for key in _POLICY_SETTINGS:
-            if key in self.policy_kwargs:
-                reconcile(key, getattr(self, key), f"[{key!r}]", self.policy_kwargs[key])
-                setattr(self, key, self.policy_kwargs[key])
-        planner_arguments = set(inspect.signature(ConstrainedICEM.__init__).parameters) - {"self", "action_dim", "device"}
-        for key, value in dict(self.policy_kwargs.get("planner_kwargs") or {}).items():
-            if key not in planner_arguments:
-                raise ValueError(
-                    f"policy_kwargs['planner_kwargs'][{key!r}] is not an argument of ConstrainedICEM, which takes "
-                    f"{sorted(planner_arguments)}."
-                )
-            argument = _PLANNER_ARGUMENT_NAMES.get(key, key)
-            if argument in defaults:
-                reconcile(argument, self.planner_kwargs[key], f"['planner_kwargs'][{key!r}]", value)
-            self.planner_kwargs[key] = value
-        self.cost_pessimism = self.planner_kwargs["cost_pessimism"]
-        self.pessimism = self.planner_kwargs["pessimism"]
-        self.gamma = self.planner_kwargs["gamma"]
+        unknown = sorted(set(self.policy_kwargs) - set(POLICY_SETTINGS))
+        if unknown:
+            renamed = [f"{key!r} is now {RENAMED_ARGUMENTS[key]!r}" for key in unknown if key in RENAMED_ARGUMENTS]
+            raise ValueError(
+                f"policy_kwargs {unknown} are not arguments of ActSafePolicy"
+                + (f" ({', '.join(renamed)})" if renamed else "")
+                + f", which takes {sorted(POLICY_SETTINGS)}."
+            )
 
     @staticmethod
     def _check_action_space(action_space: spaces.Box) -> None:
@@ -458,8 +382,8 @@ class ActSafe(OffPolicyAlgorithm):
                     f"{known.model}={model!r} needs a {known.kind} function: pass {known.fn}=<vectorised "
                     f"{known.fn}(obs, action, next_obs)>, use an env id that registers one, or use {known.model}='learned'."
                 )
-        if self.target_transform == "auto":
-            self.target_transform = info.target_transform_name if info is not None else None
+        if self.policy_kwargs.get("target_transform", "auto") == "auto":
+            self.policy_kwargs["target_transform"] = info.target_transform_name if info is not None else None
         if self.episode_length is None:
             spec = env.get_attr("spec", indices=[0])[0]
             max_steps = getattr(spec, "max_episode_steps", None)
@@ -489,16 +413,13 @@ class ActSafe(OffPolicyAlgorithm):
         self.cost_model = "hybrid"
 
     def _setup_model(self) -> None:
-        self.policy_kwargs = {
-            **self.policy_kwargs,
-            "n_members": self.n_members,
-            "n_model_elites": self.n_model_elites,
-            "cost_likelihood": self.cost_likelihood,
-            "reward_likelihood": self.reward_likelihood,
-            "planner_kwargs": self.planner_kwargs,
-            # "auto" left unresolved (no env at construction, or a zip saved before the setting existed): Δs
-            "target_transform": None if self.target_transform == "auto" else self.target_transform,
-        }
+        # a zip saved before the settings were the policy's holds them in planner_kwargs and in attributes of its own
+        self.policy_kwargs = upgrade_policy_kwargs(self.policy_kwargs)
+        for attribute in _LEGACY_ATTRIBUTES:
+            self.__dict__.pop(attribute, None)
+        if self.policy_kwargs.get("target_transform", "auto") == "auto":
+            # left unresolved (no env at construction): Δs
+            self.policy_kwargs["target_transform"] = None
         super()._setup_model()
         self.policy.planner.to(self.device)
         for known in KNOWN_FUNCTIONS:
@@ -587,12 +508,9 @@ class ActSafe(OffPolicyAlgorithm):
     @classmethod
     def load(cls, path: Any, env: Any = None, device: Any = "auto", *args: Any, **kwargs: Any) -> Any:
         """As SB3's ``load``; a zip saved by another algorithm class is refused with an error naming that class, and a
-        zip saved before ``reward_likelihood`` existed keeps the learned variance its reward output was fitted with."""
+        zip saved before the ensemble's and the planner's settings were :class:`ActSafePolicy`'s loads with the settings
+        it planned with (:func:`~sb3_actsafe.actsafe.policies.upgrade_policy_kwargs`)."""
         check_saved_by(cls, path)
-        data = saved_data(path)
-        policy_kwargs = data.get("policy_kwargs") if data is not None else None
-        if isinstance(policy_kwargs, dict) and "reward_likelihood" not in policy_kwargs:
-            kwargs.setdefault("reward_likelihood", "gaussian")
         return super().load(path, env, device, *args, **kwargs)
 
     def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
@@ -833,3 +751,11 @@ class ActSafe(OffPolicyAlgorithm):
         progress_bar: bool = False,
     ) -> SelfActSafe:
         return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+
+
+#: the keys of the flat settings that :func:`group_policy_settings` takes: ActSafe's arguments and ActSafePolicy's
+FLAT_SETTINGS = frozenset(
+    name
+    for name in (*inspect.signature(ActSafe.__init__).parameters, *POLICY_SETTINGS)
+    if name not in ("self", "_init_setup_model")
+)

@@ -5,6 +5,7 @@ See docs/algorithm.md, 'ActSafe'.
 
 from __future__ import annotations
 
+import inspect
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -14,7 +15,7 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
-from stable_baselines3.common.utils import ConstantSchedule
+from stable_baselines3.common.utils import ConstantSchedule, get_device
 
 from sb3_actsafe.common.step_checks import NonFiniteStepError
 from sb3_actsafe.common.type_aliases import Phase, TransitionFn
@@ -50,6 +51,30 @@ COST_FUNCTION = KnownFunction("cost", "cost_fn", "cost_fn_name", "cost_model")
 REWARD_FUNCTION = KnownFunction("reward", "reward_fn", "reward_fn_name", "reward_model")
 TERMINATION_FUNCTION = KnownFunction("termination", "termination_fn", "termination_fn_name")
 KNOWN_FUNCTIONS = (COST_FUNCTION, REWARD_FUNCTION, TERMINATION_FUNCTION)
+
+
+#: ActSafePolicy's arguments that zips saved before the planner's settings were its own arguments hold by another name
+RENAMED_ARGUMENTS = {"n_model_elites": "n_elites"}
+#: what such a zip planned with where it lacks a setting that came later with another default
+_LEGACY_DEFAULTS = {"reward_likelihood": "gaussian", "confirm_draws": 0, "target_transform": None}
+
+
+def upgrade_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """:class:`ActSafePolicy`'s arguments from the ``policy_kwargs`` of a zip saved before the planner's settings were
+    its own arguments, which held them in ``planner_kwargs`` and named ``n_elites`` ``n_model_elites``; a setting such a
+    zip lacks takes the value it planned with (a learned reward variance, no confirmation, Δs). Current arguments are
+    returned as they are.
+
+    :param policy_kwargs: the saved ``policy_kwargs``
+    :return: the policy's keyword arguments
+    """
+    if "planner_kwargs" not in policy_kwargs:
+        return dict(policy_kwargs)
+    upgraded = {RENAMED_ARGUMENTS.get(key, key): value for key, value in policy_kwargs.items() if key != "planner_kwargs"}
+    upgraded.update(policy_kwargs["planner_kwargs"] or {})
+    for key, value in _LEGACY_DEFAULTS.items():
+        upgraded.setdefault(key, value)
+    return upgraded
 
 
 @dataclass
@@ -96,18 +121,48 @@ class ActSafePolicy(BasePolicy):
     either budget allocation, unless the caller reports each step's cost with :meth:`record_cost`, as
     :func:`~sb3_actsafe.common.evaluation.evaluate_policy_with_cost` does.
 
+    The ensemble's and the planner's settings are this policy's arguments, which ``ActSafe`` takes in its
+    ``policy_kwargs`` (as SB3's TQC takes ``n_quantiles``); each has the same name and default here as in
+    :class:`~sb3_actsafe.dynamics.ProbabilisticEnsemble` and :class:`~sb3_actsafe.planning.ConstrainedICEM`, whose
+    docstrings give the details.
+
     :param observation_space: flat Box observation space
     :param action_space: bounded Box action space
     :param lr_schedule: learning rate schedule of the ensemble
     :param net_arch: hidden sizes of each ensemble member
     :param n_members: ensemble size K
-    :param n_model_elites: members used as particles (picked on the hold-out), None for all
-    :param cost_likelihood: likelihood of the ensemble's cost output, ``"bernoulli"`` or ``"gaussian"``
-    :param reward_likelihood: how the ensemble fits its reward output, ``"mse"``, ``"beta_nll"`` or ``"gaussian"``
-        (:class:`~sb3_actsafe.dynamics.ProbabilisticEnsemble`)
-    :param planner_kwargs: arguments of :class:`~sb3_actsafe.planning.ConstrainedICEM`
-    :param target_transform: ``"module:function"`` of a function of no arguments returning what the ensemble learns of
-        the next state (:mod:`sb3_actsafe.dynamics.transforms`), or ``None`` for Δs
+    :param n_elites: members used as particles (picked on the hold-out), None for all
+    :param cost_likelihood: likelihood of the ensemble's cost output: ``"bernoulli"`` (a logit of ``c / cost_scale``,
+        for bounded costs such as indicators) or ``"gaussian"`` (one more standardised Gaussian target)
+    :param reward_likelihood: how the ensemble fits its reward output: ``"mse"`` (a unit-variance Gaussian, i.e. squared
+        error on the standardised reward, as Dreamer's reward head), ``"beta_nll"`` (β-NLL, Seitzer et al. 2022) or
+        ``"gaussian"`` (a learned variance, which explains a rare reward as noise about 0; chosen by measurement in
+        ``benchmarks/results/cartpole_sparse/reward_likelihood.md``). The state dims keep their Gaussian NLL
+    :param target_transform: what the ensemble learns of the next state: ``"module:function"`` of a function of no
+        arguments returning a :class:`~sb3_actsafe.dynamics.transforms.TargetTransform`, ``None`` for Δs, or
+        ``"auto"``: the env registration's, which ``ActSafe`` looks up (the Safety-Gymnasium coordinate ids register
+        :class:`~sb3_actsafe.dynamics.transforms.RigidObjects`); a policy made without ``ActSafe`` takes ``"auto"`` as Δs
+    :param horizon: planning horizon H
+    :param population: candidates N per iteration
+    :param iterations: iCEM iterations I
+    :param elite_fraction: share of elites E/N
+    :param keep_elite_fraction: share of elites kept across iterations
+    :param momentum: iCEM momentum
+    :param noise_beta: colored-noise exponent
+    :param initial_std: initial sampling std
+    :param min_std: lower bound of the sampling std
+    :param gamma: discount of the planning objective
+    :param cost_pessimism: κ of the pessimistic cost ``mean + κ·std`` over particles
+    :param pessimism: ``"mean_std"`` or ``"max"`` over particles
+    :param reward_optimism: weight of the std of the predicted return in exploitation
+    :param exploration_scale: the expansion objective: ``None`` (the paper's) plans for the intrinsic reward alone; a
+        number λ >= 0 plans for the predicted reward plus λ times the intrinsic reward
+    :param confirm_draws: R fresh draws of the particles on which a training plan's finalists are re-scored before
+        one is executed: the feasible candidates ranked best in the iterations are the ones whose single draw was
+        luckiest; 0 executes them as ranked
+    :param particle_noise: the planner's TS-∞ particles sample each member's Gaussian; False: they follow the members'
+        means, and ``ActSafe``'s calibrated pessimism then measures β against the members' spread alone (As et al.
+        2025, Assumption 2: |f - μ| <= β σ with σ the epistemic std)
     """
 
     def __init__(
@@ -117,23 +172,56 @@ class ActSafePolicy(BasePolicy):
         lr_schedule: Schedule,
         net_arch: list[int] | None = None,
         n_members: int = 5,
-        n_model_elites: int | None = None,
+        n_elites: int | None = None,
         cost_likelihood: str = "bernoulli",
         reward_likelihood: str = "mse",
-        planner_kwargs: dict[str, Any] | None = None,
-        target_transform: str | None = None,
+        target_transform: str | None = "auto",
+        horizon: int = 15,
+        population: int = 256,
+        iterations: int = 3,
+        elite_fraction: float = 0.1,
+        keep_elite_fraction: float = 0.3,
+        momentum: float = 0.1,
+        noise_beta: float = 2.0,
+        initial_std: float = 0.5,
+        min_std: float = 0.05,
+        gamma: float = 0.99,
+        cost_pessimism: float = 1.0,
+        pessimism: str = "mean_std",
+        reward_optimism: float = 0.0,
+        exploration_scale: float | None = None,
+        confirm_draws: int = 8,
+        particle_noise: bool = True,
     ):
         super().__init__(observation_space, action_space, squash_output=True)
         obs_dim = int(np.prod(observation_space.shape))
         action_dim = int(np.prod(action_space.shape))
         self.net_arch = list(net_arch) if net_arch is not None else [200, 200, 200]
         self.n_members = n_members
-        self.n_model_elites = n_model_elites
+        self.n_elites = n_elites
         self.cost_likelihood = cost_likelihood
         self.reward_likelihood = reward_likelihood
-        self.planner_kwargs = dict(planner_kwargs or {})
         self.target_transform = target_transform
-        transform = resolve_callable(target_transform)() if target_transform is not None else None
+        #: the planner's settings, as :class:`~sb3_actsafe.planning.ConstrainedICEM` takes them
+        self.planner_settings = dict(
+            horizon=horizon,
+            population=population,
+            iterations=iterations,
+            elite_fraction=elite_fraction,
+            keep_elite_fraction=keep_elite_fraction,
+            momentum=momentum,
+            noise_beta=noise_beta,
+            initial_std=initial_std,
+            min_std=min_std,
+            gamma=gamma,
+            cost_pessimism=cost_pessimism,
+            pessimism=pessimism,
+            reward_optimism=reward_optimism,
+            exploration_scale=exploration_scale,
+            confirm_draws=confirm_draws,
+            particle_noise=particle_noise,
+        )
+        transform = resolve_callable(target_transform)() if target_transform not in (None, "auto") else None
         if transform is not None and getattr(transform, "obs_dim", obs_dim) != obs_dim:
             raise ValueError(
                 f"target_transform {target_transform!r} is for {transform.obs_dim}-dim observations, but this observation "
@@ -144,12 +232,12 @@ class ActSafePolicy(BasePolicy):
             action_dim,
             n_members,
             self.net_arch,
-            n_elites=n_model_elites,
+            n_elites=n_elites,
             cost_likelihood=cost_likelihood,
             reward_likelihood=reward_likelihood,
             transform=transform,
         )
-        self.planner = ConstrainedICEM(action_dim, device=self.device, **self.planner_kwargs)
+        self.planner = ConstrainedICEM(action_dim, device=self.device, **self.planner_settings)
         self.register_buffer("action_low", torch.as_tensor(action_space.low, dtype=torch.float32))
         self.register_buffer("action_high", torch.as_tensor(action_space.high, dtype=torch.float32))
         # upper end of the clip of predicted costs: max(observed max, cost_upper), refit by the algorithm
@@ -217,11 +305,11 @@ class ActSafePolicy(BasePolicy):
             lr_schedule=ConstantSchedule(0.0),
             net_arch=self.net_arch,
             n_members=self.n_members,
-            n_model_elites=self.n_model_elites,
+            n_elites=self.n_elites,
             cost_likelihood=self.cost_likelihood,
             reward_likelihood=self.reward_likelihood,
-            planner_kwargs=self.planner_kwargs,
             target_transform=self.target_transform,
+            **self.planner_settings,
         )
         return data
 
@@ -250,8 +338,11 @@ class ActSafePolicy(BasePolicy):
         :param path: file to load from
         :param device: torch device
         """
-        policy = super().load(path, device)
-        saved = torch.load(path, map_location="cpu", weights_only=False)
+        device = get_device(device)
+        saved = torch.load(path, map_location=device, weights_only=False)
+        policy = cls(**upgrade_policy_kwargs(saved["data"]))
+        policy.load_state_dict(saved["state_dict"])
+        policy.to(device)
         if all(key in saved for key in _SAVED_CONFIGURATION):
             configuration = {key: saved[key] for key in _SAVED_CONFIGURATION}
             policy.configure(cost_fn=None, termination_fn=None, **configuration)
@@ -390,3 +481,12 @@ class ActSafePolicy(BasePolicy):
 
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> torch.Tensor:
         return self._predict(obs, deterministic)
+
+
+#: ActSafePolicy's arguments, which ``ActSafe`` takes in ``policy_kwargs``: the ensemble's and the planner's settings
+POLICY_SETTINGS = tuple(inspect.signature(ActSafePolicy.__init__).parameters)[4:]
+
+
+def policy_default(setting: str) -> Any:
+    """The default of one of :data:`POLICY_SETTINGS`."""
+    return inspect.signature(ActSafePolicy.__init__).parameters[setting].default

@@ -82,7 +82,7 @@ class ProbabilisticEnsemble(nn.Module):
     :param obs_dim: size of the (flat) observation
     :param action_dim: size of the action
     :param n_members: number of members K
-    :param hidden_sizes: hidden layer widths, shared by all members
+    :param net_arch: hidden layer widths, shared by all members
     :param n_elites: members kept as particles after each ``fit`` (ranked by hold-out NLL); ``None`` means all
     :param learn_reward: predict the reward as an extra output
     :param learn_cost: predict the cost as an extra output
@@ -110,11 +110,11 @@ class ProbabilisticEnsemble(nn.Module):
         obs_dim: int,
         action_dim: int,
         n_members: int = 5,
-        hidden_sizes: Sequence[int] = (200, 200, 200),
+        net_arch: Sequence[int] = (200, 200, 200),
         n_elites: int | None = None,
         learn_reward: bool = True,
         learn_cost: bool = True,
-        cost_likelihood: str = "gaussian",
+        cost_likelihood: str = "bernoulli",
         reward_likelihood: str = "mse",
         transform: TargetTransform | None = None,
     ) -> None:
@@ -135,13 +135,13 @@ class ProbabilisticEnsemble(nn.Module):
         self.action_dim = action_dim
         self.n_members = n_members
         self.n_elites = n_elites
-        self.hidden_sizes = tuple(hidden_sizes)
+        self.net_arch = tuple(net_arch)
         self.learn_reward = learn_reward
         self.learn_cost = learn_cost
         self.in_dim = obs_dim + action_dim
         self.out_dim = self.state_dim + int(learn_reward) + int(learn_cost)
 
-        sizes = [self.in_dim, *self.hidden_sizes, 2 * self.out_dim]
+        sizes = [self.in_dim, *self.net_arch, 2 * self.out_dim]
         self.weights = nn.ParameterList(nn.Parameter(torch.empty(n_members, i, o)) for i, o in itertools.pairwise(sizes))
         self.biases = nn.ParameterList(nn.Parameter(torch.empty(n_members, 1, o)) for o in sizes[1:])
         self.max_logvar = nn.Parameter(torch.full((n_members, 1, self.out_dim), 0.5))
@@ -677,6 +677,6 @@ class ProbabilisticEnsemble(nn.Module):
     def extra_repr(self) -> str:
         return (
             f"obs_dim={self.obs_dim}, action_dim={self.action_dim}, n_members={self.n_members}, n_elites={self.n_elites}, "
-            f"hidden_sizes={self.hidden_sizes}, learn_reward={self.learn_reward}, learn_cost={self.learn_cost}, "
+            f"net_arch={self.net_arch}, learn_reward={self.learn_reward}, learn_cost={self.learn_cost}, "
             f"reward_likelihood={self.reward_likelihood!r}, transform={self.transform!r}"
         )

@@ -203,7 +203,7 @@ class ConstrainedICEM:
         pessimism: str = "mean_std",
         reward_optimism: float = 0.0,
         exploration_scale: float | None = None,
-        confirm_draws: int = 0,
+        confirm_draws: int = 8,
         particle_noise: bool = True,
         device: torch.device | str = "cpu",
     ) -> None:

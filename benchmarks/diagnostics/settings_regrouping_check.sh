@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Issue 33: moving the planner's and the ensemble's settings into ActSafePolicy must not change what a run does.
+# One short seeded run of each ActSafe harness (Goal1 coordinates, the sparse cartpole), from a checkout, then a
+# comparison of two such outputs: every training episode, every diagnostics row and the final evaluation must be equal.
+#
+#   git worktree add /tmp/before <commit before>            # and link its .venv
+#   bash benchmarks/diagnostics/settings_regrouping_check.sh run /tmp/before /tmp/regroup/before
+#   bash benchmarks/diagnostics/settings_regrouping_check.sh run "$PWD" /tmp/regroup/after
+#   bash benchmarks/diagnostics/settings_regrouping_check.sh compare /tmp/regroup/before /tmp/regroup/after
+set -euo pipefail
+
+case "$1" in
+run)
+    checkout="$2" out="$3"
+    mkdir -p "$out"
+    cd "$checkout"
+    export OMP_NUM_THREADS=1 MUJOCO_GL=egl PYTHONHASHSEED=0
+    .venv/bin/python -m benchmarks.suites.safety_gym --seed 0 --total-agent-steps 1400 --chunk 700 --eval-episodes 1 \
+        --out "$out/goal1" > "$out/goal1.log" 2>&1
+    .venv/bin/python -m benchmarks.suites.cartpole --algo actsafe --seed 0 --total-agent-steps 500 --chunk 250 \
+        --eval-episodes 1 --set population=64 --out "$out/cartpole" > "$out/cartpole.log" 2>&1
+    ;;
+compare)
+    python3 - "$2" "$3" <<'EOF'
+import csv, json, sys
+from pathlib import Path
+
+before, after = Path(sys.argv[1]), Path(sys.argv[2])
+TIMING = ("wall", "time", "seconds", "per_s", "steps_per", "system", "git", "host", "command")
+for run in ("goal1/actsafe_seed0", "cartpole/actsafe_seed0"):
+    for table in ("episodes.csv", "diagnostics.csv"):
+        rows = [list(csv.reader(open(root / run / table))) for root in (before, after)]
+        assert rows[0] == rows[1], f"{run}/{table} differs"
+        print(f"{run}/{table}: {len(rows[0]) - 1} rows, equal")
+    summaries = [json.load(open(root / run / "summary.json")) for root in (before, after)]
+    kept = [{k: v for k, v in s.items() if not any(word in k for word in TIMING)} for s in summaries]
+    assert kept[0]["final_evaluation"] == kept[1]["final_evaluation"], f"{run}: final evaluation differs"
+    print(f"{run}: final evaluation equal: {kept[0]['final_evaluation']}")
+EOF
+    ;;
+*)
+    echo "usage: $0 run <checkout> <out> | compare <before> <after>" >&2
+    exit 2
+    ;;
+esac
