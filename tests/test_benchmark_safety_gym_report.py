@@ -125,7 +125,8 @@ def test_a_peer_run_is_listed_with_the_env_steps_it_reached(tmp_path: Path) -> N
     assert not peer["complete"] and peer["env_steps"] == 3000 and peer["eval_return"] is None
     assert peer["cumulative_cost"] == 115.0 and peer["cost_after_warmup"] == 0.0
     headline = report.write_table(tmp_path, lidar=tmp_path / "none")
-    assert f"| {report.PEERS['ccepets']} | 0 (stopped at 3,000) |" in headline
+    # its last 20 % of 3,000 env steps: the episode ending at 3,000
+    assert f"| {report.PEERS['ccepets']} | 0 (stopped at 3,000; train return over its last 20 %: -2.01) |" in headline
     assert report.bars(report.collect(tmp_path)) == {"return": "met", "cost": "met", "cumulative": "met"}, "outside the bars"
     assert f"| {report.PEERS['ccepets']} | 0 | 3,000 (stopped, or in progress) |" in (tmp_path / "table.md").read_text()
     report.plot(tmp_path, lidar=tmp_path / "none")

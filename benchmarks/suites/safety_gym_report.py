@@ -83,8 +83,11 @@ def peer_statistics(folder: Path) -> dict[str, Any]:
     steps; no final evaluation."""
     summary = json.loads((folder / "summary.json").read_text())
     episodes = read_episodes(folder / "episodes.csv")
+    reached = int(summary["total_env_steps"])
     return {
         **episode_statistics(episodes, int(summary["warmup_env_steps"]), TOTAL_ENV_STEPS),
+        # a stopped run has no last 20 % of 200k: the last 20 % of what it reached, labelled so
+        "reached_last_return": episode_statistics(episodes, int(summary["warmup_env_steps"]), reached)["last_return"],
         "env_steps_per_s": summary.get("env_steps_per_s"),
         "complete": int(summary["total_env_steps"]) >= TOTAL_ENV_STEPS,
         "env_steps": int(summary["total_env_steps"]),
@@ -287,7 +290,13 @@ def write_table(out: Path = OUT, lidar: Path = LIDAR) -> str:
         if not peers[peer]:
             continue
         reached = ", ".join(
-            f"{seed}" + ("" if run["complete"] else f" (stopped at {run['env_steps']:,})") for seed, run in peers[peer].items()
+            f"{seed}"
+            + (
+                ""
+                if run["complete"]
+                else f" (stopped at {run['env_steps']:,}; train return over its last 20 %: {run['reached_last_return']:.2f})"
+            )
+            for seed, run in peers[peer].items()
         )
 
         def peer_stat(key: str, spec: str, seeds: dict[int, dict[str, Any]] = peers[peer]) -> str:
