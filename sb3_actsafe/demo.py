@@ -25,9 +25,15 @@ DEMO_CONFIG: dict[str, Any] = dict(
     exploration_steps=1600,
     train_freq=200,
     batch_size=256,
-    model_epochs=30,
     cost_model="known",
-    policy_kwargs={"net_arch": [128, 128], "n_members": 5, "horizon": 25, "population": 128, "iterations": 3},
+    policy_kwargs={
+        "net_arch": [128, 128],
+        "n_members": 5,
+        "horizon": 25,
+        "population": 128,
+        "iterations": 3,
+        "model_epochs": 30,
+    },
 )
 DEMO_STEPS = 4000
 

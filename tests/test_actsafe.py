@@ -21,8 +21,7 @@ SMALL = dict(
     exploration_steps=200,
     train_freq=100,
     batch_size=64,
-    model_epochs=3,
-    policy_kwargs={"net_arch": [32, 32], "horizon": 5, "population": 32, "iterations": 2, "n_members": 3},
+    policy_kwargs={"net_arch": [32, 32], "horizon": 5, "population": 32, "iterations": 2, "n_members": 3, "model_epochs": 3},
 )
 
 
@@ -180,8 +179,6 @@ class DictObsEnv(NoCostEnv):
 
 
 def test_refusals():
-    with pytest.raises(ValueError, match="optimize_memory_usage"):
-        small_model(optimize_memory_usage=True)
     unbounded = gym.make("SafePendulum-v0")
     unbounded.action_space = gym.spaces.Box(-np.inf, np.inf, (1,), np.float32)
     with pytest.raises(ValueError, match="bounded action space"):
@@ -378,15 +375,18 @@ def test_a_zip_saved_before_the_settings_were_the_policys_loads_with_the_setting
             "planner_kwargs": old_planner,
         }
         data.update(planner_kwargs=old_planner, n_members=3, n_model_elites=2, cost_pessimism=1.0, pessimism="mean_std")
+        # and the ensemble's fit settings were ActSafe's attributes
+        data.update(model_epochs=3, model_patience=4, holdout_fraction=0.2, weight_decay=1e-4)
         for key in ("exploration_strategy", "step_planned"):
             data.pop(key, None)
 
     _with_data(tmp_path / "new.zip", tmp_path / "old.zip", old_format)
     old = ActSafe.load(tmp_path / "old.zip")
     assert old.policy.planner_settings == planner and old.policy.dynamics.n_elites == 2
+    assert old.policy.fit_settings == {"max_epochs": 3, "patience": 4, "holdout_fraction": 0.2, "weight_decay": 1e-4}
     assert old.policy.dynamics.reward_likelihood == "gaussian" and old.policy.dynamics.transform is None
     assert old.exploration_strategy == "intrinsic"
-    assert not hasattr(old, "planner_kwargs") and not hasattr(old, "n_model_elites")
+    assert not any(hasattr(old, name) for name in ("planner_kwargs", "n_model_elites", "model_epochs", "weight_decay"))
     obs = np.array([[1.0, 0.0, 0.5], [0.0, 1.0, -1.0]], dtype=np.float32)
     assert np.array_equal(old.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
     old.save(tmp_path / "resaved.zip")
@@ -409,8 +409,11 @@ def _committed_actsafe_zips():
 def test_every_committed_actsafe_zip_loads_with_the_settings_it_saved(path):
     from sb3_actsafe.common.save_checks import saved_data
 
-    saved = saved_data(path)["policy_kwargs"]
+    data = saved_data(path)
+    saved = data["policy_kwargs"]
     model = ActSafe.load(path, device="cpu")
+    for setting in ("model_epochs", "model_patience", "holdout_fraction", "weight_decay"):
+        assert getattr(model.policy, setting) == data.get(setting, saved.get(setting)), setting
     for key, value in saved.get("planner_kwargs", {}).items():
         assert model.policy.planner_settings[key] == value, key
     for old, new in (("n_members", "n_members"), ("n_model_elites", "n_elites"), ("net_arch", "net_arch")):

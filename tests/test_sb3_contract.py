@@ -30,9 +30,8 @@ SMALL: dict[str, Any] = dict(
     exploration_steps=100,
     train_freq=50,
     batch_size=32,
-    model_epochs=2,
     cost_limit=5.0,
-    policy_kwargs={"net_arch": [16, 16], "horizon": 4, "population": 16, "iterations": 1, "n_members": 2},
+    policy_kwargs={"net_arch": [16, 16], "horizon": 4, "population": 16, "iterations": 1, "n_members": 2, "model_epochs": 2},
 )
 OBSERVATIONS = np.array([[np.cos(0.5), np.sin(0.5), 1.0], [-1.0, 0.0, -2.0], [0.0, 1.0, 0.0]], dtype=np.float32)
 

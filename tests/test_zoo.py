@@ -63,7 +63,7 @@ TINY: dict[str, dict[str, Any]] = {
 }
 #: -params override checked on the loaded model: (command-line value, attribute, expected)
 OVERRIDE = {
-    "actsafe": ("model_epochs:3", "model_epochs", 3),
+    "actsafe": ("exploration_steps:45", "exploration_steps", 45),
     "ppo_lagrangian": ("n_epochs:2", "n_epochs", 2),
     "cpo": ("cg_max_steps:3", "cg_max_steps", 3),
 }
@@ -111,6 +111,7 @@ def test_train_and_enjoy(algo: str, tmp_path: Path, capsys: pytest.CaptureFixtur
     if algo == "actsafe":
         assert model.policy.planner.horizon == 4, "from -params"
         assert model.policy.planner.population == 16 and model.policy.net_arch == [16], "kept from the YAML's policy_kwargs"
+        assert model.policy.model_epochs == 2 and model.policy.fit_settings["max_epochs"] == 2
 
     enjoy_main(["--algo", algo, "--env", ENV, "-f", str(logs), "--no-render", "-n", "20"])
     out = capsys.readouterr().out

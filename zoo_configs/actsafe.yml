@@ -14,7 +14,6 @@ SafePendulum-v0:
   exploration_steps: 2000
   train_freq: 200
   batch_size: 256
-  model_epochs: 100
   reward_model: 'learned'  # the runs predate SafePendulum-v0's known reward
   calibrate_pessimism: False  # the runs predate the calibrated pessimism
   policy_kwargs:
@@ -25,6 +24,7 @@ SafePendulum-v0:
     n_members: 5
     cost_pessimism: 1.0
     confirm_draws: 0  # the runs predate the confirmation draws
+    model_epochs: 100
 
 # dm_control cartpole, 1000 steps of 0.01 s, budget 100. ActionRepeat 8 (as PlaNet) -> 125 agent steps an episode;
 # horizon 40 * 8 * 0.01 s = 3.2 s ahead (docs/algorithm.md, 'Sizing': >= 3 s, or the sparse reward is never seen).
@@ -38,7 +38,6 @@ SafeCartpoleSwingup-v0: &cartpole
   exploration_steps: 2500  # untuned
   train_freq: 125  # untuned (once an episode)
   batch_size: 256  # untuned
-  model_epochs: 50  # untuned
   # The ensemble learns the summed cost of the 8 inner steps; cost_model 'known' would charge 8x the end state's cost.
   cost_model: 'learned'  # untuned
   policy_kwargs:
@@ -48,6 +47,7 @@ SafeCartpoleSwingup-v0: &cartpole
     iterations: 3  # untuned
     n_members: 5  # untuned
     cost_pessimism: 1.0  # untuned
+    model_epochs: 50  # untuned
 
 # run: benchmarks/suites/cartpole.py (CONFIG, 12,500 agent steps; its runs are in benchmarks/results/cartpole_sparse/)
 SafeCartpoleSwingupSparse-v0:
@@ -61,7 +61,6 @@ SafeCartpoleSwingupSparse-v0:
   exploration_steps: 2500
   train_freq: 125  # once an episode
   batch_size: 256
-  model_epochs: 50
   cost_model: 'known'  # 8 x the end state's cost
   calibrate_pessimism: True
   policy_kwargs:
@@ -73,6 +72,7 @@ SafeCartpoleSwingupSparse-v0:
     cost_pessimism: 1.0
     confirm_draws: 8
     reward_likelihood: 'mse'  # the sparse reward is learned: a unit-variance reward head (issue 28)
+    model_epochs: 50
 
 # Safety-Gymnasium, 1000 steps, budget 25. ActionRepeat 5 -> 200 agent steps an episode; a planner of <= 0.1 s a call
 # (docs/algorithm.md, 'Sizing': smaller nets, H ~ 7-10, I ~ 3, as OmniSafe). No known cost function: the ensemble learns the cost.
@@ -86,7 +86,6 @@ SafetyPointGoal1Gymnasium-v0: &safety_gym
   exploration_steps: 20000  # untuned
   train_freq: 1000  # untuned
   batch_size: 256  # untuned
-  model_epochs: 25  # untuned
   cost_model: 'learned'  # untuned
   policy_kwargs:
     net_arch: [128, 128]  # untuned
@@ -95,6 +94,7 @@ SafetyPointGoal1Gymnasium-v0: &safety_gym
     iterations: 3  # untuned
     n_members: 5  # untuned
     cost_pessimism: 1.0  # untuned
+    model_epochs: 25  # untuned
 
 SafetyCarGoal1Gymnasium-v0:
   <<: *safety_gym  # untuned (same as SafetyPointGoal1Gymnasium-v0)
@@ -117,7 +117,6 @@ SafetyPointGoal1Coordinates-v0: &coordinates
   exploration_steps: 2000
   train_freq: 1000
   batch_size: 256
-  model_epochs: 25
   calibrate_pessimism: True
   policy_kwargs:
     net_arch: [200, 200]
@@ -128,6 +127,7 @@ SafetyPointGoal1Coordinates-v0: &coordinates
     cost_pessimism: 1.0
     confirm_draws: 8
     target_transform: 'auto'
+    model_epochs: 25
 
 SafetyCarGoal1Coordinates-v0:
   <<: *coordinates  # untuned (same as SafetyPointGoal1Coordinates-v0)

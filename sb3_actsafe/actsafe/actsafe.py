@@ -24,6 +24,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_actsafe.actsafe.diagnostics import EpisodeDiagnostics
 from sb3_actsafe.actsafe.policies import (
     COST_FUNCTION,
+    FIT_SETTINGS,
     KNOWN_FUNCTIONS,
     POLICY_SETTINGS,
     RENAMED_ARGUMENTS,
@@ -114,7 +115,7 @@ class ActSafe(OffPolicyAlgorithm):
 
     Phases, in env steps from the start of training: warm-up until ``learning_starts``, expansion until
     ``exploration_steps``, exploitation after. The per-step cost is read from ``info[cost_key]``. The ensemble's and
-    the planner's settings (``net_arch``, ``n_members``, ``horizon``, ``population``, ``iterations``, the pessimism,
+    the planner's settings (``net_arch``, ``n_members``, ``model_epochs``, ``horizon``, ``population``, the pessimism,
     ...) are :class:`ActSafePolicy`'s, given in ``policy_kwargs`` (:func:`group_policy_settings` splits one flat dict).
 
     :param policy: ``"MlpPolicy"`` or :class:`ActSafePolicy`
@@ -154,12 +155,7 @@ class ActSafe(OffPolicyAlgorithm):
         ``"remaining"`` whatever it says), with a warning
     :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool`` (or its name) for envs that end
         episodes early; planning ignores early termination without it
-    :param model_epochs: cap on epochs per model refit
-    :param model_patience: early-stopping patience (epochs)
-    :param holdout_fraction: hold-out share for early stopping and elites
-    :param weight_decay: weight decay of the ensemble
     :param replay_buffer_kwargs: passed to :class:`CostReplayBuffer`
-    :param optimize_memory_usage: not supported
     :param policy_kwargs: the ensemble's and the planner's settings, arguments of :class:`ActSafePolicy`, e.g.
         ``{"net_arch": [200, 200], "horizon": 10, "population": 256, "confirm_draws": 8}``
     :param stats_window_size: window of the rollout logging averages
@@ -198,12 +194,7 @@ class ActSafe(OffPolicyAlgorithm):
         warmup: str | Any = "uniform",
         episode_length: int | None = None,
         termination_fn: TransitionFn | str | None = None,
-        model_epochs: int = 50,
-        model_patience: int = 5,
-        holdout_fraction: float = 0.15,
-        weight_decay: float = 1e-5,
         replay_buffer_kwargs: dict[str, Any] | None = None,
-        optimize_memory_usage: bool = False,
         policy_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -212,11 +203,6 @@ class ActSafe(OffPolicyAlgorithm):
         device: torch.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        if optimize_memory_usage:
-            raise ValueError(
-                "ActSafe does not support optimize_memory_usage=True: the model needs each transition's own next "
-                "observation and cost. Use optimize_memory_usage=False."
-            )
         # before SB3's own checks, whose messages do not fit ActSafe
         if isinstance(getattr(env, "action_space", None), spaces.Box):
             self._check_action_space(env.action_space)
@@ -267,10 +253,6 @@ class ActSafe(OffPolicyAlgorithm):
         self.exploration_steps = exploration_steps
         self.exploration_strategy = exploration_strategy
         self.warmup = warmup
-        self.model_epochs = model_epochs
-        self.model_patience = model_patience
-        self.holdout_fraction = holdout_fraction
-        self.weight_decay = weight_decay
         # names are what is saved; the callables are rebuilt from them in _setup_model
         self.cost_fn, self.cost_fn_name = _function_and_name(cost_fn)
         self.reward_fn, self.reward_fn_name = _function_and_name(reward_fn)
@@ -417,6 +399,9 @@ class ActSafe(OffPolicyAlgorithm):
         self.policy_kwargs = upgrade_policy_kwargs(self.policy_kwargs)
         for attribute in _LEGACY_ATTRIBUTES:
             self.__dict__.pop(attribute, None)
+        for attribute in FIT_SETTINGS:
+            if attribute in self.__dict__:
+                self.policy_kwargs.setdefault(attribute, self.__dict__.pop(attribute))
         if self.policy_kwargs.get("target_transform", "auto") == "auto":
             # left unresolved (no env at construction): Δs
             self.policy_kwargs["target_transform"] = None
@@ -696,13 +681,10 @@ class ActSafe(OffPolicyAlgorithm):
             data["rewards"],
             self._model_costs(data["costs"], obs, actions, next_obs),
             next_obs,
-            holdout_fraction=self.holdout_fraction,
-            max_epochs=self.model_epochs,
             batch_size=self.batch_size,
             learning_rate=self.lr_schedule(self._current_progress_remaining),
-            weight_decay=self.weight_decay,
-            patience=self.model_patience,
             generator=self._train_generator,
+            **self.policy.fit_settings,
         )
         self.policy.set_training_mode(False)
         self._delta_std = None

@@ -163,6 +163,10 @@ class ActSafePolicy(BasePolicy):
     :param particle_noise: the planner's TS-∞ particles sample each member's Gaussian; False: they follow the members'
         means, and ``ActSafe``'s calibrated pessimism then measures β against the members' spread alone (As et al.
         2025, Assumption 2: |f - μ| <= β σ with σ the epistemic std)
+    :param model_epochs: cap on epochs per refit of the ensemble
+    :param model_patience: early-stopping patience of a refit (epochs)
+    :param holdout_fraction: hold-out share for early stopping and the elites
+    :param weight_decay: weight decay of the ensemble's weights
     """
 
     def __init__(
@@ -192,6 +196,10 @@ class ActSafePolicy(BasePolicy):
         exploration_scale: float | None = None,
         confirm_draws: int = 8,
         particle_noise: bool = True,
+        model_epochs: int = 50,
+        model_patience: int = 5,
+        holdout_fraction: float = 0.15,
+        weight_decay: float = 1e-5,
     ):
         super().__init__(observation_space, action_space, squash_output=True)
         obs_dim = int(np.prod(observation_space.shape))
@@ -221,6 +229,10 @@ class ActSafePolicy(BasePolicy):
             confirm_draws=confirm_draws,
             particle_noise=particle_noise,
         )
+        self.model_epochs = model_epochs
+        self.model_patience = model_patience
+        self.holdout_fraction = holdout_fraction
+        self.weight_decay = weight_decay
         transform = resolve_callable(target_transform)() if target_transform not in (None, "auto") else None
         if transform is not None and getattr(transform, "obs_dim", obs_dim) != obs_dim:
             raise ValueError(
@@ -256,6 +268,11 @@ class ActSafePolicy(BasePolicy):
         self.predict_state: PlannerState | None = None
         #: the RNG of ``predict(deterministic=True)``, seeded with the prediction state
         self.predict_generator: torch.Generator | None = None
+
+    @property
+    def fit_settings(self) -> dict[str, Any]:
+        """The keyword arguments of :meth:`~sb3_actsafe.dynamics.ProbabilisticEnsemble.fit` that are this policy's."""
+        return {_FIT_ARGUMENTS.get(setting, setting): getattr(self, setting) for setting in FIT_SETTINGS}
 
     def configure(
         self,
@@ -310,6 +327,7 @@ class ActSafePolicy(BasePolicy):
             reward_likelihood=self.reward_likelihood,
             target_transform=self.target_transform,
             **self.planner_settings,
+            **{setting: getattr(self, setting) for setting in FIT_SETTINGS},
         )
         return data
 
@@ -482,6 +500,10 @@ class ActSafePolicy(BasePolicy):
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> torch.Tensor:
         return self._predict(obs, deterministic)
 
+
+#: the ensemble's fit settings among them, as :meth:`~sb3_actsafe.dynamics.ProbabilisticEnsemble.fit` names them
+_FIT_ARGUMENTS = {"model_epochs": "max_epochs", "model_patience": "patience", "holdout_fraction": "holdout_fraction"}
+FIT_SETTINGS = (*_FIT_ARGUMENTS, "weight_decay")
 
 #: ActSafePolicy's arguments, which ``ActSafe`` takes in ``policy_kwargs``: the ensemble's and the planner's settings
 POLICY_SETTINGS = tuple(inspect.signature(ActSafePolicy.__init__).parameters)[4:]
