@@ -191,3 +191,10 @@ def test_flat_settings_are_grouped_with_a_flat_one_replacing_the_policy_kwargs_e
     }
     assert group_policy_settings({"learning_starts": 7}) == {"learning_starts": 7}
     assert {"horizon", "learning_starts", "policy_kwargs"} <= FLAT_SETTINGS and "self" not in FLAT_SETTINGS
+
+
+def test_the_callers_policy_kwargs_are_not_changed() -> None:
+    """The env's target transform is resolved into ActSafe's copy, so one dict can build models for several envs."""
+    settings = {"horizon": 2, "population": 8, "iterations": 1}
+    ActSafe("MlpPolicy", "SafePendulum-v0", policy_kwargs=settings)
+    assert settings == {"horizon": 2, "population": 8, "iterations": 1}

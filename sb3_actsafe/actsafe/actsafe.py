@@ -257,6 +257,8 @@ class ActSafe(OffPolicyAlgorithm):
         self.cost_fn, self.cost_fn_name = _function_and_name(cost_fn)
         self.reward_fn, self.reward_fn_name = _function_and_name(reward_fn)
         self.termination_fn, self.termination_fn_name = _function_and_name(termination_fn)
+        # SB3 keeps the caller's dict; the env's target_transform is resolved into this one, not into theirs
+        self.policy_kwargs = dict(self.policy_kwargs)
         self._check_policy_kwargs()
         self.cost_limit = cost_limit
         self.cost_upper = cost_upper
