@@ -163,3 +163,20 @@ def test_a_uniform_run_executes_no_plan_in_expansion_and_plans_after(tmp_path: P
     cartpole.main(["--algo", "actsafe-uniform", "--seed", "0", "--out", str(tmp_path), *short, "--set", *settings])
     diagnostics = pd.read_csv(tmp_path / "actsafe-uniform_seed0" / "diagnostics.csv")
     assert diagnostics["planned_steps"].tolist() == [0, 125], "episode 1: warm-up and uniform expansion; 2: exploitation"
+
+
+def test_the_expansion_visits_count_each_window_of_a_run_from_its_buffer(tmp_path: Path) -> None:
+    from benchmarks.diagnostics import cartpole_expansion_visits as visits
+
+    assert visits.longest_run(np.array([1, 1, 0, 1, 1, 1, 0], dtype=bool)) == 3 and visits.longest_run(np.zeros(4, bool)) == 0
+    names = [(first, end) for _, first, end in visits.windows()]
+    assert names[0][0] == 0 and all(a[1] == b[0] for a, b in zip(names, names[1:])), "the windows tile the run"
+    assert names[1] == (cartpole.CONFIG["learning_starts"] // 125, cartpole.CONFIG["exploration_steps"] // 125)
+    short = ["--total-agent-steps", "125", "--chunk", "125", "--eval-episodes", "1"]
+    cartpole.main(["--algo", "actsafe", "--seed", "0", "--out", str(tmp_path), *short, "--set", *TINY])
+    (row,) = visits.visits(tmp_path / "actsafe_seed0")  # one episode: the warm-up window only
+    assert row["window"] == "warm-up (0-4)" and 0.0 <= row["upright steps"] <= 1.0
+    tracked = pd.read_csv(tmp_path / "actsafe_seed0" / "diagnostics.csv")["rewarded_transitions"].iloc[-1]
+    assert row["rewarded"] == tracked, "the buffer's count is the run's own tracker's"
+    visits.main(["--out", str(tmp_path)])
+    assert "| actsafe_seed0 | warm-up (0-4) |" in (tmp_path / "expansion_visits.md").read_text()

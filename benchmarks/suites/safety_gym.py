@@ -184,15 +184,18 @@ def buffer_checkpoint(folder: Path) -> Path | None:
     return None
 
 
-def load_buffer_checkpoint(model: Any, folder: Path) -> None:
-    """Load the run's replay-buffer checkpoint (:func:`buffer_checkpoint`) into ``model``."""
+def open_buffer_checkpoint(folder: Path) -> Path | io.BytesIO:
+    """The run's replay-buffer checkpoint (:func:`buffer_checkpoint`) as SB3's ``load_from_pkl`` takes it: a path, or an
+    ``io.BytesIO`` of the unzipped bytes (it takes no ``GzipFile``)."""
     path = buffer_checkpoint(folder)
     if path is None:
         raise FileNotFoundError(f"{folder} holds no {BUFFER_CHECKPOINT} (nor checkpoint_buffer.pkl)")
-    if path.suffix == ".gz":  # SB3's load_from_pkl takes a path or an io.BytesIO, not a GzipFile
-        model.load_replay_buffer(io.BytesIO(gzip.decompress(path.read_bytes())))
-    else:
-        model.load_replay_buffer(path)
+    return io.BytesIO(gzip.decompress(path.read_bytes())) if path.suffix == ".gz" else path
+
+
+def load_buffer_checkpoint(model: Any, folder: Path) -> None:
+    """Load the run's replay-buffer checkpoint (:func:`buffer_checkpoint`) into ``model``."""
+    model.load_replay_buffer(open_buffer_checkpoint(folder))
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
