@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
@@ -170,7 +171,7 @@ def test_the_expansion_visits_count_each_window_of_a_run_from_its_buffer(tmp_pat
 
     assert visits.longest_run(np.array([1, 1, 0, 1, 1, 1, 0], dtype=bool)) == 3 and visits.longest_run(np.zeros(4, bool)) == 0
     names = [(first, end) for _, first, end in visits.windows()]
-    assert names[0][0] == 0 and all(a[1] == b[0] for a, b in zip(names, names[1:])), "the windows tile the run"
+    assert names[0][0] == 0 and all(a[1] == b[0] for a, b in itertools.pairwise(names)), "the windows tile the run"
     assert names[1] == (cartpole.CONFIG["learning_starts"] // 125, cartpole.CONFIG["exploration_steps"] // 125)
     short = ["--total-agent-steps", "125", "--chunk", "125", "--eval-episodes", "1"]
     cartpole.main(["--algo", "actsafe", "--seed", "0", "--out", str(tmp_path), *short, "--set", *TINY])
