@@ -45,9 +45,14 @@ def test_the_bars(tmp_path: Path) -> None:
     _run(tmp_path / "missed", "actsafe-greedy", 0, 99)
     _run(tmp_path / "missed", "actsafe-optimistic", 0, 10)
     verdicts = report.bars(report.collect(tmp_path / "missed"), seeds=(0,))
-    assert verdicts == {"exploration": "not judged yet", "return": "missed", "cost": "missed"}, "no UNIFORM run yet"
+    missed = "missed (not clearly above actsafe-greedy)"
+    assert verdicts == {"exploration": missed, "return": "missed", "cost": "missed"}, "GREEDY alone settles it"
     _run(tmp_path / "missed", "actsafe-uniform", 0, 10)
-    assert report.bars(report.collect(tmp_path / "missed"), seeds=(0,))["exploration"] == "missed", "not above 99"
+    assert report.bars(report.collect(tmp_path / "missed"), seeds=(0,))["exploration"] == missed, "not above 99"
+    _run(tmp_path / "pending", "actsafe", 0, 300)
+    _run(tmp_path / "pending", "actsafe-greedy", 0, 100)
+    pending = report.bars(report.collect(tmp_path / "pending"), seeds=(0,))["exploration"]
+    assert pending == "not judged yet", "above GREEDY, but OPTIMISTIC and UNIFORM have not run"
     report.write_table(tmp_path / "met")
     headline = (tmp_path / "met" / "headline.md").read_text()
     assert "exploration: not judged yet; return: not judged yet; cost: not judged yet" in headline

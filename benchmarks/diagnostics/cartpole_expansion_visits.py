@@ -27,7 +27,8 @@ at a time on the true transitions) of two trajectories:
 Per trajectory it gives the best sum of ``r_int`` over a window of H agent steps (the planner's horizon, which it
 maximises in expansion, discounted by its ``gamma``), and the mean ``r_int`` on its upright steps
 (cos θ > 0.995) and on the others. If ``balanced`` scores above ``executed``, the objective points at the reward and the
-planner's search or horizon misses it; if below, the objective itself prefers other states::
+planner's search or horizon misses it; if below, the objective itself prefers other states. Each run's scores are
+kept in its ``expansion_objective.json``, which a rerun with the same ``--episodes`` reuses::
 
     python -m benchmarks.diagnostics.cartpole_expansion_visits              # results/cartpole_sparse/expansion_visits.md
     python -m benchmarks.diagnostics.cartpole_expansion_visits --objective  # results/cartpole_sparse/expansion_objective.md
@@ -37,6 +38,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -184,7 +186,12 @@ def write_objective(out: Path, probe_episodes: tuple[int, ...]) -> list[str]:
     for folder in sorted(out.glob("actsafe_seed*")):
         if not (folder / "summary.json").exists() or buffer_checkpoint(folder) is None:
             continue
-        for row in objective(folder, probe_episodes):
+        cache = folder / "expansion_objective.json"
+        cached = json.loads(cache.read_text()) if cache.exists() else {}
+        if cached.get("episodes") != list(probe_episodes):
+            cached = {"episodes": list(probe_episodes), "rows": objective(folder, probe_episodes)}
+            cache.write_text(json.dumps(cached, indent=1) + "\n")
+        for row in cached["rows"]:
             cells = [f"{row[f'{t} {c}']:.2f}" for t in ("executed", "balanced") for c in columns]
             lines.append(f"| {folder.name} | {row['episode']} | {row['balanced episode']} | " + " | ".join(cells) + " |")
     (out / "expansion_objective.md").write_text("\n".join(lines) + "\n")

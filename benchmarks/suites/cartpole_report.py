@@ -102,7 +102,8 @@ def clearly_above(a: list[float], b: list[float]) -> bool:
 def bars(runs: dict[str, dict[int, dict[str, Any]]], seeds: tuple[int, ...] = SUITE_SEEDS) -> dict[str, str]:
     """The issue's three bars over the complete runs: ``"met"``, ``"missed"`` or ``"not judged yet"`` (an algorithm the
     bar needs has not completed every one of ``seeds``, the issue's; a bar on fewer seeds would test nothing: with one
-    seed "clearly above" is any difference)."""
+    seed "clearly above" is any difference). The exploration bar is missed, naming the variants, as soon as one variant
+    that has completed ``seeds`` is not clearly below ActSafe."""
 
     def complete(algo: str) -> bool:
         done = {seed for seed, run in runs.get(algo, {}).items() if run["complete"]}
@@ -115,9 +116,14 @@ def bars(runs: dict[str, dict[int, dict[str, Any]]], seeds: tuple[int, ...] = SU
     finished = [run for run in runs[ACTSAFE].values() if run["complete"]]
     result["cost"] = "met" if all(run["cost_after_warmup"] <= COST_LIMIT for run in finished) else "missed"
     result["return"] = "met" if np.mean(ours) >= RETURN_BAR else "missed"
-    if all(complete(algo) for algo in (GREEDY, OPTIMISTIC, UNIFORM)):
-        met = all(clearly_above(ours, _eval_returns(runs[algo])) for algo in (GREEDY, OPTIMISTIC, UNIFORM))
-        result["exploration"] = "met" if met else "missed"
+    # one complete variant that ActSafe is not clearly above misses the bar, whatever the others do
+    below = [
+        algo for algo in (GREEDY, OPTIMISTIC, UNIFORM) if complete(algo) and not clearly_above(ours, _eval_returns(runs[algo]))
+    ]
+    if below:
+        result["exploration"] = f"missed (not clearly above {', '.join(below)})"
+    elif all(complete(algo) for algo in (GREEDY, OPTIMISTIC, UNIFORM)):
+        result["exploration"] = "met"
     return result
 
 
