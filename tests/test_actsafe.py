@@ -12,6 +12,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_actsafe import ActSafe
 from sb3_actsafe.actsafe import group_policy_settings
+from sb3_actsafe.actsafe.policies import policy_default
 from sb3_actsafe.common.costs import CostError
 from sb3_actsafe.common.evaluation import CostEvalCallback
 from sb3_actsafe.envs.safe_pendulum import cost_fn as pendulum_cost_fn
@@ -413,7 +414,8 @@ def test_every_committed_actsafe_zip_loads_with_the_settings_it_saved(path):
     saved = data["policy_kwargs"]
     model = ActSafe.load(path, device="cpu")
     for setting in ("model_epochs", "model_patience", "holdout_fraction", "weight_decay"):
-        assert getattr(model.policy, setting) == data.get(setting, saved.get(setting)), setting
+        # zips of before issue 33 hold the setting as ActSafe's attribute, later ones in policy_kwargs unless it is the default
+        assert getattr(model.policy, setting) == data.get(setting, saved.get(setting, policy_default(setting))), setting
     for key, value in saved.get("planner_kwargs", {}).items():
         assert model.policy.planner_settings[key] == value, key
     for old, new in (("n_members", "n_members"), ("n_model_elites", "n_elites"), ("net_arch", "net_arch")):
