@@ -44,11 +44,11 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.save_util import load_from_pkl
 
-from benchmarks.suites.cartpole import ACTSAFE_RUNS, CONFIG, DEFAULT_OUT, TOTAL_AGENT_STEPS
+from benchmarks.suites.cartpole import ACTION_REPEAT, ACTSAFE_RUNS, CONFIG, DEFAULT_OUT, TOTAL_AGENT_STEPS
 from benchmarks.suites.safety_gym import buffer_checkpoint, open_buffer_checkpoint
 
 #: agent steps an episode (1,000 physics steps under ActionRepeat 8)
-EPISODE_AGENT_STEPS = 125
+EPISODE_AGENT_STEPS = 1000 // ACTION_REPEAT
 #: dm_control's swingup_sparse: rewarded while cos θ is within (0.995, 1]
 UPRIGHT_COSINE = 0.995
 
@@ -81,7 +81,7 @@ def intrinsic_by_episode(folder: Path) -> dict[int, float]:
     with open(folder / "diagnostics.csv") as stream:
         for row in csv.DictReader(stream):
             if row.get("intrinsic_reward"):
-                values[int(row["step"]) // (EPISODE_AGENT_STEPS * 8) - 1] = float(row["intrinsic_reward"])
+                values[int(row["step"]) // (EPISODE_AGENT_STEPS * ACTION_REPEAT) - 1] = float(row["intrinsic_reward"])
     return values
 
 
@@ -119,7 +119,7 @@ def objective(folder: Path, probe_episodes: tuple[int, ...]) -> list[dict[str, f
     import torch
     from stable_baselines3.common.logger import configure
 
-    from benchmarks.suites.cartpole import ACTION_REPEAT, ENV_ID
+    from benchmarks.suites.cartpole import ENV_ID
     from benchmarks.suites.safety_gym import load_buffer_checkpoint, make_env
     from sb3_actsafe.actsafe import ActSafe
     from sb3_actsafe.planning import intrinsic_reward
