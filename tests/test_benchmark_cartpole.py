@@ -172,7 +172,8 @@ def test_the_expansion_visits_count_each_window_of_a_run_from_its_buffer(tmp_pat
     assert visits.longest_run(np.array([1, 1, 0, 1, 1, 1, 0], dtype=bool)) == 3 and visits.longest_run(np.zeros(4, bool)) == 0
     names = [(first, end) for _, first, end in visits.windows()]
     assert names[0][0] == 0 and all(a[1] == b[0] for a, b in itertools.pairwise(names)), "the windows tile the run"
-    assert names[1] == (cartpole.CONFIG["learning_starts"] // 125, cartpole.CONFIG["exploration_steps"] // 125)
+    episode = visits.EPISODE_AGENT_STEPS
+    assert names[1] == (cartpole.CONFIG["learning_starts"] // episode, cartpole.CONFIG["exploration_steps"] // episode)
     short = ["--total-agent-steps", "125", "--chunk", "125", "--eval-episodes", "1"]
     cartpole.main(["--algo", "actsafe", "--seed", "0", "--out", str(tmp_path), *short, "--set", *TINY])
     (row,) = visits.visits(tmp_path / "actsafe_seed0")  # one episode: the warm-up window only

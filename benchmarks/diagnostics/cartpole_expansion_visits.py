@@ -66,6 +66,12 @@ def windows() -> list[tuple[str, int, int]]:
     ]
 
 
+def complete_runs(out: Path, algo: str) -> list[Path]:
+    """The folders of ``algo``'s complete runs under ``out`` that kept their replay buffer."""
+    folders = sorted(out.glob(f"{algo}_seed*"))
+    return [folder for folder in folders if (folder / "summary.json").exists() and buffer_checkpoint(folder) is not None]
+
+
 def longest_run(mask: np.ndarray) -> int:
     """The length of the longest run of True in a 1-D boolean array."""
     best = current = 0
@@ -183,9 +189,7 @@ def write_objective(out: Path, probe_episodes: tuple[int, ...]) -> list[str]:
         + " |",
         "|---|---|---|" + "---|" * 2 * len(columns),
     ]
-    for folder in sorted(out.glob("actsafe_seed*")):
-        if not (folder / "summary.json").exists() or buffer_checkpoint(folder) is None:
-            continue
+    for folder in complete_runs(out, "actsafe"):
         cache = folder / "expansion_objective.json"
         cached = json.loads(cache.read_text()) if cache.exists() else {}
         if cached.get("episodes") != list(probe_episodes):
@@ -217,9 +221,7 @@ def main(argv: list[str] | None = None) -> None:
         "|---|---|---|---|---|---|---|",
     ]
     for algo in ACTSAFE_RUNS:
-        for folder in sorted(out.glob(f"{algo}_seed*")):
-            if not (folder / "summary.json").exists() or buffer_checkpoint(folder) is None:
-                continue
+        for folder in complete_runs(out, algo):
             for row in visits(folder):
                 intrinsic = "" if np.isnan(row["intrinsic"]) else f"{row['intrinsic']:.2f}"
                 lines.append(
