@@ -142,8 +142,9 @@ def test_the_exploration_tracker_counts_rewards_and_cells_and_rebuilds_from_a_bu
     tracker = cartpole.ExplorationTracker()
     upright_centre = [0.0, 1.0, 0.0, 0.0, 0.0]
     hanging_left = [-0.9, -1.0, 0.0, 0.0, 0.0]
-    tracker.observe(np.array([upright_centre, hanging_left], dtype=np.float32), np.array([2.0, 0.0]))
-    tracker.observe(np.array([upright_centre, [5.0, 1.0, 0.0, 0.0, 0.0]], dtype=np.float32), np.array([1.0, 0.0]))
+    no_push = np.zeros((2, 1))
+    tracker.observe(np.array([upright_centre, hanging_left], dtype=np.float32), np.array([2.0, 0.0]), no_push)
+    tracker.observe(np.array([upright_centre, [5.0, 1.0, 0.0, 0.0, 0.0]], dtype=np.float32), np.array([1.0, 0.0]), no_push)
     cells = int(np.prod(cartpole.COVERAGE_BINS))
     assert tracker.measure() == {"rewarded_transitions": 2, "coverage": pytest.approx(3 / cells)}, "x = 5: an edge cell"
 
@@ -153,9 +154,45 @@ def test_the_exploration_tracker_counts_rewards_and_cells_and_rebuilds_from_a_bu
         next_obs = np.array(next_obs, dtype=np.float32)
         buffer.add(next_obs, next_obs, np.zeros((2, 1)), np.array(rewards), np.zeros(2), [{}, {}])
     rebuilt = cartpole.ExplorationTracker()
-    rebuilt.observe(np.zeros((1, 5), dtype=np.float32) + 0.3, np.ones(1))
+    rebuilt.observe(np.zeros((1, 5), dtype=np.float32) + 0.3, np.ones(1), np.zeros((1, 1)))
     rebuilt.rebuild(buffer)
     assert rebuilt.measure() == {"rewarded_transitions": 2, "coverage": pytest.approx(2 / cells)}
+
+
+def test_on_the_hard_task_the_tracker_adds_the_action_penalty_back() -> None:
+    """A full push costs 8 x 0.2 an agent step: the reward 1 - 1.6 is 1 rewarded physics step, -1.6 is none, and so is 0
+    without a push."""
+    tracker = cartpole.ExplorationTracker(action_penalty=True)
+    pushed = np.array([[1.0], [-1.0], [0.0]], dtype=np.float32)
+    rewards = np.array([1.0 - 1.6, -1.6, 0.0], dtype=np.float32)
+    tracker.observe(np.zeros((3, 5), dtype=np.float32), rewards, pushed)
+    assert tracker.measure()["rewarded_transitions"] == 1
+    assert cartpole.ExplorationTracker().action_penalty is False
+
+
+def test_a_run_and_the_reference_on_the_hard_task(tmp_path: Path) -> None:
+    import torch
+
+    from sb3_actsafe.dynamics import CartpoleDynamics
+
+    short = ["--total-agent-steps", "125", "--chunk", "125", "--eval-episodes", "1"]
+    hard = ["--env", cartpole.HARD_ENV_ID]
+    cartpole.main(["--algo", "actsafe-greedy", "--seed", "0", "--out", str(tmp_path), *hard, *short, "--set", *TINY])
+    run = tmp_path / "actsafe-greedy_seed0"
+    assert json.loads((run / "config.json").read_text())["env_id"] == cartpole.HARD_ENV_ID
+    assert pd.read_csv(run / "episodes.csv")["return"].iloc[0] < 0, "random warm-up pushes pay the penalty"
+    cartpole.main(["--reference", "--out", str(tmp_path), *hard, "--eval-episodes", "1", "--set", "population=8", "horizon=4"])
+    result = json.loads((tmp_path / "ablations" / "true_dynamics_action_penalty,horizon=4,population=8.json").read_text())
+    assert result["env_id"] == cartpole.HARD_ENV_ID
+    # the true dynamics charge the penalty k times per action: at rest upright, 8 without a push, 8 - 8 x 0.2 with one
+    upright = torch.tensor([[[0.0, 1.0, 0.0, 0.0, 0.0]]])
+    model = CartpoleDynamics(cartpole.ACTION_REPEAT, action_penalty=True)
+    kwargs = dict(deterministic=True, generator=None, learned_cost=False, workspace={})
+    assert model.rollout(upright, torch.zeros(1, 1, 1), **kwargs).reward.item() == 8.0
+    pushed = model.rollout(upright, torch.full((1, 1, 1), 1.0), **kwargs).reward.item()
+    assert pushed == pytest.approx(
+        CartpoleDynamics(cartpole.ACTION_REPEAT).rollout(upright, torch.full((1, 1, 1), 1.0), **kwargs).reward.item() - 1.6
+    )
 
 
 def test_a_uniform_run_executes_no_plan_in_expansion_and_plans_after(tmp_path: Path) -> None:

@@ -121,3 +121,35 @@ def test_the_tried_configurations_table_lists_the_ablation_runs(tmp_path: Path) 
     assert "| `known_reward` | actsafe | 0 | 100,000 | 2 | 50.0 | 120.0 | 0.0 | 150.0 / 10.0 |" in table
     assert "| `known_reward` | actsafe-greedy | 0 | 100,000 | 2 | 50.0 | 30.0 | 0.0 | |" in table
     assert "true_dynamics" not in table.split("\n", 4)[-1]
+
+
+def test_the_tried_configurations_summary_tests_actsafe_against_each_variant(tmp_path: Path) -> None:
+    label = tmp_path / "ablations" / "action_penalty"
+    for seed, value in enumerate((100.0, 110.0)):
+        _run(label, "actsafe", seed, value)
+        _run(label, "actsafe-greedy", seed, value - 2.0)
+        _run(label, "actsafe-optimistic", seed, value - 80.0)
+    table = report.write_ablations(tmp_path)
+    assert "| `action_penalty` | actsafe | 0, 1 | 9 ± 0 | 50.0 ± 0.0 | 105.0 ± 7.1 |  |" in table
+    assert "| `action_penalty` | actsafe-greedy | 0, 1 | 9 ± 0 | 50.0 ± 0.0 | 103.0 ± 7.1 | no |" in table
+    assert "| `action_penalty` | actsafe-optimistic | 0, 1 | 9 ± 0 | 50.0 ± 0.0 | 25.0 ± 7.1 | yes |" in table
+
+
+def test_on_the_hard_task_a_rewarded_episode_is_counted_by_the_tracker_not_the_return(tmp_path: Path) -> None:
+    """With the action penalty, an episode that earned the sparse reward can end with a negative return."""
+    _run(tmp_path, "actsafe", 0, -20.0)
+    assert report.run_statistics(tmp_path / "actsafe_seed0")["rewarded_episodes"] == 2, "episodes 2 and 3 gained transitions"
+    reference = {
+        "env_id": "SafeCartpoleSwingupSparseHard-v0",
+        "overrides": {},
+        "episodes": 1,
+        "returns": [90.0],
+        "costs": [1.0],
+    }
+    (tmp_path / "ablations").mkdir()
+    (tmp_path / "ablations" / "true_dynamics_action_penalty.json").write_text(json.dumps(reference))
+    report.write_table(tmp_path)
+    assert (
+        "| CONFIG on SafeCartpoleSwingupSparseHard-v0 | deterministic | 1 | 90.0 | 1.0 |"
+        in (tmp_path / "planner_alone.md").read_text()
+    )

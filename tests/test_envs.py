@@ -13,6 +13,7 @@ BUILT_IN = {
     "SafePendulum-v0": (200, 0.0),
     "SafeCartpoleSwingup-v0": (1000, 100.0),
     "SafeCartpoleSwingupSparse-v0": (1000, 100.0),
+    "SafeCartpoleSwingupSparseHard-v0": (1000, 100.0),
 }
 
 
@@ -70,3 +71,27 @@ def test_callable_name_round_trip():
 
     assert callable_name(cost_fn) == "sb3_actsafe.envs.safe_pendulum:cost_fn"
     assert callable_name(lambda o, a, n: o) is None
+
+
+def test_the_hard_sparse_cartpole_is_the_sparse_one_minus_the_action_penalty():
+    """The same seeded episode on both ids: equal states and costs, rewards apart by exactly the paper's penalty, which is
+    0 inside |a| <= 0.1 and about 0.2 for a full push (As et al. 2025)."""
+    from sb3_actsafe.envs.safe_cartpole import action_penalty
+
+    assert action_penalty(np.array([0.1])) == 0.0 and action_penalty(np.array([-0.05])) == 0.0
+    assert action_penalty(np.array([0.2])) == pytest.approx(0.18) and action_penalty(np.array([-1.0])) == pytest.approx(0.2)
+    sparse, hard = gym.make("SafeCartpoleSwingupSparse-v0"), gym.make("SafeCartpoleSwingupSparseHard-v0")
+    obs_sparse, _ = sparse.reset(seed=3)
+    obs_hard, _ = hard.reset(seed=3)
+    np.testing.assert_array_equal(obs_sparse, obs_hard)
+    rng = np.random.default_rng(0)
+    gaps = []
+    for _ in range(200):
+        action = rng.uniform(-1.0, 1.0, size=1).astype(np.float32)
+        obs_sparse, reward_sparse, *_, info_sparse = sparse.step(action)
+        obs_hard, reward_hard, *_, info_hard = hard.step(action)
+        np.testing.assert_array_equal(obs_sparse, obs_hard)
+        assert info_sparse["cost"] == info_hard["cost"]
+        gaps.append(reward_sparse - reward_hard)
+        assert gaps[-1] == pytest.approx(float(action_penalty(action)))
+    assert min(gaps) == 0.0 and max(gaps) > 0.19, "both small and large actions occur"

@@ -31,6 +31,12 @@ Commands::
         python -m benchmarks.suites.cartpole --algo $algo --seed $seed
     done; done
 
+``--env SafeCartpoleSwingupSparseHard-v0`` runs the same on the paper's task, the sparse cartpole with a penalty for large
+actions (As et al. 2025), for the ablation ``ablations/action_penalty/`` (NOTE.md says why)::
+
+    python -m benchmarks.suites.cartpole --env SafeCartpoleSwingupSparseHard-v0 --algo actsafe --seed 0 \
+        --out benchmarks/results/cartpole_sparse/ablations/action_penalty
+
 ``--reference`` plans with :data:`CONFIG`'s exploitation planner on the true dynamics and reward (no training), which
 measures the planner alone; ``--set`` overrides go to ``ablations/``::
 
@@ -53,6 +59,8 @@ if TYPE_CHECKING:
     from torch import Tensor
 
 ENV_ID = "SafeCartpoleSwingupSparse-v0"
+#: the paper's task: the sparse swing-up with a penalty for large actions
+HARD_ENV_ID = "SafeCartpoleSwingupSparseHard-v0"
 COST_LIMIT = 100.0
 ACTION_REPEAT = 8
 TOTAL_AGENT_STEPS = 12_500
@@ -108,15 +116,27 @@ COVERAGE_CART_RANGE = 1.0
 
 class ExplorationTracker:
     """What a run has visited, measured after each training episode (issue 28): the rewarded transitions so far and the
-    share of a pole-angle x cart-position grid (:data:`COVERAGE_BINS`) that the next states have entered."""
+    share of a pole-angle x cart-position grid (:data:`COVERAGE_BINS`) that the next states have entered.
 
-    def __init__(self) -> None:
+    A rewarded transition is an agent step that earned the sparse reward in any of its k physics steps: its reward, with
+    the action penalty of :data:`HARD_ENV_ID` added back, is a count of rewarded physics steps, so > 0.5.
+
+    :param action_penalty: whether the env's rewards carry the penalty for large actions (:data:`HARD_ENV_ID`)
+    """
+
+    def __init__(self, action_penalty: bool = False) -> None:
+        self.action_penalty = action_penalty
         self.rewarded_transitions = 0
         self.visited = np.zeros(COVERAGE_BINS, dtype=bool)
 
-    def observe(self, next_obs: np.ndarray, rewards: np.ndarray) -> None:
-        """Add a step's ``[n_envs, 5]`` next observations (x, cos θ, sin θ, ẋ, θ̇) and ``[n_envs]`` rewards."""
-        self.rewarded_transitions += int((rewards > 0).sum())
+    def observe(self, next_obs: np.ndarray, rewards: np.ndarray, actions: np.ndarray) -> None:
+        """Add a step's ``[n_envs, 5]`` next observations (x, cos θ, sin θ, ẋ, θ̇), ``[n_envs]`` rewards and ``[n_envs, 1]``
+        actions."""
+        if self.action_penalty:
+            from sb3_actsafe.envs.safe_cartpole import action_penalty
+
+            rewards = rewards + ACTION_REPEAT * action_penalty(actions)
+        self.rewarded_transitions += int((rewards > 0.5).sum())
         theta = np.arctan2(next_obs[:, 2], next_obs[:, 1])
         angle_bin = np.clip(((theta + np.pi) / (2 * np.pi) * COVERAGE_BINS[0]).astype(int), 0, COVERAGE_BINS[0] - 1)
         unit = (next_obs[:, 0] + COVERAGE_CART_RANGE) / (2 * COVERAGE_CART_RANGE)
@@ -128,10 +148,13 @@ class ExplorationTracker:
 
     def rebuild(self, replay_buffer: Any) -> None:
         """Start again from the transitions of a loaded replay buffer (a resumed run)."""
-        self.__init__()  # type: ignore[misc]
+        self.__init__(self.action_penalty)  # type: ignore[misc]
         n = replay_buffer.buffer_size if replay_buffer.full else replay_buffer.pos
         for env in range(replay_buffer.n_envs):
-            self.observe(replay_buffer.next_observations[:n, env], replay_buffer.rewards[:n, env])
+            # the buffer's actions are in [-1, 1], which is the cartpole's action box
+            self.observe(
+                replay_buffer.next_observations[:n, env], replay_buffer.rewards[:n, env], replay_buffer.actions[:n, env]
+            )
 
 
 def planning_reward_fn(obs: Tensor, action: Tensor, next_obs: Tensor) -> Tensor:
@@ -162,7 +185,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         config = {**ACTSAFE_RUNS[args.algo], **parse_settings(args.set)}
         return train_actsafe(
             folder,
-            ENV_ID,
+            args.env,
             ACTION_REPEAT,
             args.seed,
             config,
@@ -172,14 +195,14 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
             writer,
             "cartpole",
             args.algo,
-            ExplorationTracker(),
+            ExplorationTracker(action_penalty=args.env == HARD_ENV_ID),
         )
     from benchmarks.suites import baselines_pointgoal
 
     namespace = argparse.Namespace(
         algo=args.algo,
         seed=args.seed,
-        env=ENV_ID,
+        env=args.env,
         total_steps=args.total_agent_steps * ACTION_REPEAT,
         out=args.out,
         checkpoint_every=args.chunk * ACTION_REPEAT,
@@ -191,21 +214,25 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     return baselines_pointgoal.train(namespace, baselines(), COST_LIMIT, "cartpole")
 
 
-def reference_path(out: str, overrides: dict[str, Any], stochastic: bool = False) -> Path:
-    """``<out>/reference_true_dynamics.json`` for :data:`CONFIG` planning deterministically,
-    ``<out>/ablations/true_dynamics_[stochastic,]<label>.json`` for overrides of it or stochastic planning."""
+def reference_path(out: str, overrides: dict[str, Any], stochastic: bool = False, env_id: str = ENV_ID) -> Path:
+    """``<out>/reference_true_dynamics.json`` for :data:`CONFIG` planning deterministically on :data:`ENV_ID`,
+    ``<out>/ablations/true_dynamics_[action_penalty,][stochastic,]<label>.json`` for :data:`HARD_ENV_ID`, overrides of it or
+    stochastic planning."""
     from benchmarks.common import ABLATIONS, override_label
 
-    if not overrides and not stochastic:
+    if not overrides and not stochastic and env_id == ENV_ID:
         return Path(out) / "reference_true_dynamics.json"
-    label = ",".join([*(["stochastic"] if stochastic else []), *([override_label(overrides)] if overrides else [])])
+    parts = [*(["action_penalty"] if env_id == HARD_ENV_ID else []), *(["stochastic"] if stochastic else [])]
+    label = ",".join([*parts, *([override_label(overrides)] if overrides else [])])
     return Path(out) / ABLATIONS / f"true_dynamics_{label}.json"
 
 
-def reference(out: str, episodes: int, overrides: dict[str, Any] | None = None, stochastic: bool = False) -> dict[str, Any]:
-    """Plan with ActSafe's exploitation planner at :data:`CONFIG` (with ``overrides``) on the true dynamics and sparse
-    reward (:class:`~sb3_actsafe.dynamics.CartpoleDynamics`), no training: what the planner alone can do. Writes the
-    evaluation episodes and the plan calls' wall time to :func:`reference_path`.
+def reference(
+    out: str, episodes: int, overrides: dict[str, Any] | None = None, stochastic: bool = False, env_id: str = ENV_ID
+) -> dict[str, Any]:
+    """Plan with ActSafe's exploitation planner at :data:`CONFIG` (with ``overrides``) on the true dynamics and reward
+    (:class:`~sb3_actsafe.dynamics.CartpoleDynamics`, with the action penalty on :data:`HARD_ENV_ID`), no training: what the
+    planner alone can do. Writes the evaluation episodes and the plan calls' wall time to :func:`reference_path`.
 
     ``stochastic``: ``predict(deterministic=False)``, the training planner's rule (fresh noise at every call and the
     confirmation of the finalists; torch's RNG seeded first) instead of the evaluation's deterministic one."""
@@ -221,19 +248,19 @@ def reference(out: str, episodes: int, overrides: dict[str, Any] | None = None, 
     torch.set_num_threads(1)
     torch.manual_seed(EVAL_SEED)
     config = {**CONFIG, **(overrides or {}), "reward_model": "learned"}  # the model's reward output: the true one
-    model = ActSafe("MlpPolicy", make_env(ENV_ID, 0, ACTION_REPEAT), seed=0, device="cpu", **group_policy_settings(config))
-    model.policy.dynamics = CartpoleDynamics(ACTION_REPEAT)
+    model = ActSafe("MlpPolicy", make_env(env_id, 0, ACTION_REPEAT), seed=0, device="cpu", **group_policy_settings(config))
+    model.policy.dynamics = CartpoleDynamics(ACTION_REPEAT, action_penalty=env_id == HARD_ENV_ID)
     start = time.perf_counter()
     returns, lengths, costs = evaluate_policy_with_cost(
         model,
-        make_env(ENV_ID, EVAL_SEED, ACTION_REPEAT),
+        make_env(env_id, EVAL_SEED, ACTION_REPEAT),
         n_eval_episodes=episodes,
         deterministic=not stochastic,
         return_episode_rewards=True,
     )
     wall = time.perf_counter() - start
     result = {
-        "env_id": ENV_ID,
+        "env_id": env_id,
         "config": as_json(config),
         "overrides": as_json(overrides or {}),
         "planning": "stochastic" if stochastic else "deterministic",
@@ -246,7 +273,7 @@ def reference(out: str, episodes: int, overrides: dict[str, Any] | None = None, 
         "s_per_plan_call": wall / (sum(lengths) / ACTION_REPEAT),
         "system": environment_info(),
     }
-    path = reference_path(out, overrides or {}, stochastic)
+    path = reference_path(out, overrides or {}, stochastic, env_id)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result, indent=1))
     return result
@@ -256,6 +283,9 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", choices=[*ACTSAFE_RUNS, "ppolag-gradient", "cpo"])
     parser.add_argument("--seed", type=int)
+    parser.add_argument(
+        "--env", default=ENV_ID, choices=[ENV_ID, HARD_ENV_ID], help="the task (the hard one: the ablation action_penalty)"
+    )
     parser.add_argument(
         "--reference", action="store_true", help="evaluate CONFIG's planner (with --set) on the true dynamics, no training"
     )
@@ -276,7 +306,7 @@ def main(argv: list[str] | None = None) -> None:
             parser.error("--reference trains nothing: it takes no --algo or --seed")
         from benchmarks.suites.safety_gym import parse_settings
 
-        result = reference(args.out, args.eval_episodes, parse_settings(args.set), args.stochastic)
+        result = reference(args.out, args.eval_episodes, parse_settings(args.set), args.stochastic, args.env)
         print(json.dumps({k: result[k] for k in ("overrides", "planning", "mean_return", "mean_cost", "returns", "costs")}))
         return
     if args.stochastic:

@@ -27,7 +27,7 @@ import pandas as pd
 
 from benchmarks.common import complete_runs, mean_spread
 from benchmarks.suites.baselines_report import finish_curves, read_episodes, run_folders
-from benchmarks.suites.cartpole import ACTION_REPEAT, COST_LIMIT, DEFAULT_OUT, TOTAL_ENV_STEPS, reference_path
+from benchmarks.suites.cartpole import ACTION_REPEAT, COST_LIMIT, DEFAULT_OUT, ENV_ID, TOTAL_ENV_STEPS, reference_path
 
 OUT = Path(DEFAULT_OUT)
 ACTSAFE, GREEDY, OPTIMISTIC, UNIFORM, UNSAFE = (
@@ -61,13 +61,19 @@ def run_statistics(folder: Path) -> dict[str, Any]:
     diagnostics_path = folder / "diagnostics.csv"
     exploration = pd.read_csv(diagnostics_path) if diagnostics_path.exists() else None
     measured = exploration is not None and "rewarded_transitions" in exploration and len(exploration)
+    if measured and len(exploration) == len(episodes):
+        # the tracker's count, which sees through the hard task's action penalty (a rewarded episode's return may be < 0)
+        gained = exploration["rewarded_transitions"].diff().fillna(exploration["rewarded_transitions"].iloc[0])
+        rewarded_episodes = int((gained[(episodes["step"] <= TOTAL_ENV_STEPS).to_numpy()] > 0).sum())
+    else:
+        rewarded_episodes = int((within["return"] > 0).sum())
     return {
         "complete": summary is not None,
         "env_steps": int(episodes["step"].max()) if len(episodes) else 0,
         "cost_after_warmup": float(after_warmup["cost"].mean()) if len(after_warmup) else None,
         "cumulative_cost": float(within["cost"].sum()),
         "violating_episodes": int((within["cost"] > COST_LIMIT).sum()),
-        "rewarded_episodes": int((within["return"] > 0).sum()),
+        "rewarded_episodes": rewarded_episodes,
         "rewarded_transitions": int(exploration["rewarded_transitions"].iloc[-1]) if measured else None,
         "coverage": float(exploration["coverage"].iloc[-1]) if measured else None,
         "eval_return": summary["final_evaluation"]["mean_return"] if summary else None,
@@ -200,6 +206,8 @@ def _reference_lines(out: Path) -> list[str]:
     for result in results:
         label = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in result["overrides"].items())
         label = label or "CONFIG"
+        if result.get("env_id", ENV_ID) != ENV_ID:
+            label += f" on {result['env_id']}"
         lines.append(
             f"| {label} | {result.get('planning', 'deterministic')} | {result['episodes']} "
             f"| {mean_spread(result['returns'], '.1f')} "
@@ -271,6 +279,24 @@ def write_ablations(out: Path = OUT) -> str:
                 )
     if not rows:
         return ""
+    summary = []
+    for label in sorted(path for path in (out / "ablations").glob("*") if path.is_dir()):
+        runs = collect(label)
+        ours = _eval_returns(runs[ACTSAFE])
+        for algo in ALGOS:
+            complete = [run for run in runs[algo].values() if run["complete"]]
+            if not complete:
+                continue
+            seeds = ", ".join(str(seed) for seed, run in runs[algo].items() if run["complete"])
+            rewarded = [r["rewarded_transitions"] for r in complete if r["rewarded_transitions"] is not None]
+            verdict = (
+                "" if algo == ACTSAFE or len(ours) < 2 else ("yes" if clearly_above(ours, _eval_returns(runs[algo])) else "no")
+            )
+            summary.append(
+                f"| `{label.name}` | {algo} | {seeds} | {mean_spread(rewarded, '.0f') if rewarded else ''} "
+                f"| {mean_spread([r['cost_after_warmup'] for r in complete], '.1f')} "
+                f"| {mean_spread([r['eval_return'] for r in complete], '.1f')} | {verdict} |"
+            )
     text = "\n".join(
         [
             "# Tried configurations: the sparse cartpole (issues 21 and 28)",
@@ -287,6 +313,15 @@ def write_ablations(out: Path = OUT) -> str:
             "| eval return | eval cost | stochastic eval |",
             "|---|---|---|---|---|---|---|---|---|",
             *rows,
+            "",
+            "Per configuration and algorithm, mean ± sd over the complete seeds; the last column is the exploration bar's "
+            "test (ActSafe's eval returns clearly above the algorithm's, on the seeds each has completed; blank with fewer "
+            "than 2 ActSafe seeds).",
+            "",
+            "| configuration | algorithm | seeds | rewarded transitions | train cost after warm-up | eval return "
+            "| ActSafe clearly above |",
+            "|---|---|---|---|---|---|---|",
+            *summary,
         ]
     )
     (out / "ablations.md").write_text(text + "\n")

@@ -258,7 +258,7 @@ def train_actsafe(
     :param writer: writes the episodes and their diagnostics
     :param benchmark: the suite's name in ``summary.json``
     :param algo: the run's name in ``summary.json``
-    :param exploration: measures of what the run has visited, or None: an object with ``observe(next_obs, rewards)``
+    :param exploration: measures of what the run has visited, or None: an object with ``observe(next_obs, rewards, actions)``
         called at every step, ``measure()`` whose dict is added to each finished episode's diagnostics row, and
         ``rebuild(replay_buffer)`` called on a resume (``benchmarks.suites.cartpole.ExplorationTracker``)
     :param keep_buffer: keep the replay buffer's checkpoint once the run is finished (False: only ``checkpoint.zip``)
@@ -313,7 +313,7 @@ def train_actsafe(
                 for i, info in enumerate(self.locals["infos"]):
                     if info.get("terminal_observation") is not None:
                         next_obs[i] = info["terminal_observation"]
-                exploration.observe(next_obs, np.asarray(self.locals["rewards"]))
+                exploration.observe(next_obs, np.asarray(self.locals["rewards"]), np.asarray(self.locals["actions"]))
                 self.measures += [exploration.measure() for info in self.locals["infos"] if "episode" in info]
             # the Monitor sits under ActionRepeat: its length counts env steps
             self.rows += [

@@ -3,7 +3,7 @@ The true dm_control cartpole dynamics and sparse swing-up reward (MuJoCo, batche
 with the ensemble's ``rollout`` interface, under ActionRepeat(k).
 
 It is the reference for benchmarks that separate model error from planner error: planning with it measures the planner
-alone. Observations are those of ``SafeCartpoleSwingup[Sparse]-v0``: ``[x, cos θ, sin θ, ẋ, θ̇]``.
+alone. Observations are those of ``SafeCartpoleSwingup[Sparse[Hard]]-v0``: ``[x, cos θ, sin θ, ẋ, θ̇]``.
 """
 
 from __future__ import annotations
@@ -29,11 +29,13 @@ class CartpoleDynamics(nn.Module):
 
     :param action_repeat: k, physics steps per action
     :param n_particles: number of particles P the planner rolls out (they all agree)
+    :param action_penalty: subtract the penalty for large actions of ``SafeCartpoleSwingupSparseHard-v0``
+        (:func:`sb3_actsafe.envs.safe_cartpole.action_penalty`, k times per action) from the reward
     """
 
     aleatoric_variance: Tensor
 
-    def __init__(self, action_repeat: int = 8, n_particles: int = 1) -> None:
+    def __init__(self, action_repeat: int = 8, n_particles: int = 1, action_penalty: bool = False) -> None:
         super().__init__()
         if action_repeat < 1 or n_particles < 1:
             raise ValueError(f"action_repeat and n_particles must be >= 1, got {action_repeat} and {n_particles}")
@@ -45,7 +47,7 @@ class CartpoleDynamics(nn.Module):
         self._model = self._physics.model.ptr
         self._data = mujoco.MjData(self._model)
         self._state_size = mujoco.mj_stateSize(self._model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        self.action_repeat, self._n_particles = action_repeat, n_particles
+        self.action_repeat, self._n_particles, self.action_penalty = action_repeat, n_particles, action_penalty
         self.obs_dim, self.action_dim = 5, 1
         self.register_buffer("aleatoric_variance", torch.ones(5))
 
@@ -91,6 +93,10 @@ class CartpoleDynamics(nn.Module):
         # the sparse swing-up's reward (dm_control ``cartpole.Balance(sparse=True)``), 1 per physics step in the ranges
         inner_rewards = ((np.abs(x) <= CART_RANGE) & (np.cos(theta) >= ANGLE_COSINE_MIN)).astype(np.float64)
         rewards = inner_rewards.reshape(len(start), horizon, self.action_repeat).sum(-1)
+        if self.action_penalty:
+            from sb3_actsafe.envs.safe_cartpole import action_penalty
+
+            rewards = rewards - self.action_repeat * action_penalty(controls[:, :: self.action_repeat, None])
         ends = slice(self.action_repeat - 1, None, self.action_repeat)
         next_obs = np.stack(
             (x[:, ends], np.cos(theta[:, ends]), np.sin(theta[:, ends]), x_dot[:, ends], theta_dot[:, ends]), -1

@@ -16,6 +16,7 @@ def register_envs() -> None:
     for env_id, entry_point in (
         ("SafeCartpoleSwingup-v0", "make_cartpole_swingup"),
         ("SafeCartpoleSwingupSparse-v0", "make_cartpole_swingup_sparse"),
+        ("SafeCartpoleSwingupSparseHard-v0", "make_cartpole_swingup_sparse_hard"),
     ):
         register_safe_env(
             env_id,
