@@ -149,7 +149,9 @@ def navigation_runs() -> list[Run]:
 
 
 def cartpole_runs() -> list[Run]:
-    from benchmarks.suites.cartpole import ACTSAFE_RUNS, ENV_ID, TOTAL_ENV_STEPS
+    """The suite's runs, then its ablation ``action_penalty`` (issue 28's first attempt): ActSafe and GREEDY on the paper's
+    task with the penalty for large actions, seeds 0-4 (``python -m benchmarks run cartpole_sparse --env <id>`` picks one)."""
+    from benchmarks.suites.cartpole import ACTSAFE_RUNS, ENV_ID, HARD_ENV_ID, TOTAL_ENV_STEPS
 
     out = RESULTS / "cartpole_sparse"
     seeds = {algo: range(5) for algo in ACTSAFE_RUNS} | {
@@ -157,6 +159,7 @@ def cartpole_runs() -> list[Run]:
         "ppolag-gradient": range(2),
         "cpo": range(2),
     }
+    hard = out / "ablations" / "action_penalty"
     return [
         Run(
             "cartpole_sparse",
@@ -170,6 +173,19 @@ def cartpole_runs() -> list[Run]:
         )
         for algo, algo_seeds in seeds.items()
         for seed in algo_seeds
+    ] + [
+        Run(
+            "cartpole_sparse",
+            algo,
+            HARD_ENV_ID,
+            seed,
+            TOTAL_ENV_STEPS,
+            "benchmarks.suites.cartpole",
+            ("--env", HARD_ENV_ID, "--algo", algo, "--seed", str(seed), "--out", str(hard)),
+            hard / f"{algo}_seed{seed}",
+        )
+        for seed in range(5)
+        for algo in ("actsafe", "actsafe-greedy")
     ]
 
 
