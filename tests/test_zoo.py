@@ -35,6 +35,7 @@ ENV_IDS = (
     "SafePendulum-v0",
     "SafeCartpoleSwingup-v0",
     "SafeCartpoleSwingupSparse-v0",
+    "SafeCartpoleSwingupSparseHard-v0",
     "SafetyPointGoal1Gymnasium-v0",
     "SafetyCarGoal1Gymnasium-v0",
     "SafetyPointButton1Gymnasium-v0",

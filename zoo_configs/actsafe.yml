@@ -50,7 +50,7 @@ SafeCartpoleSwingup-v0: &cartpole
     model_epochs: 50  # untuned
 
 # run: benchmarks/suites/cartpole.py (CONFIG, 12,500 agent steps; its runs are in benchmarks/results/cartpole_sparse/)
-SafeCartpoleSwingupSparse-v0:
+SafeCartpoleSwingupSparse-v0: &cartpole_sparse
   env_wrapper:
     - sb3_actsafe.wrappers.ActionRepeat:
         k: 8
@@ -73,6 +73,10 @@ SafeCartpoleSwingupSparse-v0:
     confirm_draws: 8
     reward_likelihood: 'mse'  # the sparse reward is learned: a unit-variance reward head (issue 28)
     model_epochs: 50
+
+# run: benchmarks/suites/cartpole.py --env SafeCartpoleSwingupSparseHard-v0 (the same CONFIG; its runs are in
+# benchmarks/results/cartpole_sparse/ablations/action_penalty/)
+SafeCartpoleSwingupSparseHard-v0: *cartpole_sparse
 
 # Safety-Gymnasium, 1000 steps, budget 25. ActionRepeat 5 -> 200 agent steps an episode; a planner of <= 0.1 s a call
 # (docs/algorithm.md, 'Sizing': smaller nets, H ~ 7-10, I ~ 3, as OmniSafe). No known cost function: the ensemble learns the cost.

@@ -78,7 +78,10 @@ SafetyPointGoal2Coordinates-v0:
 
 # The settings of benchmarks/suites/cartpole.py (its baselines(): ALGOS["cpo"] of benchmarks/suites/baselines_pointgoal.py with
 # 4,000-step rollouts, 25 updates in 100k steps). Results: benchmarks/results/cartpole_sparse/.
-SafeCartpoleSwingupSparse-v0:
+SafeCartpoleSwingupSparse-v0: &cartpole_sparse
   <<: *safety_gym  # untuned (benchmarks/suites/baselines_pointgoal.py)
   n_timesteps: !!float 1e5  # untuned (benchmarks/suites/cartpole.py)
   n_steps: 4000  # untuned (benchmarks/suites/cartpole.py)
+
+# the same on the sparse cartpole with the paper's penalty for large actions
+SafeCartpoleSwingupSparseHard-v0: *cartpole_sparse
