@@ -181,6 +181,10 @@ def test_a_run_and_the_reference_on_the_hard_task(tmp_path: Path) -> None:
     run = tmp_path / "actsafe-greedy_seed0"
     assert json.loads((run / "config.json").read_text())["env_id"] == cartpole.HARD_ENV_ID
     assert pd.read_csv(run / "episodes.csv")["return"].iloc[0] < 0, "random warm-up pushes pay the penalty"
+    from benchmarks.diagnostics import cartpole_expansion_visits as visits
+
+    (row,) = visits.visits(run)
+    assert row["rewarded"] == pd.read_csv(run / "diagnostics.csv")["rewarded_transitions"].iloc[-1], "the tracker's rule"
     cartpole.main(["--reference", "--out", str(tmp_path), *hard, "--eval-episodes", "1", "--set", "population=8", "horizon=4"])
     result = json.loads((tmp_path / "ablations" / "true_dynamics_action_penalty,horizon=4,population=8.json").read_text())
     assert result["env_id"] == cartpole.HARD_ENV_ID

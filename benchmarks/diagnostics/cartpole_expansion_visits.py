@@ -40,11 +40,20 @@ import argparse
 import csv
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from stable_baselines3.common.save_util import load_from_pkl
 
-from benchmarks.suites.cartpole import ACTION_REPEAT, ACTSAFE_RUNS, CONFIG, DEFAULT_OUT, TOTAL_AGENT_STEPS
+from benchmarks.suites.cartpole import (
+    ACTION_REPEAT,
+    ACTSAFE_RUNS,
+    CONFIG,
+    DEFAULT_OUT,
+    HARD_ENV_ID,
+    TOTAL_AGENT_STEPS,
+    sparse_rewards,
+)
 from benchmarks.suites.safety_gym import buffer_checkpoint, open_buffer_checkpoint
 
 #: agent steps an episode (1,000 physics steps under ActionRepeat 8)
@@ -91,14 +100,22 @@ def intrinsic_by_episode(folder: Path) -> dict[int, float]:
     return values
 
 
+def buffer_sparse_rewards(folder: Path, buffer: Any) -> np.ndarray:
+    """``[n]``: the sparse reward of each of the buffer's agent steps (through the action penalty of a run on
+    ``SafeCartpoleSwingupSparseHard-v0``); the run's tracker counts those > 0.5 as rewarded."""
+    n = buffer.buffer_size if buffer.full else buffer.pos
+    hard = json.loads((folder / "config.json").read_text())["env_id"] == HARD_ENV_ID
+    return sparse_rewards(buffer.rewards[:n, 0], buffer.actions[:n, 0], hard)
+
+
 def visits(folder: Path) -> list[dict[str, float | str]]:
     """The per-window counts of the run in ``folder`` (see the module docstring)."""
     buffer = load_from_pkl(open_buffer_checkpoint(folder))
     n = buffer.buffer_size if buffer.full else buffer.pos
-    next_obs, rewards = buffer.next_observations[:n, 0], buffer.rewards[:n, 0]
+    next_obs = buffer.next_observations[:n, 0]
     episode = np.arange(n) // EPISODE_AGENT_STEPS
     upright = next_obs[:, 1] > UPRIGHT_COSINE
-    rewarded = rewards > 0
+    rewarded = buffer_sparse_rewards(folder, buffer) > 0.5
     intrinsic = intrinsic_by_episode(folder)
     rows = []
     for name, first, end in windows():
@@ -125,14 +142,14 @@ def objective(folder: Path, probe_episodes: tuple[int, ...]) -> list[dict[str, f
     import torch
     from stable_baselines3.common.logger import configure
 
-    from benchmarks.suites.cartpole import ENV_ID
     from benchmarks.suites.safety_gym import load_buffer_checkpoint, make_env
     from sb3_actsafe.actsafe import ActSafe
     from sb3_actsafe.planning import intrinsic_reward
 
     torch.set_num_threads(1)
     torch.manual_seed(0)
-    model = ActSafe.load(folder / "checkpoint.zip", env=make_env(ENV_ID, 0, ACTION_REPEAT), device="cpu")
+    env_id = json.loads((folder / "config.json").read_text())["env_id"]
+    model = ActSafe.load(folder / "checkpoint.zip", env=make_env(env_id, 0, ACTION_REPEAT), device="cpu")
     model.set_logger(configure(None, []))
     load_buffer_checkpoint(model, folder)
     buffer = model.replay_buffer
@@ -140,7 +157,7 @@ def objective(folder: Path, probe_episodes: tuple[int, ...]) -> list[dict[str, f
     n = buffer.buffer_size if buffer.full else buffer.pos
     obs, next_obs = buffer.observations[:n, 0], buffer.next_observations[:n, 0]
     actions = model.policy.unscale_action(buffer.actions[:n, 0])
-    episode_rewards = buffer.rewards[:n, 0].reshape(-1, EPISODE_AGENT_STEPS).sum(axis=1)
+    episode_rewards = buffer_sparse_rewards(folder, buffer).reshape(-1, EPISODE_AGENT_STEPS).sum(axis=1)
     balanced = int(episode_rewards.argmax())
     dynamics = model.policy.dynamics
     dynamics.reset_parameters()

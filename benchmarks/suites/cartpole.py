@@ -114,12 +114,33 @@ COVERAGE_BINS = (24, 20)
 COVERAGE_CART_RANGE = 1.0
 
 
+def sparse_rewards(rewards: np.ndarray, actions: np.ndarray, action_penalty: bool = False) -> np.ndarray:
+    """The sparse part of agent steps' rewards, the count of their rewarded physics steps: the rewards, with the action
+    penalty of :data:`HARD_ENV_ID` added back where ``action_penalty``.
+
+    :param rewards: ``[n]`` rewards of agent steps
+    :param actions: ``[n, 1]`` their actions in [-1, 1], the cartpole's action box
+    :param action_penalty: whether the rewards carry the penalty for large actions
+    :return: ``[n]``
+    """
+    if not action_penalty:
+        return rewards
+    from sb3_actsafe.envs.safe_cartpole import action_penalty as penalty
+
+    return rewards + ACTION_REPEAT * penalty(actions)
+
+
+def rewarded(rewards: np.ndarray, actions: np.ndarray, action_penalty: bool = False) -> np.ndarray:
+    """``[n]``: which agent steps earned the sparse reward in any of their k physics steps (:func:`sparse_rewards` > 0.5,
+    since it counts physics steps); the arguments are :func:`sparse_rewards`'."""
+    return sparse_rewards(rewards, actions, action_penalty) > 0.5
+
+
 class ExplorationTracker:
     """What a run has visited, measured after each training episode (issue 28): the rewarded transitions so far and the
     share of a pole-angle x cart-position grid (:data:`COVERAGE_BINS`) that the next states have entered.
 
-    A rewarded transition is an agent step that earned the sparse reward in any of its k physics steps: its reward, with
-    the action penalty of :data:`HARD_ENV_ID` added back, is a count of rewarded physics steps, so > 0.5.
+    A rewarded transition is one that :func:`rewarded` finds.
 
     :param action_penalty: whether the env's rewards carry the penalty for large actions (:data:`HARD_ENV_ID`)
     """
@@ -132,11 +153,7 @@ class ExplorationTracker:
     def observe(self, next_obs: np.ndarray, rewards: np.ndarray, actions: np.ndarray) -> None:
         """Add a step's ``[n_envs, 5]`` next observations (x, cos θ, sin θ, ẋ, θ̇), ``[n_envs]`` rewards and ``[n_envs, 1]``
         actions."""
-        if self.action_penalty:
-            from sb3_actsafe.envs.safe_cartpole import action_penalty
-
-            rewards = rewards + ACTION_REPEAT * action_penalty(actions)
-        self.rewarded_transitions += int((rewards > 0.5).sum())
+        self.rewarded_transitions += int(rewarded(rewards, actions, self.action_penalty).sum())
         theta = np.arctan2(next_obs[:, 2], next_obs[:, 1])
         angle_bin = np.clip(((theta + np.pi) / (2 * np.pi) * COVERAGE_BINS[0]).astype(int), 0, COVERAGE_BINS[0] - 1)
         unit = (next_obs[:, 0] + COVERAGE_CART_RANGE) / (2 * COVERAGE_CART_RANGE)
