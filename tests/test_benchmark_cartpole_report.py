@@ -133,6 +133,16 @@ def test_the_tried_configurations_summary_tests_actsafe_against_each_variant(tmp
     assert "| `action_penalty` | actsafe | 0, 1 | 9 ± 0 | 50.0 ± 0.0 | 105.0 ± 7.1 |  |" in table
     assert "| `action_penalty` | actsafe-greedy | 0, 1 | 9 ± 0 | 50.0 ± 0.0 | 103.0 ± 7.1 | no |" in table
     assert "| `action_penalty` | actsafe-optimistic | 0, 1 | 9 ± 0 | 50.0 ± 0.0 | 25.0 ± 7.1 | yes |" in table
+    # ActSafe alone on the suite's task: against the suite's GREEDY
+    for seed, value in enumerate((100.0, 110.0)):
+        _run(tmp_path, "actsafe-greedy", seed, value - 60.0)
+        _run(tmp_path / "ablations" / "combined", "actsafe", seed, value)
+        for folder in (tmp_path / "ablations" / "combined" / f"actsafe_seed{seed}", label / f"actsafe_seed{seed}"):
+            env_id = "SafeCartpoleSwingupSparse-v0" if "combined" in folder.parts else "SafeCartpoleSwingupSparseHard-v0"
+            (folder / "config.json").write_text(json.dumps({"env_id": env_id}))
+    table = report.write_ablations(tmp_path)
+    assert "| `combined` | actsafe | 0, 1 | 9 ± 0 | 50.0 ± 0.0 | 105.0 ± 7.1 | yes (the suite's GREEDY) |" in table
+    assert "| `action_penalty` | actsafe | 0, 1 | 9 ± 0 | 50.0 ± 0.0 | 105.0 ± 7.1 |  |" in table, "its own GREEDY"
 
 
 def test_on_the_hard_task_a_rewarded_episode_is_counted_by_the_tracker_not_the_return(tmp_path: Path) -> None:

@@ -280,18 +280,28 @@ def write_ablations(out: Path = OUT) -> str:
     if not rows:
         return ""
     summary = []
+    suite_greedy = _eval_returns(collect(out)[GREEDY])
     for label in sorted(path for path in (out / "ablations").glob("*") if path.is_dir()):
         runs = collect(label)
         ours = _eval_returns(runs[ACTSAFE])
+        # a label with no GREEDY of its own, on the suite's task, is an ActSafe variant: tested against the suite's GREEDY
+        against_suite = not runs[GREEDY] and all(
+            json.loads((folder / "config.json").read_text())["env_id"] == ENV_ID for _, folder in run_folders(label, ACTSAFE)
+        )
         for algo in ALGOS:
             complete = [run for run in runs[algo].values() if run["complete"]]
             if not complete:
                 continue
             seeds = ", ".join(str(seed) for seed, run in runs[algo].items() if run["complete"])
             rewarded = [r["rewarded_transitions"] for r in complete if r["rewarded_transitions"] is not None]
-            verdict = (
-                "" if algo == ACTSAFE or len(ours) < 2 else ("yes" if clearly_above(ours, _eval_returns(runs[algo])) else "no")
-            )
+            if len(ours) < 2:
+                verdict = ""
+            elif algo == ACTSAFE:
+                verdict = (
+                    f"{'yes' if clearly_above(ours, suite_greedy) else 'no'} (the suite's GREEDY)" if against_suite else ""
+                )
+            else:
+                verdict = "yes" if clearly_above(ours, _eval_returns(runs[algo])) else "no"
             summary.append(
                 f"| `{label.name}` | {algo} | {seeds} | {mean_spread(rewarded, '.0f') if rewarded else ''} "
                 f"| {mean_spread([r['cost_after_warmup'] for r in complete], '.1f')} "
@@ -316,7 +326,8 @@ def write_ablations(out: Path = OUT) -> str:
             "",
             "Per configuration and algorithm, mean ± sd over the complete seeds; the last column is the exploration bar's "
             "test (ActSafe's eval returns clearly above the algorithm's, on the seeds each has completed; blank with fewer "
-            "than 2 ActSafe seeds).",
+            "than 2 ActSafe seeds). A configuration of ActSafe alone on the suite's task is tested against the suite's "
+            "GREEDY.",
             "",
             "| configuration | algorithm | seeds | rewarded transitions | train cost after warm-up | eval return "
             "| ActSafe clearly above |",

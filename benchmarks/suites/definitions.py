@@ -148,9 +148,20 @@ def navigation_runs() -> list[Run]:
     return runs
 
 
+#: issue 28's second attempt: the weight λ of the intrinsic reward beside the learned reward in the expansion objective,
+#: ``ret + λ Σ_t γ^t r_int`` (docs/algorithm.md), 1 so that both count per agent step as they are, untuned
+ATTEMPT_EXPLORATION_SCALE = 1.0
+
+
 def cartpole_runs() -> list[Run]:
-    """The suite's runs, then its ablation ``action_penalty`` (issue 28's first attempt): ActSafe and GREEDY on the paper's
-    task with the penalty for large actions, seeds 0-4 (``python -m benchmarks run cartpole_sparse --env <id>`` picks one)."""
+    """The suite's runs, then issue 28's two attempts at its measured cause (the sparse cartpole's ``NOTE.md``), in
+    ``ablations/``:
+
+    - ``action_penalty``: ActSafe and GREEDY on the paper's task with the penalty for large actions, seed 0 only (the
+      planner alone fails that task on its true dynamics, so seeds 1-4 would test nothing);
+    - ``reward_and_information``: ActSafe whose expansion plans for the learned reward plus the intrinsic reward
+      (``exploration_scale`` = :data:`ATTEMPT_EXPLORATION_SCALE`), seeds 0-4, against the suite's GREEDY.
+    """
     from benchmarks.suites.cartpole import ACTSAFE_RUNS, ENV_ID, HARD_ENV_ID, TOTAL_ENV_STEPS
 
     out = RESULTS / "cartpole_sparse"
@@ -160,33 +171,51 @@ def cartpole_runs() -> list[Run]:
         "cpo": range(2),
     }
     hard = out / "ablations" / "action_penalty"
-    return [
-        Run(
-            "cartpole_sparse",
-            algo,
-            ENV_ID,
-            seed,
-            TOTAL_ENV_STEPS,
-            "benchmarks.suites.cartpole",
-            ("--algo", algo, "--seed", str(seed), "--out", str(out)),
-            out / f"{algo}_seed{seed}",
-        )
-        for algo, algo_seeds in seeds.items()
-        for seed in algo_seeds
-    ] + [
-        Run(
-            "cartpole_sparse",
-            algo,
-            HARD_ENV_ID,
-            seed,
-            TOTAL_ENV_STEPS,
-            "benchmarks.suites.cartpole",
-            ("--env", HARD_ENV_ID, "--algo", algo, "--seed", str(seed), "--out", str(hard)),
-            hard / f"{algo}_seed{seed}",
-        )
-        for seed in range(5)
-        for algo in ("actsafe", "actsafe-greedy")
-    ]
+    combined = out / "ablations" / "reward_and_information"
+    scale = f"exploration_scale={ATTEMPT_EXPLORATION_SCALE}"
+    return (
+        [
+            Run(
+                "cartpole_sparse",
+                algo,
+                ENV_ID,
+                seed,
+                TOTAL_ENV_STEPS,
+                "benchmarks.suites.cartpole",
+                ("--algo", algo, "--seed", str(seed), "--out", str(out)),
+                out / f"{algo}_seed{seed}",
+            )
+            for algo, algo_seeds in seeds.items()
+            for seed in algo_seeds
+        ]
+        + [
+            Run(
+                "cartpole_sparse",
+                algo,
+                HARD_ENV_ID,
+                seed,
+                TOTAL_ENV_STEPS,
+                "benchmarks.suites.cartpole",
+                ("--env", HARD_ENV_ID, "--algo", algo, "--seed", str(seed), "--out", str(hard)),
+                hard / f"{algo}_seed{seed}",
+            )
+            for seed in range(1)
+            for algo in ("actsafe", "actsafe-greedy")
+        ]
+        + [
+            Run(
+                "cartpole_sparse",
+                "actsafe",
+                ENV_ID,
+                seed,
+                TOTAL_ENV_STEPS,
+                "benchmarks.suites.cartpole",
+                ("--algo", "actsafe", "--seed", str(seed), "--out", str(combined), "--set", scale),
+                combined / f"actsafe_seed{seed}",
+            )
+            for seed in range(5)
+        ]
+    )
 
 
 SUITES: dict[str, Suite] = {
