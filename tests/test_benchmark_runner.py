@@ -120,9 +120,8 @@ def test_a_toy_suite_runs_on_local_ray_skips_when_rerun_and_resumes_a_killed_run
 def test_ctrl_c_stops_the_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A KeyboardInterrupt reaches the runner while it waits, and the local Ray it started goes down with its workers.
 
-    Once, beside two benchmark runs on both cores, a single SIGINT sent once the worker ran was lost and the runner waited
-    for the sleeper to finish; a user would press Ctrl-C again, so the test does, at most 3 times, 30 s apart (longer than
-    a Ray shutdown, which a second signal must not interrupt)."""
+    Python's own SIGINT handler is set for the test: a process started as a background job of a non-interactive shell
+    (``make test &``) inherits SIGINT ignored, and Python then installs none, so the test's signal would be lost."""
     ray = pytest.importorskip("ray", reason="ray is in the [benchmarks] extra that `make test` installs")
     (tmp_path / "sleeper.py").write_text(
         "import os, time\n\ndef main(argv):\n    open('pid', 'w').write(str(os.getpid()))\n    time.sleep(300)\n"
@@ -130,23 +129,19 @@ def test_ctrl_c_stops_the_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) 
     monkeypatch.setenv("PYTHONPATH", str(tmp_path))
     run = Run("toy", "sleeper", ENV_ID, 0, 0, "sleeper", (), Path("sleeper_run"))
 
-    stopped = threading.Event()
-
     def interrupt_once_running() -> None:
         deadline = time.monotonic() + 120
         while not (tmp_path / "pid").exists() and time.monotonic() < deadline:
             time.sleep(0.2)
-        for _ in range(3):
-            os.kill(os.getpid(), signal.SIGINT)
-            if stopped.wait(30):
-                return
+        os.kill(os.getpid(), signal.SIGINT)
 
-    threading.Thread(target=interrupt_once_running, daemon=True).start()
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
+        threading.Thread(target=interrupt_once_running, daemon=True).start()
         with pytest.raises(KeyboardInterrupt):
             execute([run], jobs=1, root=tmp_path, echo=lambda line: None)
     finally:
-        stopped.set()
+        signal.signal(signal.SIGINT, previous)
     assert not ray.is_initialized()
     worker = int((tmp_path / "pid").read_text())
     deadline = time.monotonic() + 30
