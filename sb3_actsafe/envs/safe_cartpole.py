@@ -4,10 +4,10 @@ paper's RWRL-style task).
 dm_control goes through shimmy; its dict observation (``position`` = [x, cos θ, sin θ], ``velocity``) is flattened,
 with ``position`` first, so the cart position is ``obs[..., 0]``.
 
-``SafeCartpoleSwingupSparseHard-v0`` is the sparse task with the paper's penalty for large actions (As et al. 2025, the
-cartpole experiment: "we add a penalty for large actions to make exploration even more challenging"), which makes a
-planner that seeks the reward alone prefer to keep still until it has seen the reward: :func:`action_penalty` is
-subtracted from each physics step's reward.
+``SafeCartpoleSwingupSparseHard-v0`` is the sparse task with the paper's penalty for large actions (As et al. 2025; their
+project page: "We add penalty for large actions to make exploration even more challenging"), which makes a planner that
+seeks the reward alone prefer to keep still until it has seen the reward: :func:`action_penalty` is subtracted from each
+physics step's reward.
 """
 
 from __future__ import annotations
