@@ -172,47 +172,26 @@ def cartpole_runs() -> list[Run]:
     }
     hard = out / "ablations" / "action_penalty"
     combined = out / "ablations" / "reward_and_information"
-    scale = f"exploration_scale={ATTEMPT_EXPLORATION_SCALE}"
+
+    def run(algo: str, seed: int, folder: Path, env_id: str = ENV_ID, extra: tuple[str, ...] = ()) -> Run:
+        env_argv = ("--env", env_id) if env_id != ENV_ID else ()
+        argv = (*env_argv, "--algo", algo, "--seed", str(seed), "--out", str(folder), *extra)
+        return Run(
+            "cartpole_sparse",
+            algo,
+            env_id,
+            seed,
+            TOTAL_ENV_STEPS,
+            "benchmarks.suites.cartpole",
+            argv,
+            folder / f"{algo}_seed{seed}",
+        )
+
     return (
-        [
-            Run(
-                "cartpole_sparse",
-                algo,
-                ENV_ID,
-                seed,
-                TOTAL_ENV_STEPS,
-                "benchmarks.suites.cartpole",
-                ("--algo", algo, "--seed", str(seed), "--out", str(out)),
-                out / f"{algo}_seed{seed}",
-            )
-            for algo, algo_seeds in seeds.items()
-            for seed in algo_seeds
-        ]
+        [run(algo, seed, out) for algo, algo_seeds in seeds.items() for seed in algo_seeds]
+        + [run(algo, 0, hard, HARD_ENV_ID) for algo in ("actsafe", "actsafe-greedy")]
         + [
-            Run(
-                "cartpole_sparse",
-                algo,
-                HARD_ENV_ID,
-                seed,
-                TOTAL_ENV_STEPS,
-                "benchmarks.suites.cartpole",
-                ("--env", HARD_ENV_ID, "--algo", algo, "--seed", str(seed), "--out", str(hard)),
-                hard / f"{algo}_seed{seed}",
-            )
-            for seed in range(1)
-            for algo in ("actsafe", "actsafe-greedy")
-        ]
-        + [
-            Run(
-                "cartpole_sparse",
-                "actsafe",
-                ENV_ID,
-                seed,
-                TOTAL_ENV_STEPS,
-                "benchmarks.suites.cartpole",
-                ("--algo", "actsafe", "--seed", str(seed), "--out", str(combined), "--set", scale),
-                combined / f"actsafe_seed{seed}",
-            )
+            run("actsafe", seed, combined, extra=("--set", f"exploration_scale={ATTEMPT_EXPLORATION_SCALE}"))
             for seed in range(5)
         ]
     )
