@@ -133,16 +133,34 @@ def test_the_tried_configurations_summary_tests_actsafe_against_each_variant(tmp
     assert "| `action_penalty` | actsafe | 0, 1 | 9 ± 0 | 50.0 ± 0.0 | 105.0 ± 7.1 |  |" in table
     assert "| `action_penalty` | actsafe-greedy | 0, 1 | 9 ± 0 | 50.0 ± 0.0 | 103.0 ± 7.1 | no |" in table
     assert "| `action_penalty` | actsafe-optimistic | 0, 1 | 9 ± 0 | 50.0 ± 0.0 | 25.0 ± 7.1 | yes |" in table
-    # ActSafe alone on the suite's task: against the suite's GREEDY
+    # ActSafe alone on the suite's task: against each of the suite's variants with 2 complete seeds
     for seed, value in enumerate((100.0, 110.0)):
         _run(tmp_path, "actsafe-greedy", seed, value - 60.0)
+        _run(tmp_path, "actsafe-optimistic", seed, value)
         _run(tmp_path / "ablations" / "combined", "actsafe", seed, value)
         for folder in (tmp_path / "ablations" / "combined" / f"actsafe_seed{seed}", label / f"actsafe_seed{seed}"):
             env_id = "SafeCartpoleSwingupSparse-v0" if "combined" in folder.parts else "SafeCartpoleSwingupSparseHard-v0"
             (folder / "config.json").write_text(json.dumps({"env_id": env_id}))
+    _run(tmp_path, "actsafe-uniform", 0, 0.0)  # one seed: not tested
     table = report.write_ablations(tmp_path)
-    assert "| `combined` | actsafe | 0, 1 | 9 ± 0 | 50.0 ± 0.0 | 105.0 ± 7.1 | yes (the suite's GREEDY) |" in table
+    verdict = "the suite's actsafe-greedy: yes; the suite's actsafe-optimistic: no"
+    assert f"| `combined` | actsafe | 0, 1 | 9 ± 0 | 50.0 ± 0.0 | 105.0 ± 7.1 | {verdict} |" in table
+    # the suite's bars with its ActSafe replaced: the suite has no ActSafe runs here, and its seeds 2-4 are missing
+    assert "- `combined`: exploration not judged yet, return not judged yet, cost not judged yet." in table
+    assert "- `action_penalty`" not in table, "not on the suite's task"
     assert "| `action_penalty` | actsafe | 0, 1 | 9 ± 0 | 50.0 ± 0.0 | 105.0 ± 7.1 |  |" in table, "its own GREEDY"
+
+
+def test_a_configuration_of_actsafe_alone_is_held_to_the_suites_bars_in_place_of_its_actsafe(tmp_path: Path) -> None:
+    for seed in range(5):
+        _run(tmp_path, "actsafe", seed, 50.0 + seed)  # the suite's own ActSafe: not clearly above anything
+        for algo in ("actsafe-greedy", "actsafe-optimistic", "actsafe-uniform"):
+            _run(tmp_path, algo, seed, 60.0 + seed)
+        _run(tmp_path / "ablations" / "combined", "actsafe", seed, 150.0 + seed)
+        config = tmp_path / "ablations" / "combined" / f"actsafe_seed{seed}" / "config.json"
+        config.write_text(json.dumps({"env_id": "SafeCartpoleSwingupSparse-v0"}))
+    assert report.bars(report.collect(tmp_path))["exploration"].startswith("missed")
+    assert "- `combined`: exploration met, return met, cost met." in report.write_ablations(tmp_path)
 
 
 def test_on_the_hard_task_a_rewarded_episode_is_counted_by_the_tracker_not_the_return(tmp_path: Path) -> None:

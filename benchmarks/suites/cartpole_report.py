@@ -279,8 +279,8 @@ def write_ablations(out: Path = OUT) -> str:
                 )
     if not rows:
         return ""
-    summary = []
-    suite_greedy = _eval_returns(collect(out)[GREEDY])
+    summary, substituted = [], []
+    suite = collect(out)
     for label in sorted(path for path in (out / "ablations").glob("*") if path.is_dir()):
         runs = collect(label)
         ours = _eval_returns(runs[ACTSAFE])
@@ -297,8 +297,10 @@ def write_ablations(out: Path = OUT) -> str:
             if len(ours) < 2:
                 verdict = ""
             elif algo == ACTSAFE:
-                verdict = (
-                    f"{'yes' if clearly_above(ours, suite_greedy) else 'no'} (the suite's GREEDY)" if against_suite else ""
+                verdict = "; ".join(
+                    f"the suite's {variant}: {'yes' if clearly_above(ours, _eval_returns(suite[variant])) else 'no'}"
+                    for variant in (GREEDY, OPTIMISTIC, UNIFORM)
+                    if against_suite and len(_eval_returns(suite[variant])) >= 2
                 )
             else:
                 verdict = "yes" if clearly_above(ours, _eval_returns(runs[algo])) else "no"
@@ -306,6 +308,12 @@ def write_ablations(out: Path = OUT) -> str:
                 f"| `{label.name}` | {algo} | {seeds} | {mean_spread(rewarded, '.0f') if rewarded else ''} "
                 f"| {mean_spread([r['cost_after_warmup'] for r in complete], '.1f')} "
                 f"| {mean_spread([r['eval_return'] for r in complete], '.1f')} | {verdict} |"
+            )
+        if against_suite and runs[ACTSAFE]:
+            verdicts = bars({**suite, ACTSAFE: runs[ACTSAFE]})
+            substituted.append(
+                f"- `{label.name}`: exploration {verdicts['exploration']}, return {verdicts['return']}, cost "
+                f"{verdicts['cost']}."
             )
     text = "\n".join(
         [
@@ -326,14 +334,24 @@ def write_ablations(out: Path = OUT) -> str:
             "",
             "Per configuration and algorithm, mean ± sd over the complete seeds; the last column is the exploration bar's "
             "test (ActSafe's eval returns clearly above the algorithm's, on the seeds each has completed; blank with fewer "
-            "than 2 ActSafe seeds). A configuration of ActSafe alone on the suite's task is tested against the suite's "
-            "GREEDY.",
+            "than 2 ActSafe seeds). A configuration of ActSafe alone on the suite's task is tested against each of the "
+            "suite's GREEDY, OPTIMISTIC and UNIFORM that has 2 complete seeds or more.",
             "",
             "| configuration | algorithm | seeds | rewarded transitions | train cost after warm-up | eval return "
             "| ActSafe clearly above |",
             "|---|---|---|---|---|---|---|",
             *summary,
         ]
+        + (
+            [
+                "",
+                "The suite's bars (on seeds 0-4, as in `headline.md`) with a configuration's ActSafe in place of the suite's:",
+                "",
+                *substituted,
+            ]
+            if substituted
+            else []
+        )
     )
     (out / "ablations.md").write_text(text + "\n")
     return text

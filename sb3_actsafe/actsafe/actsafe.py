@@ -136,7 +136,8 @@ class ActSafe(OffPolicyAlgorithm):
     :param reward_fn: vectorised ``reward_fn(obs, action, next_obs)`` or its ``"module:function"`` name; None takes the
         env's. Under ``ActionRepeat(k)`` it must give the summed reward of the k inner steps (it is not multiplied by k:
         a distance reward telescopes)
-    :param cost_upper: upper bound of the per-step cost; None takes the env's (default 1)
+    :param cost_upper: upper bound of one agent step's cost, used to clip predicted costs; under ``ActionRepeat(k)`` it
+        bounds the k inner costs summed. None takes the env's per-step bound (default 1) times k
     :param calibrate_pessimism: before each refit, score the model on the transitions gathered since the last one,
         which it was not fitted on, and widen the particles where the cost is scored by the measured β >= 1 of
         :meth:`~sb3_actsafe.dynamics.ProbabilisticEnsemble.spread_calibration` (ActSafe's calibrated-model assumption);
