@@ -281,6 +281,9 @@ def write_ablations(out: Path = OUT) -> str:
         return ""
     summary, substituted = [], []
     suite = collect(out)
+    # what an ActSafe-only configuration on the suite's task is tested against: the variants with 2 complete seeds or more
+    suite_variants = {variant: _eval_returns(suite[variant]) for variant in (GREEDY, OPTIMISTIC, UNIFORM)}
+    suite_variants = {variant: returns for variant, returns in suite_variants.items() if len(returns) >= 2}
     for label in sorted(path for path in (out / "ablations").glob("*") if path.is_dir()):
         runs = collect(label)
         ours = _eval_returns(runs[ACTSAFE])
@@ -298,9 +301,8 @@ def write_ablations(out: Path = OUT) -> str:
                 verdict = ""
             elif algo == ACTSAFE:
                 verdict = "; ".join(
-                    f"the suite's {variant}: {'yes' if clearly_above(ours, _eval_returns(suite[variant])) else 'no'}"
-                    for variant in (GREEDY, OPTIMISTIC, UNIFORM)
-                    if against_suite and len(_eval_returns(suite[variant])) >= 2
+                    f"the suite's {variant}: {'yes' if clearly_above(ours, returns) else 'no'}"
+                    for variant, returns in (suite_variants.items() if against_suite else ())
                 )
             else:
                 verdict = "yes" if clearly_above(ours, _eval_returns(runs[algo])) else "no"
