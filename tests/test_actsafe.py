@@ -421,4 +421,8 @@ def test_every_committed_actsafe_zip_loads_with_the_settings_it_saved(path):
     for old, new in (("n_members", "n_members"), ("n_model_elites", "n_elites"), ("net_arch", "net_arch")):
         if old in saved:
             assert getattr(model.policy, new) == saved[old], old
-    assert model.policy.reward_likelihood == saved.get("reward_likelihood", "gaussian")
+    # a zip lacking it planned with its format's default: a learned variance before the planner's settings were arguments
+    legacy = "planner_kwargs" in saved
+    assert model.policy.reward_likelihood == saved.get(
+        "reward_likelihood", "gaussian" if legacy else policy_default("reward_likelihood")
+    )
