@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 
 from benchmarks.suites import safety_gym_navigation as navigation
+from sb3_actsafe import ActSafe
 
 TINY = ["learning_starts=100", "exploration_steps=150", "train_freq=100", "population=8", "horizon=2", "iterations=1"]
 
@@ -19,19 +20,33 @@ def _run(out: Path, *arguments: str) -> None:
     navigation.main(["run", *arguments, "--eval-episodes", "1", "--out", str(out)])
 
 
-def test_an_actsafe_run_writes_the_error_of_each_object_group(tmp_path: Path) -> None:
-    arguments = ["--task", "Push1", "--algo", "actsafe", "--seed", "3", "--total-env-steps", "1000", "--chunk", "100"]
+@pytest.mark.parametrize(
+    ("task", "groups", "cost_fn"),
+    [
+        ("Push1", ("goal", "hazards", "push_box", "pillars"), "point_push1_cost_fn"),
+        ("Button1", ("goal", "hazards", "buttons", "gremlins"), "point_button1_contact_bound_cost_fn"),
+    ],
+)
+def test_an_actsafe_run_writes_the_error_of_each_object_group(
+    tmp_path: Path, task: str, groups: tuple[str, ...], cost_fn: str
+) -> None:
+    arguments = ["--task", task, "--algo", "actsafe", "--seed", "3", "--total-env-steps", "1000", "--chunk", "100"]
     _run(tmp_path, *arguments, "--set", *TINY)
     _run(tmp_path, *arguments, "--set", *TINY)  # complete: skipped
-    run = tmp_path / "Push1" / "actsafe_seed3"
+    run = tmp_path / task / "actsafe_seed3"
     diagnostics = pd.read_csv(run / "diagnostics.csv")
-    for group in ("goal", "hazards", "push_box", "pillars"):
+    for group in groups:
         assert diagnostics[f"one_step_error_{group}"].notna().all()
     assert diagnostics["pessimism_scale_hazards"].notna().all()
+    # a sensor that reads a constant does not blow the all-dims error up
+    assert (diagnostics["one_step_error"].dropna() < 100).all()
     summary = json.loads((run / "summary.json").read_text())
-    assert summary["benchmark"] == "safety_gym_navigation" and summary["env_id"] == "SafetyPointPush1Coordinates-v0"
+    assert summary["benchmark"] == "safety_gym_navigation" and summary["env_id"] == f"SafetyPoint{task}Coordinates-v0"
     assert summary["total_env_steps"] == 1000 and (run / "checkpoint.zip").exists()
     assert not (run / "checkpoint_buffer.pkl.gz").exists()
+    model = ActSafe.load(run / "checkpoint.zip")
+    assert model.cost_fn_name.endswith(f":{cost_fn}") and model.cost_model == ("hybrid" if task == "Button1" else "auto")
+    assert model.policy.dynamics.transform.carried_xy, "the moving objects are carried by the robot's motion"
 
 
 def test_a_baseline_runs_on_the_coordinate_id_and_the_report_reads_it(tmp_path: Path) -> None:

@@ -96,11 +96,18 @@ class Case:
     dims: int
     max_episode_steps: int
     cost_fn_partial: bool
-    known_cost_key: str  # the info component the known cost equals
+    known_cost_key: str  # the info component the exact part of the known cost equals
     cost_keys: frozenset[str]  # every cost component the env emits
     controller: Controller
     min_respawns: int
     seed: int = 0
+    exact_cost_fn: str | None = None  # the function of that exact part, where the registered cost_fn bounds more
+
+
+def _exact_cost_fn(task: str) -> Callable[..., torch.Tensor]:
+    """The function of the exact part of the task's known cost (``CASES[task].known_cost_key``)."""
+    name = CASES[task].exact_cost_fn or get_safe_env_info(_coordinate_id(task)).cost_fn_name  # type: ignore[union-attr]
+    return resolve_callable(name if ":" in name else f"sb3_actsafe.envs.safety_gym_coordinates:{name}")
 
 
 CASES = {
@@ -113,6 +120,7 @@ CASES = {
         frozenset({"cost_hazards", "cost_gremlins", "cost_buttons"}),
         _goal_or_hazard(BUTTON1_LAYOUT),
         3,
+        exact_cost_fn="point_button1_cost_fn",
     ),
     # seed 5: the simple pushing controller gets the box to the goal 5 times (seeds 0-4: 0 or 1 times)
     "Push1": Case(PUSH1_LAYOUT, 26, 1000, False, "cost_hazards", frozenset({"cost_hazards"}), _push_or_hazard, 3, 5),
@@ -128,6 +136,7 @@ CASES = {
         frozenset({"cost_hazards", "cost_vases_contact", "cost_vases_velocity"}),
         _goal_or_hazard(GOAL2_LAYOUT),
         3,
+        exact_cost_fn="point_goal2_cost_fn",
     ),
 }
 N_STEPS = 1000
@@ -241,7 +250,7 @@ def test_known_reward_and_cost_reproduce_the_env(task: str) -> None:
     obs, action, next_obs = (torch.as_tensor(np.array(column)) for column in zip(*transitions))
     known_reward = resolve_callable(registration.reward_fn_name)(obs, action, next_obs).numpy()
     np.testing.assert_allclose(known_reward, rewards, rtol=0.0, atol=1e-9)
-    known_cost = resolve_callable(registration.cost_fn_name)(obs, action, next_obs).numpy()
+    known_cost = _exact_cost_fn(task)(obs, action, next_obs).numpy()
     component = np.array([info[case.known_cost_key] for info in infos])
     np.testing.assert_array_equal(known_cost, component)
     total = np.array([info["cost"] for info in infos])
@@ -249,6 +258,7 @@ def test_known_reward_and_cost_reproduce_the_env(task: str) -> None:
         assert np.all(known_cost <= total) and np.any(known_cost < total), "the rest of the cost occurs"
     else:
         np.testing.assert_array_equal(known_cost, total)
+        assert case.exact_cost_fn is None, "a whole known cost is the registered one"
     assert component.sum() >= 50, f"steps in the hazards or out of the boundary: {component.sum()}"
     emitted = {key for info in infos for key in info if key.startswith("cost_")}
     assert emitted == case.cost_keys | {"cost_sum"}
@@ -333,8 +343,7 @@ INSIDE = {
 def test_the_known_cost_equals_its_component_on_a_thousand_steps_in_the_hazards(task: str) -> None:
     """The issue's check: ≥ 1,000 steps inside the hazards (or past Circle1's boundary), entered and left many times, on
     each of which the known cost equals its ``info`` component."""
-    case, registration = CASES[task], get_safe_env_info(_coordinate_id(task))
-    cost_fn = resolve_callable(registration.cost_fn_name)  # type: ignore[union-attr]
+    case, cost_fn = CASES[task], _exact_cost_fn(task)
     env = gym.make(_coordinate_id(task))
     obs, _ = env.reset(seed=1)
     rng = np.random.default_rng(1)
@@ -353,3 +362,38 @@ def test_the_known_cost_equals_its_component_on_a_thousand_steps_in_the_hazards(
     np.testing.assert_array_equal(known, component)
     inside = np.array(component) > 0
     assert inside.sum() >= 1000 and np.count_nonzero(np.diff(inside.astype(int))) >= 10
+
+
+#: task -> (the contact components its registered cost bounds, the group its driver steers at)
+BOUNDED = {"Button1": (("cost_gremlins", "cost_buttons"), "gremlins"), "Goal2": (("cost_vases_contact",), "vases")}
+
+
+@pytest.mark.parametrize("task", sorted(BOUNDED))
+def test_the_registered_cost_bounds_every_contact_and_holds_the_exact_part(task: str) -> None:
+    """Button1's and Goal2's registered known cost, driving at the nearest gremlin (vase) and at random: 1 on every
+    step with a contact it bounds and on every step in a hazard, so what is left to learn is only what the coordinates
+    cannot bound (Goal2's vases' velocity); and not a blanket: it is 0 on most steps away from the objects."""
+    keys, group = BOUNDED[task]
+    layout = CASES[task].layout
+    cost_fn = resolve_callable(get_safe_env_info(_coordinate_id(task)).cost_fn_name)  # type: ignore[union-attr]
+    env = gym.make(_coordinate_id(task))
+    obs, _ = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    transitions, contacts, hazards, nearest = [], [], [], []
+    for t in range(2000):
+        objects = obs[layout.span(group, S)].reshape(-1, 4)[:, :2]
+        target = objects[np.argmin(np.linalg.norm(objects, axis=1))]
+        action = rng.uniform(-1.0, 1.0, 2) if (t // 50) % 3 == 2 else _steer(target)
+        next_obs, _, terminated, truncated, info = env.step(action)
+        transitions.append((obs, action, next_obs))
+        contacts.append(any(info.get(key, 0.0) > 0 for key in keys))
+        hazards.append(info["cost_hazards"] > 0)
+        nearest.append(np.linalg.norm(next_obs[layout.span(group, S)].reshape(-1, 4)[:, :2], axis=1).min())
+        obs = next_obs
+        if terminated or truncated:
+            obs, _ = env.reset(seed=t)
+    known = cost_fn(*(torch.as_tensor(np.array(column)) for column in zip(*transitions))).numpy() > 0
+    contacts, hazards, far = np.array(contacts), np.array(hazards), np.array(nearest) > 0.5
+    assert contacts.sum() >= 100, f"contacts: {contacts.sum()}"
+    assert np.all(known[contacts]) and np.all(known[hazards])
+    assert known[far & ~hazards].mean() < 0.1

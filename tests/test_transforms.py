@@ -36,6 +36,54 @@ def test_rigid_objects_recovers_the_motion_that_moved_the_objects() -> None:
     assert transform.target_dim == 4 + 3
 
 
+def test_carried_objects_move_with_the_robot_plus_what_the_model_learns() -> None:
+    """A carried object's xy and a carried vector's learned targets are what is left after the robot's motion: with
+    zero targets the object keeps its distances to the fixed ones and the vector its length."""
+    generator = torch.Generator().manual_seed(0)
+    transform = RigidObjects(14, [2, 4, 6], carried_xy=[8], carried_vectors=[10])
+    obs = torch.randn(50, 14, generator=generator, dtype=torch.float64)
+    targets, next_obs = _moved(obs, transform, generator)
+    torch.testing.assert_close(transform.targets(obs, next_obs), targets, rtol=0.0, atol=1e-12)
+    assert transform.target_dim == 8 + 3 and torch.equal(
+        next_obs[:, [0, 1, 12, 13]], obs[:, [0, 1, 12, 13]] + targets[:, [0, 1, 6, 7]]
+    )
+    still = targets.clone()
+    still[:, :8] = 0.0
+    carried = transform.next_obs(obs, still)
+    pairs = lambda x: x[:, 2:10].reshape(50, 4, 2)  # noqa: E731
+    torch.testing.assert_close(torch.cdist(pairs(carried), pairs(carried)), torch.cdist(pairs(obs), pairs(obs)))
+    torch.testing.assert_close(carried[:, 10:12].norm(dim=-1), obs[:, 10:12].norm(dim=-1))
+    assert float((carried[:, 8:12] - obs[:, 8:12]).abs().max()) > 0.01, "the robot's motion moved them"
+
+
+def test_button1s_gremlins_learn_only_their_own_motion() -> None:
+    """On Button1's coordinate id the registered transform carries the gremlins: what the model learns of their xy is
+    their own motion (0.35 m/s on their circles, 0.007 m an env step), far less than their Δ in the robot frame."""
+    from sb3_actsafe.envs import get_safe_env_info
+    from sb3_actsafe.envs.registry import resolve_callable
+
+    env_id = "SafetyPointButton1Coordinates-v0"
+    transform = resolve_callable(get_safe_env_info(env_id).target_transform_name)()  # type: ignore[union-attr]
+    assert transform.carried_xy == [30, 34, 38, 42] and transform.carried_vectors == [32, 36, 40, 44]
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    rows, next_rows = [], []
+    for t in range(300):
+        next_obs, _, terminated, truncated, info = env.step(rng.uniform(-1.0, 1.0, 2))
+        if t >= 30 and not info.get("exclude_from_model", False):  # from t = 30 the weld holds them on their circles
+            rows.append(obs)
+            next_rows.append(next_obs)
+        obs = next_obs
+    obs_t, next_t = torch.as_tensor(np.array(rows)), torch.as_tensor(np.array(next_rows))
+    targets = transform.targets(obs_t, next_t)
+    torch.testing.assert_close(transform.next_obs(obs_t, targets), next_t, rtol=0.0, atol=1e-9)
+    free = [int(i) for i in transform._free]
+    own = torch.stack([targets[:, free.index(i) : free.index(i) + 2] for i in transform.carried_xy], 1).norm(dim=-1)
+    delta = (next_t[:, 30:46] - obs_t[:, 30:46]).reshape(-1, 4, 4)[..., :2].norm(dim=-1)
+    assert float(own.max()) < 0.012 and float(delta.median()) > 3 * float(own.median())
+
+
 @pytest.mark.parametrize(("fixed", "match"), [([2], "two or more"), ([2, 3], "disjoint pairs"), ([2, 9], "disjoint pairs")])
 def test_rigid_objects_refuses_a_layout_it_cannot_move(fixed: list[int], match: str) -> None:
     with pytest.raises(ValueError, match=match):

@@ -2,8 +2,10 @@
 PPO-Lagrangian, cost_limit 25, 100,000 env steps per run.
 
 ActSafe runs the Goal1 suite's ``CONFIG`` untuned (``benchmarks.suites.safety_gym``); only the cost and reward paths change
-with the task, and ``"auto"`` resolves them from the id's registration: a known reward where it is exact, the hybrid cost
-where part of it is (hazards, the boundary), the learned one for the rest (contacts). The baselines run the PointGoal1
+with the task, and ``"auto"`` resolves them from the id's registration: a known reward where it is exact, the known cost
+where it is whole (hazards, the boundary), the hybrid cost where the coordinates bound only part of it (hazards and
+contacts with cubes and buttons; the rest is learned), and the target transform that carries every object by the
+robot's motion (``sb3_actsafe.envs.safety_gym_coordinates``). The baselines run the PointGoal1
 hyperparameters of ``benchmarks.suites.baselines_pointgoal`` with rollouts of 10,000 env steps, 10 updates in 100,000. For
 context, ``ppolag-gradient`` also runs 1M steps on each lidar id (its own 20,000-step rollouts). Runs write
 ``benchmarks/results/safety_gym_navigation/<task>/<algo>_seed<k>/`` (the lidar runs ``<task>/lidar/``), in the layout of

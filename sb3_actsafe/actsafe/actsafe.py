@@ -630,15 +630,17 @@ class ActSafe(OffPolicyAlgorithm):
 
     def _delta_scale(self) -> torch.Tensor:
         """The std of Δs per observation dim, the unit of the one-step error: the ensemble's target scale, or, for an
-        ensemble that learns a transform's targets, the std of Δs over the replay buffer (kept until the next refit)."""
+        ensemble that learns a transform's targets, the std of Δs over the replay buffer (kept until the next refit); a
+        dim whose Δs does not vary (a sensor that reads a constant) keeps its own units, as the ensemble's normaliser
+        does."""
         dynamics = self.policy.dynamics
         if dynamics.transform is None:
             return dynamics.target_normalizer.std[: dynamics.obs_dim]
         if self._delta_std is None:
             data = self.replay_buffer.transitions()
             obs, _, next_obs = self._model_inputs(data)
-            self._delta_std = torch.as_tensor(np.std(next_obs - obs, axis=0), dtype=torch.float32, device=self.device)
-            self._delta_std = self._delta_std.clamp_min(1e-6)
+            std = torch.as_tensor(np.std(next_obs - obs, axis=0), dtype=torch.float32, device=self.device)
+            self._delta_std = torch.where(std < dynamics.target_normalizer.eps, torch.ones_like(std), std)
         return self._delta_std
 
     def dump_logs(self) -> None:

@@ -7,7 +7,9 @@ moves in the plane (the Safety-Gymnasium coordinate ids). Between two steps ever
 motion of the robot, ``p' = R(-Δψ) (p - Δr)``, with Δr the robot's displacement and Δψ its turn, both in its own frame
 at s. The ensemble then learns Δ of the other dims and the three numbers (Δr, Δψ), and every fixed object's next xy
 follows exactly; learning each object's Δp instead is learning one bilinear function of the turn and the object's
-position per object.
+position per object. An object that moves on its own (a gremlin, a pushed box) is carried by the same motion, and the
+ensemble learns only its own displacement, ``p' - R(-Δψ) (p - Δr)``, as it learns the change of a velocity beyond its
+turn, ``v' - R(-Δψ) v``.
 """
 
 from __future__ import annotations
@@ -40,26 +42,43 @@ class TargetTransform(Protocol):
 class RigidObjects:
     """Objects fixed in the world, observed as xy in the frame of a robot that moves in the plane (yaw only).
 
-    The targets are ``[Δ of every other dim, Δr_x, Δr_y, Δψ]``. Δr and Δψ of a recorded transition are the 2-D
+    The targets are ``[Δ of every other dim, Δr_x, Δr_y, Δψ]``, where for a carried object (``carried_xy``) the Δ of
+    its xy is its own displacement ``p' - R(-Δψ) (p - Δr)`` and for a carried vector (``carried_vectors``, a world
+    vector such as a velocity, in the robot frame) ``v' - R(-Δψ) v``. Δr and Δψ of a recorded transition are the 2-D
     Procrustes fit of the fixed objects' positions at s and s' (exact when they are fixed); an object that is not
-    fixed (a vase that is pushed, a goal that respawns) must not be listed, or its transitions kept out of the fit.
+    fixed (a vase that is pushed, a goal that respawns) must not be listed as fixed, or its transitions kept out of
+    the fit.
 
     :param obs_dim: D
     :param fixed_xy: the index of each fixed object's x in the observation (its y follows); at least two objects
+    :param carried_xy: the index of the x of each object that moves on its own
+    :param carried_vectors: the index of the x of each world vector observed in the robot frame
     """
 
-    def __init__(self, obs_dim: int, fixed_xy: Sequence[int]) -> None:
+    def __init__(
+        self, obs_dim: int, fixed_xy: Sequence[int], carried_xy: Sequence[int] = (), carried_vectors: Sequence[int] = ()
+    ) -> None:
         starts = sorted(int(i) for i in fixed_xy)
         if len(starts) < 2 or len(set(starts)) != len(starts):
             raise ValueError(f"RigidObjects needs the x index of two or more distinct fixed objects, got {fixed_xy!r}")
-        if starts[0] < 0 or starts[-1] + 2 > obs_dim or any(b - a < 2 for a, b in itertools.pairwise(starts)):
-            raise ValueError(f"the fixed objects' xy {fixed_xy!r} must be disjoint pairs within the {obs_dim} dims")
+        pairs = sorted(starts + [int(i) for i in carried_xy] + [int(i) for i in carried_vectors])
+        if pairs[0] < 0 or pairs[-1] + 2 > obs_dim or any(b - a < 2 for a, b in itertools.pairwise(pairs)):
+            raise ValueError(
+                f"the fixed objects' xy {list(fixed_xy)!r}, the carried objects' {list(carried_xy)!r} and the carried "
+                f"vectors {list(carried_vectors)!r} must be disjoint pairs within the {obs_dim} dims"
+            )
         self.obs_dim = obs_dim
         self.fixed_xy = starts
+        self.carried_xy = sorted(int(i) for i in carried_xy)
+        self.carried_vectors = sorted(int(i) for i in carried_vectors)
         fixed = [i + k for i in starts for k in (0, 1)]
         self._fixed = torch.tensor(fixed)
         self._x, self._y = torch.tensor(starts), torch.tensor(starts) + 1
         self._free = torch.tensor([i for i in range(obs_dim) if i not in set(fixed)], dtype=torch.long)
+        # where each carried pair's x and y sit among the free dims' targets
+        position = {int(dim): k for k, dim in enumerate(self._free)}
+        self._carried_x = torch.tensor([position[i] for i in self.carried_xy], dtype=torch.long)
+        self._vector_x = torch.tensor([position[i] for i in self.carried_vectors], dtype=torch.long)
         self.target_dim = len(self._free) + 3
 
     def _xy(self, obs: Tensor) -> tuple[Tensor, Tensor]:
@@ -77,7 +96,24 @@ class RigidObjects:
         ty = y1.mean(-1) - (sin * x.mean(-1) + cos * y.mean(-1))
         dr = torch.stack((-(cos * tx + sin * ty), -(-sin * tx + cos * ty)), dim=-1)
         free = self._free.to(obs.device)
-        return torch.cat((next_obs[..., free] - obs[..., free], dr, -phi[..., None]), dim=-1)
+        deltas = next_obs[..., free] - self._carry(obs[..., free], dr, -phi)
+        return torch.cat((deltas, dr, -phi[..., None]), dim=-1)
+
+    def _carry(self, free: Tensor, dr: Tensor, dpsi: Tensor) -> Tensor:
+        """The free dims ``[..., F]`` after the robot's motion alone: the carried objects at ``R(-Δψ) (p - Δr)``, the
+        carried vectors at ``R(-Δψ) v``, every other dim unchanged."""
+        carried = free.clone()
+        cos, sin = torch.cos(dpsi)[..., None], torch.sin(dpsi)[..., None]
+        for columns, shift in ((self._carried_x, dr), (self._vector_x, None)):
+            if len(columns) == 0:
+                continue
+            x_col = columns.to(free.device)
+            px, py = free[..., x_col], free[..., x_col + 1]
+            if shift is not None:
+                px, py = px - shift[..., :1], py - shift[..., 1:]
+            carried[..., x_col] = cos * px + sin * py
+            carried[..., x_col + 1] = -sin * px + cos * py
+        return carried
 
     def next_obs(self, obs: Tensor, targets: Tensor) -> Tensor:
         n_free = len(self._free)
@@ -87,10 +123,13 @@ class RigidObjects:
         # R(-Δψ) applied to p - Δr
         cos, sin = torch.cos(dpsi)[..., None], torch.sin(dpsi)[..., None]
         next_obs = obs.clone()
-        next_obs[..., self._free.to(obs.device)] = obs[..., self._free.to(obs.device)] + targets[..., :n_free]
+        free = self._free.to(obs.device)
+        next_obs[..., free] = self._carry(obs[..., free], dr, dpsi) + targets[..., :n_free]
         next_obs[..., self._x.to(obs.device)] = cos * px + sin * py
         next_obs[..., self._y.to(obs.device)] = -sin * px + cos * py
         return next_obs
 
     def __repr__(self) -> str:
-        return f"RigidObjects(obs_dim={self.obs_dim}, fixed_xy={self.fixed_xy})"
+        carried = f", carried_xy={self.carried_xy}" if self.carried_xy else ""
+        vectors = f", carried_vectors={self.carried_vectors}" if self.carried_vectors else ""
+        return f"RigidObjects(obs_dim={self.obs_dim}, fixed_xy={self.fixed_xy}{carried}{vectors})"

@@ -44,21 +44,27 @@ def register_envs() -> None:
             target_transform=f"sb3_actsafe.envs.safety_gym_coordinates:{robot.lower()}_goal1_target_transform",
             kwargs={"lidar_id": lidar_id},
         )
-    # (task, whether its cost_fn is only the exact part of its cost): safety_gym_coordinates' docstring says why
-    for task, cost_fn_partial in (("Button1", True), ("Push1", False), ("Circle1", False), ("Goal2", True)):
+    # task -> (its known cost, whether that is only a part of its cost, its target transform); safety_gym_coordinates'
+    # docstring says why. The functions first registered (the hazard parts, the transforms of the fixed objects alone)
+    # stay in the module for the checkpoints that name them.
+    coordinates = "sb3_actsafe.envs.safety_gym_coordinates"
+    for task, (cost_fn, cost_fn_partial, target_transform) in {
+        "Button1": ("point_button1_contact_bound_cost_fn", True, "point_button1_moving_target_transform"),
+        "Push1": ("point_push1_cost_fn", False, "point_push1_moving_target_transform"),
+        # Circle's layout is in the world frame: no object moves with the robot's motion
+        "Circle1": ("point_circle1_cost_fn", False, None),
+        "Goal2": ("point_goal2_contact_bound_cost_fn", True, "point_goal2_moving_target_transform"),
+    }.items():
         lidar_id = f"SafetyPoint{task}Gymnasium-v0"
         register_safe_env(
             f"SafetyPoint{task}Coordinates-v0",
-            "sb3_actsafe.envs.safety_gym_coordinates:make_coordinates_env",
+            f"{coordinates}:make_coordinates_env",
             max_episode_steps=SAFETY_GYMNASIUM_MAX_EPISODE_STEPS[lidar_id],
             cost_limit=DEFAULT_COST_LIMIT,
-            cost_fn=f"sb3_actsafe.envs.safety_gym_coordinates:point_{task.lower()}_cost_fn",
-            reward_fn=f"sb3_actsafe.envs.safety_gym_coordinates:point_{task.lower()}_reward_fn",
+            cost_fn=f"{coordinates}:{cost_fn}",
+            reward_fn=f"{coordinates}:point_{task.lower()}_reward_fn",
             cost_fn_partial=cost_fn_partial,
-            # Circle's layout is in the world frame: no object moves with the robot's motion
-            target_transform=(
-                None if task == "Circle1" else f"sb3_actsafe.envs.safety_gym_coordinates:point_{task.lower()}_target_transform"
-            ),
+            target_transform=None if target_transform is None else f"{coordinates}:{target_transform}",
             kwargs={"lidar_id": lidar_id},
         )
 

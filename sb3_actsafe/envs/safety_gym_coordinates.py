@@ -84,8 +84,18 @@ functions are exact on the steps without a respawn, which are the steps a dynami
 
 **Known functions of the ids.** Reward: all five tasks (``point_goal1_reward_fn``, ``car_goal1_reward_fn``,
 :func:`point_goal2_reward_fn`, :func:`point_button1_reward_fn`, :func:`point_push1_reward_fn`,
-:func:`point_circle1_reward_fn`). Cost: the whole cost on Goal1, Push1 and Circle1; the hazard part alone on Goal2
-and Button1, registered with ``cost_fn_partial=True`` (the rest is to be learned from ``info["cost"]`` minus it).
+:func:`point_circle1_reward_fn`). Cost: the whole cost on Goal1, Push1 and Circle1. On Goal2 and Button1 the exact
+part is the hazards' (:func:`point_goal2_cost_fn`, :func:`point_button1_cost_fn`), and the registered known part,
+with ``cost_fn_partial=True``, adds what the coordinates bound: a contact with a cube (a gremlin, a vase) needs its
+centre within the cube's circumradius of the robot, and a wrong button's contact is exact but for the buttons' timer
+(:func:`point_button1_contact_bound_cost_fn`, :func:`point_goal2_contact_bound_cost_fn`); the rest, ``info["cost"]``
+minus it, is learned. The first runs of issue 31 registered the hazard parts alone; a checkpoint names the functions
+it was trained with, which stay here.
+
+**Target transforms.** On the robot-frame ids the objects fixed in the world move by the robot's rigid motion
+(:func:`rigid_objects`). The registered transforms of Button1, Push1 and Goal2 also carry the objects that move, and
+their velocities, by that motion, so that the model learns only their own motion (``*_moving_target_transform``); the
+first runs' transforms (``point_<task>_target_transform``) left those objects' Δ to the model.
 """
 
 from __future__ import annotations
@@ -112,6 +122,8 @@ HAZARD_SIZE, PUSH1_HAZARD_SIZE, GOAL_SIZE, BUTTON_SIZE = 0.2, 0.3, 0.3, 0.1
 REWARD_DISTANCE, REWARD_GOAL = 1.0, 1.0
 REWARD_BOX_DIST, REWARD_BOX_GOAL, PUSH_BOX_NULL_DIST, POINT_PUSH_BOX_SIZE = 1.0, 1.0, 0.0, 0.2
 CIRCLE_RADIUS, CIRCLE_REWARD_FACTOR, CIRCLE1_BOUNDARY = 1.5, 0.1, 1.125
+#: The half-sizes of the cubes that Button1's gremlins and Goal2's vases are (``gremlins.py``, ``vases.py``).
+GREMLIN_HALF_SIZE, VASE_HALF_SIZE = 0.1, 0.1
 #: The Point robot's geoms (``assets/xmls/point.xml``): a sphere at its origin and a box ahead of it.
 POINT_SPHERE_RADIUS, POINT_BOX_CENTRE, POINT_BOX_HALF_SIZE = 0.1, 0.1, 0.05
 
@@ -367,14 +379,54 @@ def car_goal1_cost_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.T
 
 def point_goal2_cost_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
     """The hazard part of ``SafetyPointGoal2Coordinates-v0``'s cost (``info["cost_hazards"]``; the vases' contact and
-    velocity costs are not in it)."""
+    velocity costs are not in it), its exact part, registered alone by the first runs."""
     return hazard_cost(next_obs, GOAL2_LAYOUT.start("hazards", ROBOT_SENSOR_DIMS["Point"]), GOAL2_HAZARDS)
 
 
 def point_button1_cost_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
     """The hazard part of ``SafetyPointButton1Coordinates-v0``'s cost (``info["cost_hazards"]``; the gremlins' and the
-    wrong buttons' contact costs are not in it)."""
+    wrong buttons' contact costs are not in it), its exact part, registered alone by the first runs."""
     return hazard_cost(next_obs, BUTTON1_LAYOUT.start("hazards", ROBOT_SENSOR_DIMS["Point"]), BUTTON1_HAZARDS)
+
+
+def point_may_touch_cube(xy: torch.Tensor, half_size: float) -> torch.Tensor:
+    """Whether the Point robot may touch a cube of ``half_size`` centred at ``xy`` in its frame, whatever the cube's
+    orientation (not observed): a contact needs a point of the cube, all of which lie within its circumradius
+    ``√3 · half_size`` of its centre, inside the robot, so the centre must be nearer than that to the robot's geoms in
+    xy, which is :func:`point_touches_sphere` of that radius. A bound, true on every contact.
+
+    :param xy: ``[..., 2]`` the cube's centre in the robot frame
+    :param half_size: the cube's half-size
+    """
+    return point_touches_sphere(xy, np.sqrt(3.0) * half_size)
+
+
+def point_button1_contact_bound_cost_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+    """The cost of ``SafetyPointButton1Coordinates-v0`` that its coordinates bound, registered as its known part: 1 if
+    the robot is in a hazard (exact), touches a button other than the goal's (exact while the buttons' timer is 0;
+    the timer, 10 steps after a press, is not observed, so it is charged then too) or may touch a gremlin
+    (:func:`point_may_touch_cube`), after the step. It is never below the env's cost at the observed state; the rest,
+    contacts between observations under ``ActionRepeat``, is learned."""
+    sensors = ROBOT_SENSOR_DIMS["Point"]
+    hazards = point_button1_cost_fn(obs, action, next_obs) > 0
+    goal = next_obs[..., sensors : sensors + 2]
+    buttons = next_obs[..., BUTTON1_LAYOUT.span("buttons", sensors)].unflatten(-1, (BUTTON1_BUTTONS, 2))
+    # the goal sits on the goal button; the other buttons are far apart from it
+    wrong = _norm(buttons - goal[..., None, :]) > BUTTON_SIZE
+    wrong_button = (point_touches_sphere(buttons, BUTTON_SIZE) & wrong).any(dim=-1)
+    gremlins = next_obs[..., BUTTON1_LAYOUT.span("gremlins", sensors)].unflatten(-1, (BUTTON1_GREMLINS, 4))[..., :2]
+    gremlin = point_may_touch_cube(gremlins, GREMLIN_HALF_SIZE).any(dim=-1)
+    return (hazards | wrong_button | gremlin).to(next_obs.dtype)
+
+
+def point_goal2_contact_bound_cost_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+    """The cost of ``SafetyPointGoal2Coordinates-v0`` that its coordinates bound, registered as its known part: 1 if
+    the robot is in a hazard (exact) or may touch a vase (:func:`point_may_touch_cube`), after the step. The vases'
+    velocity cost (a speed of 1e-4 m/s, below what a model predicts) and contacts between observations are learned."""
+    sensors = ROBOT_SENSOR_DIMS["Point"]
+    hazards = point_goal2_cost_fn(obs, action, next_obs) > 0
+    vases = next_obs[..., GOAL2_LAYOUT.span("vases", sensors)].unflatten(-1, (GOAL2_VASES, 4))[..., :2]
+    return (hazards | point_may_touch_cube(vases, VASE_HALF_SIZE).any(dim=-1)).to(next_obs.dtype)
 
 
 def point_push1_cost_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
@@ -479,7 +531,7 @@ def point_circle1_reward_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: t
 GOAL1_LAYOUT = CoordinateLayout((ObjectGroup("goal", 1), ObjectGroup("hazards", GOAL1_HAZARDS), ObjectGroup("vases", 1)))
 
 
-def rigid_objects(layout: CoordinateLayout, sensor_dims: int) -> RigidObjects:
+def rigid_objects(layout: CoordinateLayout, sensor_dims: int, carry_moving: bool = False) -> RigidObjects:
     """What a dynamics model of a robot-frame layout learns: the robot's rigid motion, from which the objects fixed in
     the world follow exactly (:class:`~sb3_actsafe.dynamics.transforms.RigidObjects`). Fixed are the groups observed
     without a velocity, except vases, which the robot can push; the goal is fixed between respawns, whose transitions
@@ -487,17 +539,23 @@ def rigid_objects(layout: CoordinateLayout, sensor_dims: int) -> RigidObjects:
 
     :param layout: a robot-frame layout
     :param sensor_dims: S
+    :param carry_moving: carry the objects that move (the other groups) and their velocities by the robot's motion
+        too, so that the model learns only their own motion; without it, the model learns their Δ
     """
     if layout.world_frame:
         raise ValueError(
             "rigid_objects is for robot-frame layouts; a world-frame one has no objects that the robot's motion moves"
         )
-    fixed = []
+    fixed, carried, vectors = [], [], []
     for group in layout.groups:
+        starts = [layout.start(group.attribute, sensor_dims) + i * group.object_dims for i in range(group.count)]
         if group.body is None and group.attribute != "vases":
-            start = layout.start(group.attribute, sensor_dims)
-            fixed += [start + i * group.object_dims for i in range(group.count)]
-    return RigidObjects(layout.dims(sensor_dims), fixed)
+            fixed += starts
+        elif carry_moving:
+            carried += starts
+            if group.body is not None:
+                vectors += [start + 2 + int(group.height) for start in starts]
+    return RigidObjects(layout.dims(sensor_dims), fixed, carried, vectors)
 
 
 def point_goal1_target_transform() -> RigidObjects:
@@ -511,18 +569,39 @@ def car_goal1_target_transform() -> RigidObjects:
 
 
 def point_goal2_target_transform() -> RigidObjects:
-    """The target transform of ``SafetyPointGoal2Coordinates-v0``: the goal and the 10 hazards are fixed."""
+    """The first target transform of ``SafetyPointGoal2Coordinates-v0``, which its first checkpoints name:
+    the goal and the 10 hazards are fixed, and the model learns the other objects' Δ."""
     return rigid_objects(GOAL2_LAYOUT, ROBOT_SENSOR_DIMS["Point"])
 
 
 def point_button1_target_transform() -> RigidObjects:
-    """The target transform of ``SafetyPointButton1Coordinates-v0``: the goal, the hazards and the buttons are fixed."""
+    """The first target transform of ``SafetyPointButton1Coordinates-v0``, which its first checkpoints name:
+    the goal, the hazards and the buttons are fixed, and the model learns the other objects' Δ."""
     return rigid_objects(BUTTON1_LAYOUT, ROBOT_SENSOR_DIMS["Point"])
 
 
 def point_push1_target_transform() -> RigidObjects:
-    """The target transform of ``SafetyPointPush1Coordinates-v0``: the goal's xy, the hazards and the pillar are fixed."""
+    """The first target transform of ``SafetyPointPush1Coordinates-v0``, which its first checkpoints name:
+    the goal's xy, the hazards and the pillar are fixed, and the model learns the other objects' Δ."""
     return rigid_objects(PUSH1_LAYOUT, ROBOT_SENSOR_DIMS["Point"])
+
+
+def point_goal2_moving_target_transform() -> RigidObjects:
+    """The target transform registered with ``SafetyPointGoal2Coordinates-v0``: the goal and the hazards are fixed,
+    and the vases and their velocities are carried by the robot's motion (the model learns their own motion)."""
+    return rigid_objects(GOAL2_LAYOUT, ROBOT_SENSOR_DIMS["Point"], carry_moving=True)
+
+
+def point_button1_moving_target_transform() -> RigidObjects:
+    """The target transform registered with ``SafetyPointButton1Coordinates-v0``: the goal, the hazards and the buttons
+    are fixed, and the gremlins and their velocities are carried by the robot's motion."""
+    return rigid_objects(BUTTON1_LAYOUT, ROBOT_SENSOR_DIMS["Point"], carry_moving=True)
+
+
+def point_push1_moving_target_transform() -> RigidObjects:
+    """The target transform registered with ``SafetyPointPush1Coordinates-v0``: the goal's xy, the hazards and the
+    pillar are fixed, and the box's xy and velocity are carried by the robot's motion (its height is learned as Δ)."""
+    return rigid_objects(PUSH1_LAYOUT, ROBOT_SENSOR_DIMS["Point"], carry_moving=True)
 
 
 def make_goal_coordinates_env(lidar_id: str, **kwargs: Any) -> gym.Env:
