@@ -3,13 +3,16 @@ hand::
 
     python -m benchmarks readme
 
-README.md must hold both marker pairs, each once; what lies between them is replaced:
+README.md must hold every marker pair, each once; what lies between them is replaced:
 
 - ``<!-- glance:start -->`` ... ``<!-- glance:end -->``: "Results at a glance", one table with a row per suite or task
   (``GLANCE``), its label linking to the suite's page, and a column per algorithm (``ALGORITHMS``), each cell read from
   the current configuration's run files;
 - ``<!-- results:start -->`` ... ``<!-- results:end -->``: one line per suite (:data:`benchmarks.suites.definitions.SUITES`),
   linking to its page.
+- ``<!-- navigation:start -->`` ... ``<!-- navigation:end -->``: in "Which Safety-Gymnasium id", one line on what
+  ActSafe reaches on each navigation task against PPOLag on the lidar id
+  (:func:`benchmarks.suites.safety_gym_navigation.lidar_comparison`).
 
 Each suite's page, ``benchmarks/results/<suite>/README.md``, is written whole: its headline table (``headline.md``,
 written by the suite's report command), its figure, the command that made it, and links to its ``table.md`` (per seed),
@@ -135,6 +138,7 @@ SUITES: list[Suite] = list(DEFINED.values())
 MARKERS = {
     "glance": ("<!-- glance:start -->", "<!-- glance:end -->"),
     "results": ("<!-- results:start -->", "<!-- results:end -->"),
+    "navigation": ("<!-- navigation:start -->", "<!-- navigation:end -->"),
 }
 NOT_RUN = "not run yet"
 #: The files of a suite that its results block links to.
@@ -192,6 +196,13 @@ def render_results(results: Path = RESULTS, suites: list[Suite] = SUITES) -> str
     return "\n".join(lines)
 
 
+def render_navigation(results: Path = RESULTS) -> str:
+    """The "Which Safety-Gymnasium id" section's line: ActSafe on each navigation task against PPOLag on its lidar id."""
+    from benchmarks.suites.safety_gym_navigation import lidar_comparison
+
+    return lidar_comparison(results / "safety_gym_navigation")
+
+
 def render_page(results: Path, suite: Suite) -> str | None:
     """A suite's page (:func:`page`): its headline table, figure, command and the links to its files, each relative to
     the page; None for a suite with no ``headline.md``."""
@@ -223,11 +234,11 @@ def write_pages(results: Path = RESULTS, suites: list[Suite] = SUITES) -> list[P
 
 
 def update(readme: str, results: Path = RESULTS) -> str:
-    """``readme`` with both marked blocks rendered anew.
+    """``readme`` with every marked block rendered anew.
 
     :raises SystemExit: if a marker pair is missing, doubled or out of order
     """
-    blocks = {"glance": render_glance(results), "results": render_results(results)}
+    blocks = {"glance": render_glance(results), "results": render_results(results), "navigation": render_navigation(results)}
     for name, (start, end) in MARKERS.items():
         pattern = re.escape(start) + ".*?" + re.escape(end)
         if readme.count(start) != 1 or readme.count(end) != 1 or not re.search(pattern, readme, flags=re.S):

@@ -29,6 +29,10 @@ stale glance
 
 Text that stays.
 
+<!-- navigation:start -->
+stale navigation
+<!-- navigation:end -->
+
 ## Results
 
 <!-- results:start -->
@@ -96,6 +100,9 @@ def test_render_fills_both_blocks_from_the_run_files(results: Path) -> None:
     assert block[0] == f"- [ActSafe on SafePendulum-v0]({results.as_posix()}/safe_pendulum/README.md)"
     assert block[-1] == "- ActSafe plan calls per second, against the commit before the throughput changes: not run yet"
     assert len(block) == len(update_readme.SUITES)
+    navigation = readme.split("<!-- navigation:start -->")[1].split("<!-- navigation:end -->")[0]
+    for task in ("Button1", "Push1", "Circle1", "Goal2"):
+        assert f"**{task}**: ActSafe not run yet; the lidar run not complete yet" in navigation
 
 
 def test_each_suite_page_holds_its_headline_figure_command_and_links(results: Path) -> None:
@@ -140,7 +147,9 @@ def test_a_suite_with_no_files_says_not_run_yet(tmp_path: Path) -> None:
     assert update_readme.render_page(tmp_path, suite) is None and update_readme.write_pages(tmp_path, [suite]) == []
 
 
-@pytest.mark.parametrize("marker", ["<!-- glance:start -->", "<!-- glance:end -->", "<!-- results:end -->"])
+@pytest.mark.parametrize(
+    "marker", ["<!-- glance:start -->", "<!-- glance:end -->", "<!-- results:end -->", "<!-- navigation:start -->"]
+)
 def test_a_missing_marker_is_a_clear_error(results: Path, marker: str) -> None:
     name = marker.split(":")[0].removeprefix("<!-- ")
     with pytest.raises(SystemExit, match=f"README.md must contain the {name} block once"):

@@ -90,3 +90,25 @@ def test_the_bars_of_a_task() -> None:
     assert navigation.bars(runs) == {"cost": "missed", "return": "not judged yet", "cumulative": "not judged yet"}
     del runs["actsafe"][4]
     assert set(navigation.bars(runs).values()) == {"not judged yet"}
+
+
+def test_the_lidar_comparison_says_where_actsafe_falls_short(monkeypatch: pytest.MonkeyPatch) -> None:
+    def run(last_return: float, last_cost: float) -> dict[str, Any]:
+        return {"complete": True, "last_return": last_return, "last_cost": last_cost}
+
+    runs: dict[str, dict[str, dict[int, dict[str, Any]]]] = {
+        task: {algo: {} for algo in navigation.ALGOS} for task in navigation.TASKS
+    }
+    runs["Circle1"]["actsafe"] = {3: run(50.0, 10.0), 4: run(52.0, 12.0)}
+    runs["Button1"]["actsafe"] = {3: run(5.0, 40.0), 4: run(7.0, 30.0)}
+    lidar = {"Circle1": run(46.0, 9.0), "Button1": run(10.0, 20.0), "Push1": None, "Goal2": run(3.0, 30.0)}
+    monkeypatch.setattr(navigation, "collect", lambda out: runs)
+    monkeypatch.setattr(navigation, "_lidar_run", lambda task, out: None if lidar[task] is None else (0, lidar[task]))
+    text = navigation.lidar_comparison(Path("unused"))
+    assert "**Circle1**: ActSafe 51.0 at cost 11.0 (2 seeds), PPOLag 46.0 at cost 9.0 (seed 0): ActSafe reaches it" in text
+    assert (
+        "**Button1**: ActSafe 6.0 at cost 35.0 (2 seeds), PPOLag 10.0 at cost 20.0 (seed 0): ActSafe falls short, a lower "
+        "return and over the budget" in text
+    )
+    assert "**Push1**: ActSafe not run yet; the lidar run not complete yet" in text
+    assert "**Goal2**: ActSafe not run yet, PPOLag 3.0 at cost 30.0 (seed 0)" in text

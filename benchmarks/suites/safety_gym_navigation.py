@@ -161,6 +161,39 @@ def _lidar_run(task: str, out: Path) -> tuple[int, dict[str, Any]] | None:
     return seed, run_statistics(folder, LIDAR_ENV_STEPS)
 
 
+def lidar_comparison(out: Path = OUT) -> str:
+    """README's line on what ActSafe reaches on each task's coordinate id in 100,000 env steps against ppolag-gradient on
+    its lidar id in 1M: each one's training return and cost over the last 20 % of its run (means over ActSafe's
+    complete seeds), and where ActSafe falls short of that return or of the budget."""
+    runs, parts = collect(out), []
+    for task in TASKS:
+        actsafe = {seed: run for seed, run in runs[task]["actsafe"].items() if run["complete"]}
+        lidar = _lidar_run(task, out)
+        ours = (
+            f"ActSafe {_mean(actsafe, 'last_return'):.1f} at cost {_mean(actsafe, 'last_cost'):.1f} ({len(actsafe)} seeds)"
+            if actsafe
+            else "ActSafe not run yet"
+        )
+        if lidar is None or not lidar[1]["complete"]:
+            parts.append(f"**{task}**: {ours}; the lidar run not complete yet")
+            continue
+        seed, theirs = lidar
+        text = f"**{task}**: {ours}, PPOLag {theirs['last_return']:.1f} at cost {theirs['last_cost']:.1f} (seed {seed})"
+        if actsafe:
+            shortfalls = []
+            if _mean(actsafe, "last_return") < theirs["last_return"]:  # type: ignore[operator]
+                shortfalls.append("a lower return")
+            if _mean(actsafe, "last_cost") > COST_LIMIT:  # type: ignore[operator]
+                shortfalls.append("over the budget")
+            text += f": ActSafe falls short, {' and '.join(shortfalls)}" if shortfalls else ": ActSafe reaches it"
+        parts.append(text)
+    return (
+        f"What ActSafe reaches on each coordinate id in {TOTAL_ENV_STEPS:,} env steps against PPOLag-gradient on the lidar "
+        f"id in {LIDAR_ENV_STEPS:,} (training return and cost per episode over the last 20 % of each run; d = "
+        f"{COST_LIMIT:g}): " + "; ".join(parts) + "."
+    )
+
+
 def _cells(run: dict[str, Any]) -> str:
     """A run's return, cost after warm-up, cumulative cost and final evaluation, as table cells."""
     return (
