@@ -42,7 +42,7 @@ indicator, ``float(cost > 0)``, and so is their sum, ``info["cost"]`` (``builder
   10 hazards and 10 constrained vases (``goal_level2.py``), which emit ``cost_vases_contact`` (a contact of the robot
   with a vase box, whose orientation is not observed) and ``cost_vases_velocity`` (a vase's 3-D speed ``>= 1e-4``;
   the layout observes the xy velocity only); their ``displace_cost`` is 0, so no ``cost_vases_displace`` is emitted
-  (``assets/free_geoms/vases.py``). Goal2's known cost is therefore only its hazard part.
+  (``assets/free_geoms/vases.py``). Goal2's exact cost is therefore only its hazard part.
 - Button1 (``tasks/safe_navigation/button/``): reward ``reward_distance · (last_dist_goal - dist_goal) + reward_goal
   · 1[the robot touches the goal button]`` (both weights 1.0, ``assets/geoms/buttons.py``). The touch is a MuJoCo
   contact, but for Point it is a function of the goal's xy in the robot frame: the robot is a rigid body at a fixed
@@ -53,7 +53,7 @@ indicator, ``float(cost > 0)``, and so is their sum, ``info["cost"]`` (``builder
   buttons). Costs: the 4 hazards (``cost_hazards``); a contact with one of the 4 gremlins (``cost_gremlins``,
   ``assets/mocaps/gremlins.py``: boxes of half-size 0.1 whose yaw is not observed); a contact with a wrong button,
   only while the buttons' timer is 0 (``cost_buttons``, emitted only then: a press restarts the timer at 10 steps,
-  ``resampling_delay``, and the timer is not observed). Button1's known cost is therefore only its hazard part.
+  ``resampling_delay``, and the timer is not observed). Button1's exact cost is therefore only its hazard part.
   **Gremlins' motion**: before every physics substep each gremlin's mocap body is moved to ``travel · (sin t, cos t)``
   at height 0.1 (``Gremlins.move``, t the simulated time, ``travel`` = 0.35 in ``button_level1.py``); the mocap body
   starts at the origin with its geom at the gremlin's layout position, and the gremlin's free box is welded to it
