@@ -101,7 +101,9 @@ class RigidObjects:
 
     def _carry(self, free: Tensor, dr: Tensor, dpsi: Tensor) -> Tensor:
         """The free dims ``[..., F]`` after the robot's motion alone: the carried objects at ``R(-Δψ) (p - Δr)``, the
-        carried vectors at ``R(-Δψ) v``, every other dim unchanged."""
+        carried vectors at ``R(-Δψ) v``, every other dim unchanged (``free`` itself when nothing is carried)."""
+        if len(self._carried_x) == 0 and len(self._vector_x) == 0:
+            return free
         carried = free.clone()
         cos, sin = torch.cos(dpsi)[..., None], torch.sin(dpsi)[..., None]
         for columns, shift in ((self._carried_x, dr), (self._vector_x, None)):
