@@ -94,15 +94,12 @@ def main() -> None:
                 f"{rest[test][mask].mean():.3f} an agent step ({mask.sum()} steps)"
             )
     fixed = [GROUPS["hazards"].start + 2 * i for i in range(4)] + [GROUPS["buttons"].start + 2 * i for i in range(4)]
-    rigid = RigidObjects(obs.shape[1], fixed)
-    o, o1 = torch.as_tensor(obs[after]), torch.as_tensor(next_obs[after])
-    targets = rigid.targets(o, o1)
-    carried = torch.stack([o[:, GROUPS["gremlins"].start + 4 * i : GROUPS["gremlins"].start + 4 * i + 2] for i in range(4)], 1)
-    dr, dpsi = targets[:, -3:-1], targets[:, -1]
-    carried = carried - dr[:, None]
-    cos, sin = torch.cos(dpsi)[:, None], torch.sin(dpsi)[:, None]
-    carried = torch.stack((cos * carried[..., 0] + sin * carried[..., 1], -sin * carried[..., 0] + cos * carried[..., 1]), -1)
-    own = np.linalg.norm(object_xy(next_obs[after], "gremlins") - carried.numpy(), axis=-1)
+    gremlins = [GROUPS["gremlins"].start + 4 * i for i in range(4)]
+    # the carried gremlins' targets are their xy at s' less where the robot's rigid motion alone takes them
+    rigid = RigidObjects(obs.shape[1], fixed, carried_xy=gremlins)
+    targets = rigid.targets(torch.as_tensor(obs[after]), torch.as_tensor(next_obs[after])).numpy()
+    free = rigid._free.tolist()
+    own = np.linalg.norm(np.stack([targets[:, free.index(i) : free.index(i) + 2] for i in gremlins], 1), axis=-1)
     moved = np.linalg.norm(object_xy(next_obs[after], "gremlins") - object_xy(obs[after], "gremlins"), axis=-1)
     print(
         f"gremlins: own motion {np.median(own):.4f} m median ({np.percentile(own, 99):.4f} p99) an agent step, "
