@@ -132,7 +132,8 @@ def main() -> None:
             + ", ".join(f"{term} {guessed[term][mask].sum():+.2f} / {terms[term][mask].sum():+.2f}" for term in TERMS)
         )
 
-    discount = model.policy.planner._discount.double().numpy()
+    planner = model.policy.planner
+    discount = planner.gamma ** np.arange(planner.horizon)
     episode = data["episode"]
     # the env's discounted return from each step over the planner's horizon, within its episode
     realised = np.array(
