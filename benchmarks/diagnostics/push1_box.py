@@ -14,9 +14,13 @@ steps, which the model was not fitted on, it prints:
   the same horizon (the plan is replanned each step, so this is the return of the executed actions), with the box
   within ``--near`` m and farther, and the prediction for holding the action at 0 for the horizon.
 
+``--horizon H`` plans with the same model over H agent steps instead of the checkpoint's: whether a longer look-ahead
+alone turns the box towards the goal.
+
 ::
 
     python -m benchmarks.diagnostics.push1_box benchmarks/results/safety_gym_navigation/Push1/actsafe_seed3
+    python -m benchmarks.diagnostics.push1_box benchmarks/results/safety_gym_navigation/Push1/actsafe_seed3 --horizon 20
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from benchmarks.suites.safety_gym import make_env
 from sb3_actsafe import ActSafe
 from sb3_actsafe.common.type_aliases import Phase
 from sb3_actsafe.envs.safety_gym_coordinates import PUSH1_LAYOUT, ROBOT_SENSOR_DIMS, rigid_objects
+from sb3_actsafe.planning import ConstrainedICEM
 
 SENSORS = ROBOT_SENSOR_DIMS["Point"]
 GOAL, BOX = PUSH1_LAYOUT.start("goal", SENSORS), PUSH1_LAYOUT.start("push_box", SENSORS)
@@ -47,11 +52,13 @@ def reward_terms(obs: np.ndarray, next_obs: np.ndarray) -> dict[str, np.ndarray]
 
 
 def play(model: ActSafe, env_id: str, episodes: int, seed: int) -> dict[str, np.ndarray]:
-    """Play training-like episodes; per agent step: obs, action, next obs, reward, episode, predicted horizon returns."""
+    """Play training-like episodes; per agent step: obs, action, next obs, reward, cost, episode, predicted horizon returns."""
     env = make_env(env_id, seed)
     policy, planner = model.policy, model.policy.planner
     generator = torch.Generator().manual_seed(seed)
-    rows: dict[str, list] = {key: [] for key in ("obs", "action", "next_obs", "reward", "episode", "predicted", "held")}
+    rows: dict[str, list] = {
+        key: [] for key in ("obs", "action", "next_obs", "reward", "cost", "episode", "predicted", "held")
+    }
     obs = env.reset()
     for episode in range(episodes):
         state = policy.new_state(1, track_spent=True)
@@ -79,10 +86,20 @@ def play(model: ActSafe, env_id: str, episodes: int, seed: int) -> dict[str, np.
             # at an episode's end the VecEnv has reset: its last s' is in terminal_observation
             last = infos[0]["terminal_observation"] if done else next_obs[0]
             for key, value in zip(
-                rows, (obs[0], action[0], last, reward[0], episode, result.predicted_return[0], held.ret[0, 0])
+                rows,
+                (
+                    obs[0],
+                    action[0],
+                    last,
+                    reward[0],
+                    infos[0].get("cost", 0.0),
+                    episode,
+                    result.predicted_return[0],
+                    held.ret[0, 0],
+                ),
             ):
                 rows[key].append(np.asarray(value, dtype=np.float64))
-            state.spent += np.array([float(infos[0].get("cost", 0.0))])
+            state.spent += np.array([rows["cost"][-1]])
             state.t += 1
             obs = next_obs
     return {key: np.stack(value) for key, value in rows.items()}
@@ -95,9 +112,14 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=20_000, help="the played episodes' env seed")
     parser.add_argument("--near", type=float, default=0.45, help="metres from the robot to the box's centre that are 'near'")
     parser.add_argument("--pushed", type=float, default=0.005, help="metres of its own motion that make a step 'pushed'")
+    parser.add_argument("--horizon", type=int, help="plan over this many agent steps (default: the checkpoint's)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     model = ActSafe.load(args.run / "checkpoint.zip", device="cpu")
+    if args.horizon is not None:
+        policy = model.policy
+        policy.planner_settings["horizon"] = args.horizon
+        policy.planner = ConstrainedICEM(policy.planner.action_dim, device=policy.device, **policy.planner_settings)
     data = play(model, json.loads((args.run / "config.json").read_text())["env_id"], args.episodes, args.seed)
     obs, next_obs, rewards = data["obs"], data["next_obs"], data["reward"]
     terms = reward_terms(obs, next_obs)
@@ -108,8 +130,9 @@ def main() -> None:
     own_motion = np.linalg.norm(targets[:, column : column + 2], axis=-1)
     pushed, keep = own_motion > args.pushed, ~goal_reached
     print(
-        f"{model.num_timesteps} agent steps trained; played {args.episodes} episodes, return "
-        f"{rewards.sum() / args.episodes:+.2f} an episode, {goal_reached.sum()} goals reached; pushed on "
+        f"{model.num_timesteps} agent steps trained; horizon {model.policy.planner.horizon}; played {args.episodes} "
+        f"episodes, return {rewards.sum() / args.episodes:+.2f} at cost {data['cost'].sum() / args.episodes:.1f} an episode, "
+        f"{goal_reached.sum()} goals reached; pushed on "
         f"{pushed[keep].mean():.2f} of the other steps; summed there: "
         + ", ".join(f"{term} {terms[term][keep].sum():+.2f}" for term in TERMS)
     )
