@@ -4,10 +4,10 @@ Loads a ``SafetyPointPush1Coordinates-v0`` run's ``checkpoint.zip`` and plays ``
 (stochastic planning in exploitation, the budget tracked as in training) on fresh env seeds. On the played agent
 steps, which the model was not fitted on, it prints:
 
-- the known reward (``point_push1_reward_fn``, exact on steps without a respawn) split into the robot's approach to
-  the box and the box's approach to the goal, and the goals reached; the share of steps on which the box is pushed
-  (moves by ``--pushed`` m or more of its own motion: its xy at s' less where the robot's rigid motion alone carries
-  it, by the registered ``RigidObjects`` transform);
+- the return and cost an episode; the known reward (``point_push1_reward_fn``, exact on steps without a respawn) split
+  into the robot's approach to the box and the box's approach to the goal, and the goals reached; the share of steps
+  on which the box is pushed (moves by ``--pushed`` m or more of its own motion: its xy at s' less where the robot's
+  rigid motion alone carries it, by the registered ``RigidObjects`` transform);
 - the ensemble's one-step prediction (mean over members, no noise) of those terms and its error on the box's xy, on
   pushed steps and on the others;
 - the discounted horizon return that the planner predicted for the plan it executed, against the one the env gave over
