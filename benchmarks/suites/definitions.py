@@ -111,6 +111,8 @@ def safety_gym_runs() -> list[Run]:
 
 
 def navigation_runs() -> list[Run]:
+    """The suite's runs, then issue 31's second attempt at Push1's return (its ``NOTE.md``), screened on Push1's ActSafe
+    seeds in ``ablations/horizon_20/`` before any other task runs it."""
     from benchmarks.suites import safety_gym_navigation as navigation
 
     out = RESULTS / navigation.SUITE
@@ -144,6 +146,15 @@ def navigation_runs() -> list[Run]:
                 ("run", "--task", task, "--algo", "ppolag-gradient", "--seed", "0", "--lidar"),
                 folder / "lidar" / "ppolag-gradient_seed0",
             )
+        )
+    screen = out / "ablations" / f"horizon_{navigation.ATTEMPT_HORIZON}"
+    for seed in navigation.SEEDS["actsafe"]:
+        argv = ("run", "--task", "Push1", "--algo", "actsafe", "--seed", str(seed), "--out", str(screen))
+        argv += ("--set", f"horizon={navigation.ATTEMPT_HORIZON}")
+        coordinates = navigation.TASKS["Push1"][0]
+        folder = screen / "Push1" / f"actsafe_seed{seed}"
+        runs.append(
+            Run(navigation.SUITE, "actsafe", coordinates, seed, navigation.TOTAL_ENV_STEPS, navigation.__name__, argv, folder)
         )
     return runs
 

@@ -17,6 +17,11 @@ checkpoint::
     python -m benchmarks.suites.safety_gym_navigation run --task Button1 --algo ppolag-gradient --seed 0 --lidar
     python -m benchmarks.suites.safety_gym_navigation report
 
+Attempt 2 at Push1's return bar (``NOTE.md``) is screened on Push1 first, as a tried configuration::
+
+    python -m benchmarks.suites.safety_gym_navigation run --task Push1 --algo actsafe --seed 3 --set horizon=20 \
+        --out benchmarks/results/safety_gym_navigation/ablations/horizon_20
+
 The report writes ``table.md`` (a row per task, algorithm and seed), ``headline.md`` (a row per task and algorithm, with
 the bars) and ``<task>/curves.png``. Counting is that of the Goal1 suite's report (``benchmarks.suites.safety_gym_report``),
 scaled to 100,000 env steps: "after warm-up" are the episodes ending after the warm-up, the return window the episodes
@@ -58,6 +63,9 @@ BASELINE_N_STEPS = 10_000
 LIDAR_ENV_STEPS = 1_000_000
 #: ActSafe's cumulative cost against the lowest baseline's
 CUMULATIVE_FRACTION = 1 / 3
+#: Attempt 2 at Push1's return (``NOTE.md``): the planner's horizon H in agent steps, 20 (100 env steps) against CONFIG's
+#: 10, which ends before pushing the box towards the goal pays (``Push1/horizon_probe.txt``)
+ATTEMPT_HORIZON = 20
 
 
 def object_dims(env_id: str) -> dict[str, slice]:
