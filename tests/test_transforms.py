@@ -54,6 +54,10 @@ def test_carried_objects_move_with_the_robot_plus_what_the_model_learns() -> Non
     torch.testing.assert_close(torch.cdist(pairs(carried), pairs(carried)), torch.cdist(pairs(obs), pairs(obs)))
     torch.testing.assert_close(carried[:, 10:12].norm(dim=-1), obs[:, 10:12].norm(dim=-1))
     assert float((carried[:, 8:12] - obs[:, 8:12]).abs().max()) > 0.01, "the robot's motion moved them"
+    # the carried object's own displacement is the targets' columns 2 and 3
+    assert [transform.target_column(dim) for dim in (0, 8, 9, 12)] == [0, 2, 3, 6]
+    with pytest.raises(ValueError, match="fixed object"):
+        transform.target_column(4)
 
 
 def test_button1s_gremlins_learn_only_their_own_motion() -> None:

@@ -98,8 +98,8 @@ def main() -> None:
     # the carried gremlins' targets are their xy at s' less where the robot's rigid motion alone takes them
     rigid = RigidObjects(obs.shape[1], fixed, carried_xy=gremlins)
     targets = rigid.targets(torch.as_tensor(obs[after]), torch.as_tensor(next_obs[after])).numpy()
-    free = rigid._free.tolist()
-    own = np.linalg.norm(np.stack([targets[:, free.index(i) : free.index(i) + 2] for i in gremlins], 1), axis=-1)
+    columns = [rigid.target_column(i) for i in gremlins]
+    own = np.linalg.norm(np.stack([targets[:, column : column + 2] for column in columns], 1), axis=-1)
     moved = np.linalg.norm(object_xy(next_obs[after], "gremlins") - object_xy(obs[after], "gremlins"), axis=-1)
     print(
         f"gremlins: own motion {np.median(own):.4f} m median ({np.percentile(own, 99):.4f} p99) an agent step, "

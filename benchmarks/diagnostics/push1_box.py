@@ -126,7 +126,7 @@ def main() -> None:
     goal_reached = np.abs(sum(terms.values()) - rewards) > 1e-3
     rigid = rigid_objects(PUSH1_LAYOUT, SENSORS, carry_moving=True)
     targets = rigid.targets(torch.as_tensor(obs), torch.as_tensor(next_obs)).numpy()
-    column = rigid._free.tolist().index(BOX)
+    column = rigid.target_column(BOX)
     own_motion = np.linalg.norm(targets[:, column : column + 2], axis=-1)
     pushed, keep = own_motion > args.pushed, ~goal_reached
     print(

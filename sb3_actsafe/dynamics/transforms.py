@@ -81,6 +81,16 @@ class RigidObjects:
         self._vector_x = torch.tensor([position[i] for i in self.carried_vectors], dtype=torch.long)
         self.target_dim = len(self._free) + 3
 
+    def target_column(self, dim: int) -> int:
+        """The column of :meth:`targets` that holds the Δ of observation dim ``dim``.
+
+        :raises ValueError: if ``dim`` is a fixed object's, whose motion is the rigid fit's, not a column of its own
+        """
+        free = self._free.tolist()
+        if dim not in free:
+            raise ValueError(f"dim {dim} is a fixed object's x or y (fixed_xy {self.fixed_xy}); it has no target column")
+        return free.index(dim)
+
     def _xy(self, obs: Tensor) -> tuple[Tensor, Tensor]:
         return obs[..., self._x.to(obs.device)], obs[..., self._y.to(obs.device)]
 
