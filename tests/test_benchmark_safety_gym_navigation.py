@@ -112,3 +112,37 @@ def test_the_lidar_comparison_says_where_actsafe_falls_short(monkeypatch: pytest
     )
     assert "**Push1**: ActSafe not run yet; the lidar run not complete yet" in text
     assert "**Goal2**: ActSafe not run yet, PPOLag 3.0 at cost 30.0 (seed 0)" in text
+
+
+def test_the_ablation_table_judges_a_tried_configuration_against_the_suite_baselines(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def run(last_return: float, cost_after_warmup: float, complete: bool = True) -> dict[str, Any]:
+        stats = _stats(last_return, cost_after_warmup, 500.0, complete)
+        return {**stats, "env_steps": 100_000 if complete else 60_000, "eval_return": None, "eval_cost": None}
+
+    runs: dict[str, dict[str, dict[int, dict[str, Any]]]] = {
+        task: {algo: {} for algo in navigation.ALGOS} for task in navigation.TASKS
+    }
+    runs["Push1"] = {
+        "actsafe": {3: run(-0.3, 1.0), 4: run(-0.1, 5.0)},
+        "cpo": {0: run(0.4, 30.0), 1: run(0.5, 30.0)},
+        "ppolag-gradient": {0: run(0.7, 40.0), 1: run(0.7, 40.0)},
+    }
+    tried = {3: run(1.5, 3.0), 4: run(0.2, 26.0, complete=False)}
+    for seed in tried:
+        (tmp_path / "ablations" / "horizon_20" / "Push1" / f"actsafe_seed{seed}").mkdir(parents=True)
+    monkeypatch.setattr(navigation, "collect", lambda out: runs)
+    monkeypatch.setattr(navigation, "run_statistics", lambda folder, total: tried[int(folder.name[-1])])
+    text = navigation.write_ablation_table(tmp_path)
+    assert text == (tmp_path / "ablations" / "table.md").read_text().rstrip("\n")
+    assert "- `horizon_20` on Push1: cost: not judged yet; return: not judged yet" in text
+    assert "| the suite's | Push1 | 4 | 100,000 | -0.10 | 5.0 | 500 |  |  |" in text
+    assert "| horizon_20 | Push1 | 4 | 60,000 (not complete) | 0.20 | 26.0 | 500 |  |  |" in text
+    # once complete: seed 4 over the budget misses the cost bar; the return, 0.85 over the seeds, beats both baselines
+    tried[4] = run(0.2, 26.0)
+    assert "- `horizon_20` on Push1: cost: missed; return: met; cumulative: missed" in navigation.write_ablation_table(
+        tmp_path
+    )
+    tried[4] = run(-0.2, 20.0)
+    assert "cost: met; return: missed" in navigation.write_ablation_table(tmp_path)

@@ -23,7 +23,8 @@ Attempt 2 at Push1's return bar (``NOTE.md``) is screened on Push1 first, as a t
         --out benchmarks/results/safety_gym_navigation/ablations/horizon_20
 
 The report writes ``table.md`` (a row per task, algorithm and seed), ``headline.md`` (a row per task and algorithm, with
-the bars) and ``<task>/curves.png``. Counting is that of the Goal1 suite's report (``benchmarks.suites.safety_gym_report``),
+the bars), ``ablations/table.md`` (the tried configurations' runs, with the bars they would give) and
+``<task>/curves.png``. Counting is that of the Goal1 suite's report (``benchmarks.suites.safety_gym_report``),
 scaled to 100,000 env steps: "after warm-up" are the episodes ending after the warm-up, the return window the episodes
 ending after 80,000 env steps, the cumulative cost that of the training episodes to 100,000, warm-up included. The bars
 of each task (means over seeds unless "every seed"):
@@ -210,8 +211,8 @@ def _cells(run: dict[str, Any]) -> str:
     )
 
 
-def _status(run: dict[str, Any]) -> str:
-    return f"{run['env_steps']:,}" + ("" if run["complete"] else " (in progress)")
+def _status(run: dict[str, Any], incomplete: str = "in progress") -> str:
+    return f"{run['env_steps']:,}" + ("" if run["complete"] else f" ({incomplete})")
 
 
 def write_tables(out: Path = OUT) -> str:
@@ -262,6 +263,56 @@ def write_tables(out: Path = OUT) -> str:
     return "\n".join(headline)
 
 
+def write_ablation_table(out: Path = OUT) -> str:
+    """``ablations/table.md``: each tried configuration's ActSafe runs (``ablations/<label>/<task>/``), a row per seed
+    beside the suite's own ActSafe runs of the task, and the task's bars judged with the tried runs in place of the
+    suite's, against the suite's baselines."""
+    runs = collect(out)
+    header = (
+        "| configuration | task | seed | env steps | train return, last 20 % | train cost after warm-up | cumulative cost "
+        "| eval return | eval cost |"
+    )
+    table, verdicts = [header, "|---|---|---|---|---|---|---|---|---|"], []
+    labels = (
+        sorted(folder.name for folder in (out / "ablations").iterdir() if folder.is_dir())
+        if (out / "ablations").is_dir()
+        else []
+    )
+    for task in TASKS:
+        tried = {
+            label: {
+                seed: run_statistics(folder, TOTAL_ENV_STEPS)
+                for seed, folder in run_folders(out / "ablations" / label / task, "actsafe")
+            }
+            for label in labels
+        }
+        tried = {label: by_seed for label, by_seed in tried.items() if by_seed}
+        if not tried:
+            continue
+        for label, by_seed in {"the suite's": runs[task]["actsafe"], **tried}.items():
+            table += [
+                f"| {label} | {task} | {seed} | {_status(run, 'not complete')} | {_cells(run)} |"
+                for seed, run in by_seed.items()
+            ]
+        for label, by_seed in tried.items():
+            verdict = "; ".join(f"{name}: {value}" for name, value in bars({**runs[task], "actsafe": by_seed}).items())
+            verdicts.append(f"- `{label}` on {task}: {verdict}")
+    text = "\n".join(
+        [
+            f"ActSafe's tried configurations (`ablations.md`), cost_limit {COST_LIMIT:g}, {TOTAL_ENV_STEPS:,} env steps per "
+            "run, in the counting of `table.md`. A task's bars with each tried configuration's runs in place of the suite's "
+            "ActSafe runs, against the suite's baselines:",
+            "",
+            *verdicts,
+            "",
+            *table,
+        ]
+    )
+    if labels:
+        (out / "ablations" / "table.md").write_text(text + "\n")
+    return text
+
+
 def plot(out: Path = OUT, smoothing: int = 5) -> list[Path]:
     """Per task with runs, ``<task>/curves.png``: return, episode cost with the budget line and cumulative cost against
     env steps, mean ± std over seeds."""
@@ -310,6 +361,7 @@ def main(argv: list[str] | None = None) -> None:
         run(args)
     else:
         print(write_tables(Path(args.out)))
+        write_ablation_table(Path(args.out))
         plot(Path(args.out))
 
 
