@@ -259,7 +259,9 @@ def test_known_reward_and_cost_reproduce_the_env(task: str) -> None:
     else:
         np.testing.assert_array_equal(known_cost, total)
         assert case.exact_cost_fn is None, "a whole known cost is the registered one"
-    assert component.sum() >= 50, f"steps in the hazards or out of the boundary: {component.sum()}"
+    # a coverage guard, not the check (the 1,000-step test below): 1,000 steps of MuJoCo drift apart across CPUs,
+    # so the count does too (Goal2 49 on one machine, 50 or more on another)
+    assert component.sum() >= 25, f"steps in the hazards or out of the boundary: {component.sum()}"
     emitted = {key for info in infos for key in info if key.startswith("cost_")}
     assert emitted == case.cost_keys | {"cost_sum"}
     respawns = [bool(info.get("goal_met", False)) for info in infos]
