@@ -136,7 +136,7 @@ def test_the_ablation_table_judges_a_tried_configuration_against_the_suite_basel
     monkeypatch.setattr(navigation, "run_statistics", lambda folder, total: tried[int(folder.name[-1])])
     text = navigation.write_ablation_table(tmp_path)
     assert text == (tmp_path / "ablations" / "table.md").read_text().rstrip("\n")
-    assert "- `horizon_20` on Push1: cost: not judged yet; return: not judged yet" in text
+    assert "- `horizon_20` on Push1: not judged, seed 4 not complete (stopped, or in progress)" in text
     assert "| the suite's | Push1 | 4 | 100,000 | -0.10 | 5.0 | 500 |  |  |" in text
     assert "| horizon_20 | Push1 | 4 | 60,000 (not complete) | 0.20 | 26.0 | 500 |  |  |" in text
     # once complete: seed 4 over the budget misses the cost bar; the return, 0.85 over the seeds, beats both baselines

@@ -296,6 +296,9 @@ def write_ablation_table(out: Path = OUT) -> str:
             ]
         for label, by_seed in tried.items():
             verdict = "; ".join(f"{name}: {value}" for name, value in bars({**runs[task], "actsafe": by_seed}).items())
+            unfinished = [str(seed) for seed, run in by_seed.items() if not run["complete"]]
+            if unfinished:
+                verdict = f"not judged, seed {', '.join(unfinished)} not complete (stopped, or in progress)"
             verdicts.append(f"- `{label}` on {task}: {verdict}")
     text = "\n".join(
         [
