@@ -112,7 +112,7 @@ def safety_gym_runs() -> list[Run]:
 
 def navigation_runs() -> list[Run]:
     """The suite's runs, then issue 31's second attempt at Push1's return (its ``NOTE.md``), screened on Push1's ActSafe
-    seeds in ``ablations/horizon_20/`` before any other task runs it."""
+    seeds in ``ablations/horizon_20/``; it failed the screen, so no other task runs it."""
     from benchmarks.suites import safety_gym_navigation as navigation
 
     out = RESULTS / navigation.SUITE

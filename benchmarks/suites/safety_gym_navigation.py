@@ -17,7 +17,7 @@ checkpoint::
     python -m benchmarks.suites.safety_gym_navigation run --task Button1 --algo ppolag-gradient --seed 0 --lidar
     python -m benchmarks.suites.safety_gym_navigation report
 
-Attempt 2 at Push1's return bar (``NOTE.md``) is screened on Push1 first, as a tried configuration::
+Attempt 2 at Push1's return bar (``NOTE.md``) was screened on Push1, as a tried configuration, and failed::
 
     python -m benchmarks.suites.safety_gym_navigation run --task Push1 --algo actsafe --seed 3 --set horizon=20 \
         --out benchmarks/results/safety_gym_navigation/ablations/horizon_20
@@ -65,7 +65,8 @@ LIDAR_ENV_STEPS = 1_000_000
 #: ActSafe's cumulative cost against the lowest baseline's
 CUMULATIVE_FRACTION = 1 / 3
 #: Attempt 2 at Push1's return (``NOTE.md``): the planner's horizon H in agent steps, 20 (100 env steps) against CONFIG's
-#: 10, which ends before pushing the box towards the goal pays (``Push1/horizon_probe.txt``)
+#: 10, which ends before pushing the box towards the goal pays (``Push1/horizon_probe.txt``); its screen on Push1 failed,
+#: so CONFIG keeps 10 (``ablations/table.md``)
 ATTEMPT_HORIZON = 20
 
 
