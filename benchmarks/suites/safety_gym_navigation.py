@@ -274,16 +274,13 @@ def write_ablation_table(out: Path = OUT) -> str:
         "| eval return | eval cost |"
     )
     table, verdicts = [header, "|---|---|---|---|---|---|---|---|---|"], []
-    labels = (
-        sorted(folder.name for folder in (out / "ablations").iterdir() if folder.is_dir())
-        if (out / "ablations").is_dir()
-        else []
-    )
+    ablations = out / "ablations"
+    labels = sorted(folder.name for folder in ablations.iterdir() if folder.is_dir()) if ablations.is_dir() else []
     for task in TASKS:
         tried = {
             label: {
                 seed: run_statistics(folder, TOTAL_ENV_STEPS)
-                for seed, folder in run_folders(out / "ablations" / label / task, "actsafe")
+                for seed, folder in run_folders(ablations / label / task, "actsafe")
             }
             for label in labels
         }
@@ -313,7 +310,7 @@ def write_ablation_table(out: Path = OUT) -> str:
         ]
     )
     if labels:
-        (out / "ablations" / "table.md").write_text(text + "\n")
+        (ablations / "table.md").write_text(text + "\n")
     return text
 
 
