@@ -15,9 +15,9 @@ run)
     mkdir -p "$out"
     cd "$checkout"
     export OMP_NUM_THREADS=1 MUJOCO_GL=egl PYTHONHASHSEED=0
-    .venv/bin/python -m benchmarks.suites.safety_gym --seed 0 --total-agent-steps 1400 --chunk 700 --eval-episodes 1 \
+    PYTHONPATH="$checkout" .venv/bin/python -m benchmarks.suites.safety_gym --seed 0 --total-agent-steps 1400 --chunk 700 --eval-episodes 1 \
         --out "$out/goal1" > "$out/goal1.log" 2>&1
-    .venv/bin/python -m benchmarks.suites.cartpole --algo actsafe --seed 0 --total-agent-steps 500 --chunk 250 \
+    PYTHONPATH="$checkout" .venv/bin/python -m benchmarks.suites.cartpole --algo actsafe --seed 0 --total-agent-steps 500 --chunk 250 \
         --eval-episodes 1 --set population=64 --out "$out/cartpole" > "$out/cartpole.log" 2>&1
     ;;
 compare)
