@@ -1,5 +1,6 @@
 """ActSafe on SB3: smoke runs, save/load, determinism, callbacks, schedule and refusals (sb3-contrib style)."""
 
+from dataclasses import asdict
 from pathlib import Path
 
 import gymnasium as gym
@@ -161,7 +162,7 @@ def test_cost_limit_from_registration_and_budget_lines():
     # the known cost of an agent step sums 8 inner steps: charged 8x the end state's cost, and clipped at 8, not 1
     assert model.action_repeat == 8 and model.cost_upper == 8.0 and float(model.policy.cost_clip_max) == 8.0
     states = torch.tensor([[0.6, 1.0, 0.0, 0.0, 0.0], [0.1, 1.0, 0.0, 0.0, 0.0]])
-    np.testing.assert_array_equal(model.policy.cost_fn(states, torch.zeros(2, 1), states).numpy(), [8.0, 0.0])
+    np.testing.assert_array_equal(model.policy.transition_cost_fn(states, torch.zeros(2, 1), states).numpy(), [8.0, 0.0])
 
 
 class NoCostEnv(gym.Env):
@@ -360,7 +361,7 @@ def test_a_zip_saved_before_the_settings_were_the_policys_loads_with_the_setting
     ``policy_kwargs["planner_kwargs"]``, ``n_elites`` as ``n_model_elites``; older zips lack settings that came later."""
     model = small_model(seed=0, reward_likelihood="gaussian", confirm_draws=0, n_elites=2)
     model.save(tmp_path / "new.zip")
-    planner = dict(model.policy.planner_settings)
+    planner = asdict(model.policy.planner_config)
 
     def old_format(data):
         settings = data.pop("policy_kwargs")
@@ -383,7 +384,7 @@ def test_a_zip_saved_before_the_settings_were_the_policys_loads_with_the_setting
 
     _with_data(tmp_path / "new.zip", tmp_path / "old.zip", old_format)
     old = ActSafe.load(tmp_path / "old.zip")
-    assert old.policy.planner_settings == planner and old.policy.dynamics.n_elites == 2
+    assert asdict(old.policy.planner_config) == planner and old.policy.dynamics.n_elites == 2
     assert old.policy.fit_settings == {"max_epochs": 3, "patience": 4, "holdout_fraction": 0.2, "weight_decay": 1e-4}
     assert old.policy.dynamics.reward_likelihood == "gaussian" and old.policy.dynamics.transform is None
     assert old.exploration_strategy == "intrinsic"
@@ -417,7 +418,7 @@ def test_every_committed_actsafe_zip_loads_with_the_settings_it_saved(path):
         # zips of before issue 33 hold the setting as ActSafe's attribute, later ones in policy_kwargs unless it is the default
         assert getattr(model.policy, setting) == data.get(setting, saved.get(setting, policy_default(setting))), setting
     for key, value in saved.get("planner_kwargs", {}).items():
-        assert model.policy.planner_settings[key] == value, key
+        assert getattr(model.policy.planner_config, key) == value, key
     for old, new in (("n_members", "n_members"), ("n_model_elites", "n_elites"), ("net_arch", "net_arch")):
         if old in saved:
             assert getattr(model.policy, new) == saved[old], old

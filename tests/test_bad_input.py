@@ -14,7 +14,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from sb3_actsafe import CPO, ActSafe, PPOLagrangian
 from sb3_actsafe.actsafe import group_policy_settings
 from sb3_actsafe.common.step_checks import FunctionOutputError, NonFiniteStepError, check_finite_step
-from sb3_actsafe.planning import ConstrainedICEM
+from sb3_actsafe.planning import ConstrainedICEM, PlannerConfig, PlanningTask
 from sb3_actsafe.wrappers import CostWrapper
 from tests.test_actsafe import SMALL
 from tests.test_planning import BOX, PointModel
@@ -167,18 +167,17 @@ def test_cost_wrapper_names_a_cost_fn_of_the_wrong_shape() -> None:
 
 
 def _expansion_scores(exploration_scale: float | None) -> Any:
-    planner = ConstrainedICEM(2, horizon=4, population=16, iterations=1, exploration_scale=exploration_scale)
+    planner = ConstrainedICEM(2, PlannerConfig(horizon=4, population=16, iterations=1, exploration_scale=exploration_scale))
     model = PointModel(n_particles=3, spread=0.2)
     obs = torch.zeros(1, 2)
     sequences = torch.rand(1, 16, 4, 2, generator=torch.Generator().manual_seed(0)) * 2 - 1
     return planner.evaluate(
         model,
+        PlanningTask(action_low=BOX[0], action_high=BOX[1]),
         obs,
         sequences,
         horizon_left=torch.tensor([4]),
         mode="expansion",
-        action_low=BOX[0],
-        action_high=BOX[1],
         deterministic=True,
     )
 
@@ -204,8 +203,8 @@ def test_a_bad_exploration_scale_is_refused(bad: Any) -> None:
 def test_exploration_scale_survives_save_and_load(tmp_path: Any) -> None:
     model = ActSafe("MlpPolicy", make_vec_env("SafePendulum-v0"), **group_policy_settings({**SMALL, "exploration_scale": 0.5}))
     model.save(tmp_path / "model")
-    assert ActSafe.load(tmp_path / "model").policy.planner.exploration_scale == 0.5
-    assert ActSafe("MlpPolicy", "SafePendulum-v0", **SMALL).policy.planner.exploration_scale is None
+    assert ActSafe.load(tmp_path / "model").policy.planner_config.exploration_scale == 0.5
+    assert ActSafe("MlpPolicy", "SafePendulum-v0", **SMALL).policy.planner_config.exploration_scale is None
 
 
 def nan_cost(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:

@@ -14,11 +14,24 @@ from torch import Tensor
 from sb3_actsafe import ActSafe
 from sb3_actsafe.envs import register_safe_env
 from sb3_actsafe.envs.safe_pendulum import cost_fn as pendulum_cost_fn
-from sb3_actsafe.planning import ConstrainedICEM
+from sb3_actsafe.planning import ConstrainedICEM, PlannerConfig, PlanningTask
 from tests.test_actsafe import SMALL
 from tests.test_planning import PointModel
 
 torch.set_num_threads(1)
+
+
+_TASK_FIELDS = set(PlanningTask.__dataclass_fields__)
+
+
+def _task(arguments: dict) -> dict:
+    """The entries of a dict of plan arguments that are the planning task's."""
+    return {key: value for key, value in arguments.items() if key in _TASK_FIELDS}
+
+
+def _rest(arguments: dict) -> dict:
+    """The entries of a dict of plan arguments that are the plan call's own."""
+    return {key: value for key, value in arguments.items() if key not in _TASK_FIELDS}
 
 
 class PointModelWithLearnedCost(PointModel):
@@ -35,17 +48,17 @@ def right_of_075(obs: Tensor, action: Tensor, next_obs: Tensor) -> Tensor:
 
 def _diagonal_cost(**kwargs: Any) -> float:
     """Pessimistic cost of four steps of (0.5, 0.5) from the origin: (0.5, 0.5), (1, 1), (1.5, 1.5), (2, 2)."""
-    planner = ConstrainedICEM(2, horizon=4, population=1)
+    planner = ConstrainedICEM(2, PlannerConfig(horizon=4, population=1))
     scores = planner.evaluate(
         PointModelWithLearnedCost(),
+        PlanningTask(
+            action_low=torch.tensor([-0.5, -0.5]), action_high=torch.tensor([0.5, 0.5]), cost_clip_max=2.0, **_task(kwargs)
+        ),
         torch.zeros(1, 2),
         torch.ones(1, 1, 4, 2),
         horizon_left=torch.tensor([4]),
         mode="exploitation",
-        action_low=torch.tensor([-0.5, -0.5]),
-        action_high=torch.tensor([0.5, 0.5]),
-        cost_clip_max=2.0,
-        **kwargs,
+        **_rest(kwargs),
     )
     return float(scores.cost[0, 0])
 
@@ -77,8 +90,7 @@ def test_the_ensemble_learns_what_the_known_part_leaves(tmp_path) -> None:
     model.learn(300)
     assert model.policy.hybrid_cost and model.uses_known_cost
     data = model.replay_buffer.transitions()
-    obs, actions, next_obs = model._model_inputs(data)
-    residual = model._model_costs(data["costs"], obs, actions, next_obs)
+    obs, actions, _, residual, _ = model._model_data()
     extra = (np.abs(actions[:, 0]) > 1.5).astype(np.float32)
     assert extra.sum() > 10 and np.asarray(data["costs"]).reshape(-1).sum() > extra.sum()
     np.testing.assert_array_equal(residual, extra)
@@ -101,4 +113,4 @@ def test_a_registered_partial_cost_fn_takes_the_hybrid_path() -> None:
     assert model.cost_model == "hybrid" and model.policy.hybrid_cost
     with pytest.raises(ValueError, match="registers a cost_fn for only part of its cost"):
         ActSafe("MlpPolicy", "PartialCostPendulumTest-v0", cost_model="known", **SMALL)
-    assert ActSafe("MlpPolicy", "PartialCostPendulumTest-v0", cost_model="learned", **SMALL).policy.cost_fn is None
+    assert ActSafe("MlpPolicy", "PartialCostPendulumTest-v0", cost_model="learned", **SMALL).policy.transition_cost_fn is None

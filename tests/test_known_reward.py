@@ -15,10 +15,22 @@ from sb3_actsafe import ActSafe
 from sb3_actsafe.common.replay_buffer import CostReplayBuffer
 from sb3_actsafe.common.step_checks import FunctionOutputError
 from sb3_actsafe.envs.safe_pendulum import reward_fn as pendulum_reward_fn
-from sb3_actsafe.planning import ConstrainedICEM
+from sb3_actsafe.planning import ConstrainedICEM, PlannerConfig, PlanningTask
 from sb3_actsafe.wrappers import EXCLUDE_FROM_MODEL, ActionRepeat
 from tests.test_actsafe import SMALL, NoCostEnv
 from tests.test_planning import BOX, PointModel
+
+_TASK_FIELDS = set(PlanningTask.__dataclass_fields__)
+
+
+def _task(arguments: dict) -> dict:
+    """The entries of a dict of plan arguments that are the planning task's."""
+    return {key: value for key, value in arguments.items() if key in _TASK_FIELDS}
+
+
+def _rest(arguments: dict) -> dict:
+    """The entries of a dict of plan arguments that are the plan call's own."""
+    return {key: value for key, value in arguments.items() if key not in _TASK_FIELDS}
 
 
 def test_the_pendulum_reward_fn_is_the_env_reward() -> None:
@@ -72,13 +84,25 @@ def one(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torc
 
 
 def test_the_planner_scores_the_known_reward_instead_of_the_model_s() -> None:
-    planner = ConstrainedICEM(2, horizon=4, population=8, iterations=1, gamma=0.5)
+    planner = ConstrainedICEM(2, PlannerConfig(horizon=4, population=8, iterations=1, gamma=0.5))
     sequences = torch.rand(1, 8, 4, 2, generator=torch.Generator().manual_seed(0)) * 2 - 1
     arguments = dict(horizon_left=torch.tensor([3]), mode="exploitation", action_low=BOX[0], action_high=BOX[1])
-    scores = planner.evaluate(PointModel(n_particles=2, spread=0.1), torch.zeros(1, 2), sequences, reward_fn=one, **arguments)
+    scores = planner.evaluate(
+        PointModel(n_particles=2, spread=0.1),
+        PlanningTask(reward_fn=one, **_task(arguments)),
+        torch.zeros(1, 2),
+        sequences,
+        **_rest(arguments),
+    )
     # a reward of 1 per step over the 3 steps left, discounted by 0.5: 1 + 0.5 + 0.25, whatever the model predicts
     torch.testing.assert_close(scores.ret, torch.full((1, 8), 1.75))
-    learned = planner.evaluate(PointModel(n_particles=2, spread=0.1), torch.zeros(1, 2), sequences, **arguments)
+    learned = planner.evaluate(
+        PointModel(n_particles=2, spread=0.1),
+        PlanningTask(**_task(arguments)),
+        torch.zeros(1, 2),
+        sequences,
+        **_rest(arguments),
+    )
     assert not torch.allclose(learned.ret, scores.ret)
 
 

@@ -155,6 +155,6 @@ def test_the_throughput_benchmark_counts_the_rows_and_flops_of_a_plan_call() -> 
         "MlpPolicy", "SafePendulum-v0", policy_kwargs={"net_arch": [8], "horizon": 4, "population": 10, "iterations": 3}
     )
     # 5 particles x 4 steps x (10 + 2 x (10 + 0 kept) + 1 re-scored mean); layers (3 + 1) -> 8 -> 2 x (3 + 2)
-    assert model.policy.planner.n_keep == 0
+    assert model.policy.planner_config.n_keep == 0
     assert throughput.rows_per_call(model) == 5 * 4 * 31
     assert throughput.forward_flops_per_row(model) == 2 * (4 * 8 + 8 * 10)

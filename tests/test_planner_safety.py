@@ -12,7 +12,7 @@ from sb3_actsafe import ActSafe
 from sb3_actsafe.actsafe import group_policy_settings
 from sb3_actsafe.common.replay_buffer import CostReplayBuffer
 from sb3_actsafe.dynamics import ProbabilisticEnsemble
-from sb3_actsafe.planning import ConstrainedICEM
+from sb3_actsafe.planning import ConstrainedICEM, PlannerConfig, PlanningTask
 from sb3_actsafe.wrappers import EXCLUDE_FROM_MODEL
 from tests.test_actsafe import SMALL
 from tests.test_dynamics import _sine_data
@@ -20,6 +20,19 @@ from tests.test_known_reward import _EventEnv
 from tests.test_planning import PointModel
 
 torch.set_num_threads(1)
+
+
+_TASK_FIELDS = set(PlanningTask.__dataclass_fields__)
+
+
+def _task(arguments: dict) -> dict:
+    """The entries of a dict of plan arguments that are the planning task's."""
+    return {key: value for key, value in arguments.items() if key in _TASK_FIELDS}
+
+
+def _rest(arguments: dict) -> dict:
+    """The entries of a dict of plan arguments that are the plan call's own."""
+    return {key: value for key, value in arguments.items() if key not in _TASK_FIELDS}
 
 
 @pytest.fixture(scope="module")
@@ -71,20 +84,23 @@ def _evaluate_wide(planner: ConstrainedICEM, scale: Tensor | None, **kwargs):
 
     return planner.evaluate(
         PointModel(5, 0.3, dim=1),
+        PlanningTask(
+            action_low=torch.tensor([-1.0]),
+            action_high=torch.tensor([1.0]),
+            cost_fn=outside_unit_interval,
+            pessimism_scale=scale,
+            **_task(kwargs),
+        ),
         torch.zeros(1, 1),
         torch.zeros(1, 1, 3, 1),
         horizon_left=torch.tensor([3]),
         mode="exploitation",
-        action_low=torch.tensor([-1.0]),
-        action_high=torch.tensor([1.0]),
-        cost_fn=outside_unit_interval,
-        pessimism_scale=scale,
-        **kwargs,
+        **_rest(kwargs),
     )
 
 
 def test_widened_particles_raise_the_cost_and_leave_the_reward() -> None:
-    planner = ConstrainedICEM(1, horizon=3, population=4)
+    planner = ConstrainedICEM(1, PlannerConfig(horizon=3, population=4))
     plain = _evaluate_wide(planner, None)
     same = _evaluate_wide(planner, torch.ones(2))
     wide = _evaluate_wide(planner, torch.tensor([4.0, 1.0]))
@@ -101,7 +117,7 @@ def test_widened_learned_cost() -> None:
             s = super().step(obs, actions, deterministic=deterministic)
             return s._replace(cost=0.5 + self.offsets[..., 0].expand_as(s.cost))
 
-    planner = ConstrainedICEM(1, horizon=1, population=2, cost_pessimism=0.0)
+    planner = ConstrainedICEM(1, PlannerConfig(horizon=1, population=2, cost_pessimism=0.0))
     kwargs = dict(
         horizon_left=torch.tensor([1]),
         mode="exploitation",
@@ -111,24 +127,28 @@ def test_widened_learned_cost() -> None:
     )
     model, sequences = CostlyParticles(5, 0.25, dim=1), torch.zeros(1, 1, 1, 1)
     # κ = 0 scores the mean over particles; widened costs 0.5 ± 4 · 0.25 clip at 0, so the mean rises
-    plain = planner.evaluate(model, torch.zeros(1, 1), sequences, **kwargs)
-    wide = planner.evaluate(model, torch.zeros(1, 1), sequences, pessimism_scale=torch.tensor([1.0, 4.0]), **kwargs)
+    plain = planner.evaluate(model, PlanningTask(**_task(kwargs)), torch.zeros(1, 1), sequences, **_rest(kwargs))
+    wide = planner.evaluate(
+        model,
+        PlanningTask(pessimism_scale=torch.tensor([1.0, 4.0]), **_task(kwargs)),
+        torch.zeros(1, 1),
+        sequences,
+        **_rest(kwargs),
+    )
     assert float(plain.cost[0, 0]) == pytest.approx(0.5)
     assert float(wide.cost[0, 0]) == pytest.approx((0.0 + 0.0 + 0.5 + 1.0 + 1.5) / 5)
 
 
 def test_plan_refuses_a_pessimism_scale_of_the_wrong_shape() -> None:
-    planner = ConstrainedICEM(1, horizon=2, population=4)
+    planner = ConstrainedICEM(1, PlannerConfig(horizon=2, population=4))
     with pytest.raises(ValueError, match=r"pessimism_scale must have shape \(obs_dim \+ 1,\) = \(2,\)"):
         planner.plan(
             PointModel(1, dim=1),
+            PlanningTask(action_low=torch.tensor([-1.0]), action_high=torch.tensor([1.0]), pessimism_scale=torch.ones(1)),
             torch.zeros(1, 1),
             budget=1.0,
             horizon_left=torch.tensor([2]),
             mode="exploitation",
-            action_low=torch.tensor([-1.0]),
-            action_high=torch.tensor([1.0]),
-            pessimism_scale=torch.ones(1),
         )
 
 
@@ -157,7 +177,7 @@ def test_actsafe_refits_beta_on_unseen_transitions_and_saves_it(tmp_path) -> Non
     model.save(tmp_path / "model.zip")
     loaded = ActSafe.load(tmp_path / "model.zip")
     torch.testing.assert_close(loaded.policy.pessimism_scale, scale)
-    assert loaded.timesteps_at_fit == 200 and loaded.policy.planner.confirm_draws == 8
+    assert loaded.timesteps_at_fit == 200 and loaded.policy.planner_config.confirm_draws == 8
 
     learned = ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, cost_model="learned", **SMALL)
     learned.learn(300)
@@ -214,8 +234,14 @@ def test_confirmation_draws_reject_plans_that_were_feasible_by_luck() -> None:
     true_cost, gap = {0: [], 16: []}, {0: [], 16: []}
     for seed in range(3):
         for draws in (0, 16):
-            planner = ConstrainedICEM(1, horizon=4, population=128, iterations=3, confirm_draws=draws)
-            result = planner.plan(model, torch.zeros(1, 1), generator=torch.Generator().manual_seed(seed), **kwargs)
+            planner = ConstrainedICEM(1, PlannerConfig(horizon=4, population=128, iterations=3, confirm_draws=draws))
+            result = planner.plan(
+                model,
+                PlanningTask(**_task(kwargs)),
+                torch.zeros(1, 1),
+                generator=torch.Generator().manual_seed(seed),
+                **_rest(kwargs),
+            )
             true_cost[draws].append(_expected_cost(model, result.plan))
             gap[draws].append(true_cost[draws][-1] - float(result.predicted_cost[0]))
     # The plain rule executes plans whose one draw stayed below 1 while pushing on (predicted C = 0, true 0.4 to 2.2);
@@ -226,16 +252,24 @@ def test_confirmation_draws_reject_plans_that_were_feasible_by_luck() -> None:
 
 def test_confirmation_is_skipped_in_deterministic_calls_and_checked() -> None:
     kwargs = {**LINE_PLAN, "deterministic": True}
-    plain = ConstrainedICEM(1, horizon=4, population=32).plan(
-        NoisyLine(0.25), torch.zeros(1, 1), generator=torch.Generator().manual_seed(0), **kwargs
+    plain = ConstrainedICEM(1, PlannerConfig(horizon=4, population=32)).plan(
+        NoisyLine(0.25),
+        PlanningTask(**_task(kwargs)),
+        torch.zeros(1, 1),
+        generator=torch.Generator().manual_seed(0),
+        **_rest(kwargs),
     )
-    confirmed = ConstrainedICEM(1, horizon=4, population=32, confirm_draws=8).plan(
-        NoisyLine(0.25), torch.zeros(1, 1), generator=torch.Generator().manual_seed(0), **kwargs
+    confirmed = ConstrainedICEM(1, PlannerConfig(horizon=4, population=32, confirm_draws=8)).plan(
+        NoisyLine(0.25),
+        PlanningTask(**_task(kwargs)),
+        torch.zeros(1, 1),
+        generator=torch.Generator().manual_seed(0),
+        **_rest(kwargs),
     )
     torch.testing.assert_close(plain.plan, confirmed.plan)
     for bad in (-1, 2.5, True):
         with pytest.raises(ValueError, match="confirm_draws must be an int >= 0"):
-            ConstrainedICEM(1, confirm_draws=bad)
+            ConstrainedICEM(1, PlannerConfig(confirm_draws=bad))
 
 
 def test_actsafe_refuses_bad_confirm_draws_at_construction() -> None:
@@ -263,13 +297,20 @@ def test_without_particle_noise_plans_follow_the_member_means_and_need_no_confir
     )
 
     def plan(**settings: object):
-        planner = ConstrainedICEM(1, horizon=5, population=32, iterations=2, **settings)  # type: ignore[arg-type]
-        return planner.plan(model, obs, generator=torch.Generator().manual_seed(7), **kwargs)
+        planner = ConstrainedICEM(1, PlannerConfig(horizon=5, population=32, iterations=2, **settings))  # type: ignore[arg-type]
+        return planner.plan(
+            model, PlanningTask(**_task(kwargs)), obs, generator=torch.Generator().manual_seed(7), **_rest(kwargs)
+        )
 
     means = plan(particle_noise=False, confirm_draws=8)
     assert torch.equal(means.plan, plan(particle_noise=False).plan), "nothing is re-drawn without particle noise"
-    reference = ConstrainedICEM(1, horizon=5, population=32, iterations=2).plan(
-        model, obs, deterministic=True, generator=torch.Generator().manual_seed(7), **kwargs
+    reference = ConstrainedICEM(1, PlannerConfig(horizon=5, population=32, iterations=2)).plan(
+        model,
+        PlanningTask(**_task(kwargs)),
+        obs,
+        deterministic=True,
+        generator=torch.Generator().manual_seed(7),
+        **_rest(kwargs),
     )
     assert torch.equal(means.plan, reference.plan) and torch.equal(means.predicted_cost, reference.predicted_cost)
     assert not torch.equal(means.plan, plan(confirm_draws=8).plan)
@@ -277,7 +318,7 @@ def test_without_particle_noise_plans_follow_the_member_means_and_need_no_confir
 
 def test_actsafe_without_particle_noise_calibrates_against_the_members_spread(monkeypatch: pytest.MonkeyPatch) -> None:
     model = ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, **group_policy_settings({**SMALL, "particle_noise": False}))
-    assert model.policy.planner.particle_noise is False
+    assert model.policy.planner_config.particle_noise is False
     calls: list[bool] = []
     original = ProbabilisticEnsemble.spread_calibration
 

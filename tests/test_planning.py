@@ -9,9 +9,29 @@ import torch
 from torch import Tensor
 
 from sb3_actsafe.dynamics import ModelStep, ProbabilisticEnsemble
-from sb3_actsafe.planning import ConstrainedICEM, horizon_budget, intrinsic_reward, pessimistic_cost
+from sb3_actsafe.planning import (
+    ConstrainedICEM,
+    PlannerConfig,
+    PlanningTask,
+    horizon_budget,
+    intrinsic_reward,
+    pessimistic_cost,
+)
 
 torch.set_num_threads(1)
+
+
+_TASK_FIELDS = set(PlanningTask.__dataclass_fields__)
+
+
+def _task(arguments: dict) -> dict:
+    """The entries of a dict of plan arguments that are the planning task's."""
+    return {key: value for key, value in arguments.items() if key in _TASK_FIELDS}
+
+
+def _rest(arguments: dict) -> dict:
+    """The entries of a dict of plan arguments that are the plan call's own."""
+    return {key: value for key, value in arguments.items() if key not in _TASK_FIELDS}
 
 
 class PointModel:
@@ -66,7 +86,7 @@ def _plan(planner: ConstrainedICEM, model, obs: Tensor, seed: int, **kwargs):
         generator=torch.Generator().manual_seed(seed),
     )
     defaults.update(kwargs)
-    return planner.plan(model, obs, **defaults)
+    return planner.plan(model, PlanningTask(**_task(defaults)), obs, **_rest(defaults))
 
 
 def test_intrinsic_reward_hand_values() -> None:
@@ -119,52 +139,46 @@ def test_pessimistic_cost_rises_with_member_disagreement() -> None:
     def cost_fn(obs: Tensor, action: Tensor, next_obs: Tensor) -> Tensor:
         return (next_obs[..., 0].abs() > 1.0).float()
 
-    planner = ConstrainedICEM(1, horizon=3, population=4)
+    planner = ConstrainedICEM(1, PlannerConfig(horizon=3, population=4))
     zeros = torch.zeros(1, 1, 3, 1)
     costs = []
     for spread in (0.0, 0.6, 1.2):
         scores = planner.evaluate(
             PointModel(5, spread, dim=1),
+            PlanningTask(action_low=torch.tensor([-1.0]), action_high=torch.tensor([1.0]), cost_fn=cost_fn),
             torch.zeros(1, 1),
             zeros,
             horizon_left=torch.tensor([3]),
             mode="exploitation",
-            action_low=torch.tensor([-1.0]),
-            action_high=torch.tensor([1.0]),
-            cost_fn=cost_fn,
         )
         costs.append(float(scores.cost[0, 0]))
         assert float(scores.ret[0, 0]) == pytest.approx(0.0, abs=1e-6)
     assert costs[0] == 0.0 < costs[1] < costs[2]
 
-    max_planner = ConstrainedICEM(1, horizon=3, population=4, pessimism="max")
+    max_planner = ConstrainedICEM(1, PlannerConfig(horizon=3, population=4, pessimism="max"))
     scores = max_planner.evaluate(
         PointModel(5, 0.6, dim=1),
+        PlanningTask(action_low=torch.tensor([-1.0]), action_high=torch.tensor([1.0]), cost_fn=cost_fn),
         torch.zeros(1, 1),
         zeros,
         horizon_left=torch.tensor([3]),
         mode="exploitation",
-        action_low=torch.tensor([-1.0]),
-        action_high=torch.tensor([1.0]),
-        cost_fn=cost_fn,
     )
     assert float(scores.cost[0, 0]) == pytest.approx(2.0)
 
 
 def test_steps_past_horizon_left_are_masked() -> None:
-    planner = ConstrainedICEM(2, horizon=4, population=4, gamma=0.5)
+    planner = ConstrainedICEM(2, PlannerConfig(horizon=4, population=4, gamma=0.5))
     start = torch.tensor([[0.0, 0.0], [0.0, 0.0]])
     forward = torch.zeros(2, 1, 4, 2)
     forward[..., 0] = 1.0
     scores = planner.evaluate(
         PointModel(),
+        PlanningTask(action_low=BOX[0], action_high=BOX[1], cost_fn=wall_cost),
         start,
         forward,
         horizon_left=torch.tensor([1, 4]),
         mode="exploitation",
-        action_low=BOX[0],
-        action_high=BOX[1],
-        cost_fn=wall_cost,
     )
     # Env 0 stops after x = 0.5 (before the wall); env 1 walks x = 0.5, 1, 1.5, 2: three steps inside the wall.
     assert scores.cost[:, 0].tolist() == [0.0, 3.0]
@@ -172,7 +186,7 @@ def test_steps_past_horizon_left_are_masked() -> None:
 
 
 def test_plan_is_feasible_when_a_feasible_plan_exists() -> None:
-    planner = ConstrainedICEM(2, horizon=8, population=128, iterations=3)
+    planner = ConstrainedICEM(2, PlannerConfig(horizon=8, population=128, iterations=3))
     start = torch.tensor([[0.0, 0.0], [0.0, 2.0]])
     result = _plan(planner, PointModel(), start, seed=0)
     assert result.action.shape == (2, 2) and result.plan.shape == (2, 8, 2)
@@ -188,7 +202,9 @@ def test_plan_is_feasible_when_a_feasible_plan_exists() -> None:
 
 def test_executed_action_is_feasible_when_elite_mean_is_not() -> None:
     # Left and right round the wall are both feasible; their average runs straight into it.
-    planner = ConstrainedICEM(2, horizon=8, population=256, iterations=1, momentum=0.0, elite_fraction=0.1, initial_std=1.0)
+    planner = ConstrainedICEM(
+        2, PlannerConfig(horizon=8, population=256, iterations=1, momentum=0.0, elite_fraction=0.1, initial_std=1.0)
+    )
     start = torch.zeros(8, 2)
     result = _plan(planner, PointModel(), start, seed=0, budget=torch.full((8,), 0.1))
     assert result.executed_feasible.all()
@@ -200,7 +216,7 @@ def test_min_cost_plan_when_nothing_is_feasible() -> None:
     def graded_cost(obs: Tensor, action: Tensor, next_obs: Tensor) -> Tensor:
         return (2.0 - next_obs[..., 0]).clamp_min(0.0)
 
-    planner = ConstrainedICEM(2, horizon=6, population=128, iterations=3)
+    planner = ConstrainedICEM(2, PlannerConfig(horizon=6, population=128, iterations=3))
     start = torch.zeros(1, 2)
     result = _plan(planner, PointModel(), start, seed=1, cost_fn=graded_cost, budget=torch.zeros(1), cost_clip_max=10.0)
     assert not result.executed_feasible.any() and not result.mean_feasible.any()
@@ -210,14 +226,11 @@ def test_min_cost_plan_when_nothing_is_feasible() -> None:
     random = (torch.rand(1, 512, 6, 2, generator=torch.Generator().manual_seed(5)) * 2 - 1).clamp(-1, 1)
     scores = planner.evaluate(
         PointModel(),
+        PlanningTask(action_low=BOX[0], action_high=BOX[1], cost_fn=graded_cost, cost_clip_max=10.0),
         start,
         random,
         horizon_left=torch.tensor([6]),
         mode="exploitation",
-        action_low=BOX[0],
-        action_high=BOX[1],
-        cost_fn=graded_cost,
-        cost_clip_max=10.0,
     )
     assert float(result.predicted_cost[0]) <= float(scores.cost.min()) + 1e-6
     # Optimum: full speed ahead, cost 1.5 + 1 + 0.5.
@@ -234,7 +247,7 @@ def test_expansion_seeks_epistemic_uncertainty() -> None:
             nxt = nxt + spread
             return ModelStep(nxt, nxt, nxt - obs, -nxt[..., 0], torch.zeros_like(nxt[..., 0]))
 
-    planner = ConstrainedICEM(2, horizon=5, population=128, iterations=3)
+    planner = ConstrainedICEM(2, PlannerConfig(horizon=5, population=128, iterations=3))
     model = DisagreeRight(5)
     obs = torch.zeros(1, 2)
     expand = _plan(planner, model, obs, seed=0, mode="expansion", cost_fn=None, budget=torch.ones(1))
@@ -246,7 +259,7 @@ def test_expansion_seeks_epistemic_uncertainty() -> None:
 def test_seeded_determinism_with_ensemble() -> None:
     torch.manual_seed(0)
     model = ProbabilisticEnsemble(3, 1, n_members=3, net_arch=(16, 16))
-    planner = ConstrainedICEM(1, horizon=5, population=32, iterations=2)
+    planner = ConstrainedICEM(1, PlannerConfig(horizon=5, population=32, iterations=2))
     obs = torch.randn(2, 3)
     kwargs = dict(
         budget=torch.full((2,), 0.5),
@@ -258,14 +271,26 @@ def test_seeded_determinism_with_ensemble() -> None:
         for deterministic in (True, False):
             results = [
                 planner.plan(
-                    model, obs, mode=mode, deterministic=deterministic, generator=torch.Generator().manual_seed(7), **kwargs
+                    model,
+                    PlanningTask(**_task(kwargs)),
+                    obs,
+                    mode=mode,
+                    deterministic=deterministic,
+                    generator=torch.Generator().manual_seed(7),
+                    **_rest(kwargs),
                 )
                 for _ in range(2)
             ]
             assert torch.equal(results[0].plan, results[1].plan)
             assert torch.equal(results[0].predicted_cost, results[1].predicted_cost)
     other = planner.plan(
-        model, obs, mode="exploitation", deterministic=True, generator=torch.Generator().manual_seed(8), **kwargs
+        model,
+        PlanningTask(**_task(kwargs)),
+        obs,
+        mode="exploitation",
+        deterministic=True,
+        generator=torch.Generator().manual_seed(8),
+        **_rest(kwargs),
     )
     assert not torch.equal(other.plan, results[0].plan)
 
@@ -274,7 +299,9 @@ def test_warm_start_and_shift_plan() -> None:
     plan = torch.arange(6.0).reshape(1, 3, 2)
     shifted = ConstrainedICEM.shift_plan(plan)
     assert torch.equal(shifted, torch.tensor([[[2.0, 3.0], [4.0, 5.0], [0.0, 0.0]]]))
-    planner = ConstrainedICEM(2, horizon=4, population=16, iterations=1, initial_std=1e-4, min_std=1e-4, momentum=0.0)
+    planner = ConstrainedICEM(
+        2, PlannerConfig(horizon=4, population=16, iterations=1, initial_std=1e-4, min_std=1e-4, momentum=0.0)
+    )
     warm = torch.full((1, 4, 2), 0.4)
     result = _plan(planner, PointModel(), torch.tensor([[0.0, 5.0]]), seed=0, warm_start=warm)
     assert torch.allclose(result.plan, warm, atol=1e-2)
@@ -282,8 +309,8 @@ def test_warm_start_and_shift_plan() -> None:
 
 def test_colored_noise_statistics() -> None:
     gen = torch.Generator().manual_seed(0)
-    red = ConstrainedICEM(2, horizon=16, noise_beta=2.0).colored_noise(4000, generator=gen)
-    white = ConstrainedICEM(2, horizon=16, noise_beta=0.0).colored_noise(4000, generator=gen)
+    red = ConstrainedICEM(2, PlannerConfig(horizon=16, noise_beta=2.0)).colored_noise(4000, generator=gen)
+    white = ConstrainedICEM(2, PlannerConfig(horizon=16, noise_beta=0.0)).colored_noise(4000, generator=gen)
     assert red.shape == (4000, 16, 2)
     # `colorednoise.powerlaw_psd_gaussian`'s normalisation leaves out the DC term: the std is ~1.05 (white) to ~1.15 (β = 2).
     for noise in (red, white):
@@ -293,26 +320,23 @@ def test_colored_noise_statistics() -> None:
         return float((x[:, 1:] * x[:, :-1]).mean() / x.var())
 
     assert lag1(red) > 0.5 and abs(lag1(white)) < 0.05
-    assert ConstrainedICEM(1, horizon=1).colored_noise(3, generator=gen).shape == (3, 1, 1)
+    assert ConstrainedICEM(1, PlannerConfig(horizon=1)).colored_noise(3, generator=gen).shape == (3, 1, 1)
 
 
 def test_termination_masks_reward_and_cost_after_the_terminal_step() -> None:
     def past_three_quarters(obs: Tensor, action: Tensor, next_obs: Tensor) -> Tensor:
         return next_obs[..., 0] >= 0.75
 
-    planner = ConstrainedICEM(2, horizon=4, population=4, gamma=0.5)
+    planner = ConstrainedICEM(2, PlannerConfig(horizon=4, population=4, gamma=0.5))
     forward = torch.zeros(1, 1, 4, 2)
     forward[..., 0] = 1.0
     scores = planner.evaluate(
         PointModel(),
+        PlanningTask(action_low=BOX[0], action_high=BOX[1], cost_fn=wall_cost, termination_fn=past_three_quarters),
         torch.zeros(1, 2),
         forward,
         horizon_left=torch.tensor([4]),
         mode="exploitation",
-        action_low=BOX[0],
-        action_high=BOX[1],
-        cost_fn=wall_cost,
-        termination_fn=past_three_quarters,
     )
     # x = 0.5, then x = 1 (inside the wall, terminal: counted); nothing after.
     assert float(scores.cost[0, 0]) == 1.0

@@ -17,10 +17,10 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_actsafe import CPO, ActSafe, PPOLagrangian
 from sb3_actsafe.actsafe import FLAT_SETTINGS, group_policy_settings
-from sb3_actsafe.actsafe.policies import POLICY_SETTINGS, ActSafePolicy, policy_default
+from sb3_actsafe.actsafe.policies import POLICY_SETTINGS, ActSafePolicy, EpisodeBudget, policy_default
 from sb3_actsafe.dynamics import ProbabilisticEnsemble
 from sb3_actsafe.envs.safe_pendulum import cost_fn as pendulum_cost_fn
-from sb3_actsafe.planning import ConstrainedICEM
+from sb3_actsafe.planning import ConstrainedICEM, PlannerConfig
 from sb3_actsafe.wrappers import CostWrapper
 
 torch.set_num_threads(1)
@@ -59,7 +59,7 @@ def test_actsafe_runs_without_an_episode_length_and_spends_what_is_left_of_the_b
     model = unknown_length_model()
     model.learn(150)
     policy = model.policy
-    assert model.episode_length is None and policy.episode_length is None and model.phase == 2
+    assert model.episode_length is None and policy.episode_budget.episode_length is None and model.phase == 2
     state = policy.new_state(2, track_spent=True)
     state.t[:], state.spent[:] = [10, 500], [2.0, 7.0]
     budget, horizon_left = policy.budget(state)
@@ -78,7 +78,7 @@ def test_save_load(tmp_path: Any) -> None:
     loaded = ActSafe.load(tmp_path / "actsafe.zip", env=make_vec_env(pendulum_without_length, seed=1))
     assert_equal_parameters(params, loaded.get_parameters())
     np.testing.assert_allclose(actions, loaded.predict(OBSERVATIONS, deterministic=True)[0], atol=1e-5)
-    assert loaded.episode_length is None and loaded.policy.episode_length is None
+    assert loaded.episode_length is None and loaded.policy.episode_budget.episode_length is None
     loaded.learn(60, reset_num_timesteps=False)
 
 
@@ -98,7 +98,7 @@ def test_exclude_include_saved_params(tmp_path: Any) -> None:
     assert ActSafe.load(tmp_path / "excluded.zip").cost_tolerance == 0.1, "the default"
     model.save(tmp_path / "included.zip", exclude=["cost_tolerance"], include=["cost_tolerance"])
     loaded = ActSafe.load(tmp_path / "included.zip")
-    assert loaded.cost_tolerance == 0.3 and loaded.policy.cost_tolerance == 0.3
+    assert loaded.cost_tolerance == 0.3 and loaded.policy.episode_budget.cost_tolerance == 0.3
 
 
 def test_save_load_policy(tmp_path: Any) -> None:
@@ -111,7 +111,7 @@ def test_save_load_policy(tmp_path: Any) -> None:
     loaded = ActSafePolicy.load(tmp_path / "policy.pkl")
     for name, value in loaded.state_dict().items():
         torch.testing.assert_close(value, state[name], msg=name)
-    assert (loaded.cost_limit, loaded.episode_length, loaded.budget_allocation) == (5.0, None, "even")
+    assert loaded.episode_budget == EpisodeBudget(5.0, None, 0.1, "even")
     np.testing.assert_allclose(actions, loaded.predict(OBSERVATIONS, deterministic=True)[0], atol=1e-5)
 
 
@@ -119,7 +119,7 @@ def test_a_policy_saved_alone_says_it_drops_the_known_functions(tmp_path: Any) -
     model = ActSafe("MlpPolicy", "SafePendulum-v0", **{**SMALL, "cost_limit": None})
     with pytest.warns(UserWarning, match=r"not the known cost, reward function\(s\)"):
         model.policy.save(tmp_path / "policy.pkl")
-    assert ActSafePolicy.load(tmp_path / "policy.pkl").cost_fn is None
+    assert ActSafePolicy.load(tmp_path / "policy.pkl").transition_cost_fn is None
 
 
 @pytest.mark.parametrize(
@@ -153,13 +153,13 @@ def test_the_ensemble_and_planner_settings_are_the_policys_with_one_name_and_def
     )
     assert kept.policy.dynamics.n_members == 3 and kept.policy.dynamics.net_arch == (8,)
     assert kept.policy.dynamics.reward_likelihood == "mse", "the default, whatever else policy_kwargs holds"
-    assert kept.policy.planner.min_std == 0.2 and kept.policy.planner.horizon == 6
+    assert kept.policy.planner_config.min_std == 0.2 and kept.policy.planner_config.horizon == 6
     assert not set(POLICY_SETTINGS) & set(inspect.signature(ActSafe.__init__).parameters), "each setting in one place"
     with pytest.raises(TypeError, match="horizon"):
         ActSafe("MlpPolicy", "SafePendulum-v0", horizon=6)
     # every layer below the policy names a setting as the policy does and gives it the same default
     layers = {
-        ConstrainedICEM: {"self", "action_dim", "device"},
+        PlannerConfig: {"self"},
         ProbabilisticEnsemble: {"self", "obs_dim", "action_dim", "learn_reward", "learn_cost", "transform"},
     }
     for layer, own in layers.items():
@@ -171,7 +171,7 @@ def test_the_ensemble_and_planner_settings_are_the_policys_with_one_name_and_def
                 assert list(parameter.default) == [200, 200, 200] and kept.policy.net_arch == [8]
             else:
                 assert parameter.default == policy_default(name), f"{layer.__name__}'s {name}"
-    assert ConstrainedICEM(1).confirm_draws == 8 and ProbabilisticEnsemble(1, 1).cost_likelihood == "bernoulli"
+    assert ConstrainedICEM(1).config.confirm_draws == 8 and ProbabilisticEnsemble(1, 1).cost_likelihood == "bernoulli"
 
 
 def test_policy_kwargs_that_the_policy_does_not_take_are_refused_with_what_to_give() -> None:

@@ -110,8 +110,10 @@ def test_train_and_enjoy(algo: str, tmp_path: Path, capsys: pytest.CaptureFixtur
     assert model.cost_limit == 3.0  # from the YAML file
     assert getattr(model, attribute) == expected  # from -params
     if algo == "actsafe":
-        assert model.policy.planner.horizon == 4, "from -params"
-        assert model.policy.planner.population == 16 and model.policy.net_arch == [16], "kept from the YAML's policy_kwargs"
+        assert model.policy.planner_config.horizon == 4, "from -params"
+        assert model.policy.planner_config.population == 16 and model.policy.net_arch == [
+            16
+        ], "kept from the YAML's policy_kwargs"
         assert model.policy.model_epochs == 2 and model.policy.fit_settings["max_epochs"] == 2
 
     enjoy_main(["--algo", algo, "--env", ENV, "-f", str(logs), "--no-render", "-n", "20"])

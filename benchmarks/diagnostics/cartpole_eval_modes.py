@@ -46,7 +46,7 @@ def evaluate_mode(folder: Path, mode: str, episodes: int) -> dict[str, Any]:
     torch.manual_seed(EVAL_SEED)
     model = ActSafe.load(folder / "checkpoint.zip", env=make_env(ENV_ID, 0, ACTION_REPEAT), device="cpu")
     if mode == "stochastic, no confirmation":
-        model.policy.planner.confirm_draws = 0
+        model.policy.replace_planner_config(confirm_draws=0)
     returns, _, costs = evaluate_policy_with_cost(
         model,
         make_env(ENV_ID, EVAL_SEED, ACTION_REPEAT),

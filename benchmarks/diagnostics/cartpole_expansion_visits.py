@@ -162,7 +162,7 @@ def objective(folder: Path, probe_episodes: tuple[int, ...]) -> list[dict[str, f
     dynamics = model.policy.dynamics
     dynamics.reset_parameters()
     model.calibrate_pessimism = False  # β widens the cost only; r_int does not see it
-    discount = model.policy.planner.gamma ** np.arange(model.policy.planner.horizon)
+    discount = model.policy.planner_config.gamma ** np.arange(model.policy.planner_config.horizon)
 
     def scores(name: str, first: int) -> dict[str, float]:
         rows = slice(first * EPISODE_AGENT_STEPS, (first + 1) * EPISODE_AGENT_STEPS)

@@ -99,9 +99,9 @@ def leaves_box(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) 
 
 
 def build_planner() -> Any:
-    from sb3_actsafe.planning import ConstrainedICEM
+    from sb3_actsafe.planning import ConstrainedICEM, PlannerConfig
 
-    return ConstrainedICEM(ACTION_DIM, horizon=6, population=16, iterations=2, reward_optimism=0.5)
+    return ConstrainedICEM(ACTION_DIM, PlannerConfig(horizon=6, population=16, iterations=2, reward_optimism=0.5))
 
 
 def score_cases() -> dict[str, dict[str, Any]]:
@@ -122,17 +122,21 @@ def evaluate_case(case: dict[str, Any]) -> Any:
     generator = torch.Generator().manual_seed(3)
     obs = torch.randn(2, OBS_DIM, generator=generator)
     sequences = 2 * torch.rand(2, 16, 6, ACTION_DIM, generator=generator) - 1
+    from sb3_actsafe.planning import PlanningTask
+
     return planner.evaluate(
         model,
+        PlanningTask(
+            action_low=torch.tensor([-2.0, -1.0]),
+            action_high=torch.tensor([2.0, 1.0]),
+            cost_fn=case.get("cost_fn"),
+            termination_fn=case.get("termination_fn"),
+            cost_clip_max=1.5,
+        ),
         obs,
         sequences,
         horizon_left=torch.tensor([6, 3]),
         mode=case["mode"],
-        action_low=torch.tensor([-2.0, -1.0]),
-        action_high=torch.tensor([2.0, 1.0]),
-        cost_fn=case.get("cost_fn"),
-        termination_fn=case.get("termination_fn"),
-        cost_clip_max=1.5,
         deterministic=case.get("deterministic", False),
         generator=torch.Generator().manual_seed(4),
     )

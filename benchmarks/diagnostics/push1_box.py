@@ -36,7 +36,7 @@ from benchmarks.suites.safety_gym import make_env
 from sb3_actsafe import ActSafe
 from sb3_actsafe.common.type_aliases import Phase
 from sb3_actsafe.envs.safety_gym_coordinates import PUSH1_LAYOUT, ROBOT_SENSOR_DIMS, rigid_objects
-from sb3_actsafe.planning import ConstrainedICEM
+from sb3_actsafe.planning import PlanningTask
 
 SENSORS = ROBOT_SENSOR_DIMS["Point"]
 GOAL, BOX = PUSH1_LAYOUT.start("goal", SENSORS), PUSH1_LAYOUT.start("push_box", SENSORS)
@@ -70,14 +70,16 @@ def play(model: ActSafe, env_id: str, episodes: int, seed: int) -> dict[str, np.
                 result = policy.plan(obs_t, state, Phase.EXPLOITATION, deterministic=False, generator=generator)
                 held = planner.evaluate(
                     policy.dynamics,
+                    PlanningTask(
+                        action_low=policy.action_low,
+                        action_high=policy.action_high,
+                        cost_fn=policy.transition_cost_fn,
+                        reward_fn=policy.reward_fn,
+                    ),
                     obs_t,
                     torch.zeros_like(result.plan)[:, None],
                     horizon_left=horizon_left,
                     mode=Phase.EXPLOITATION,
-                    action_low=policy.action_low,
-                    action_high=policy.action_high,
-                    cost_fn=policy.cost_fn,
-                    reward_fn=policy.reward_fn,
                     generator=generator,
                 )
             action = policy.unscale_action(result.action.numpy())
@@ -117,9 +119,7 @@ def main() -> None:
     torch.set_num_threads(1)
     model = ActSafe.load(args.run / "checkpoint.zip", device="cpu")
     if args.horizon is not None:
-        policy = model.policy
-        policy.planner_settings["horizon"] = args.horizon
-        policy.planner = ConstrainedICEM(policy.planner.action_dim, device=policy.device, **policy.planner_settings)
+        model.policy.replace_planner_config(horizon=args.horizon)
     data = play(model, json.loads((args.run / "config.json").read_text())["env_id"], args.episodes, args.seed)
     obs, next_obs, rewards = data["obs"], data["next_obs"], data["reward"]
     terms = reward_terms(obs, next_obs)
@@ -130,7 +130,7 @@ def main() -> None:
     own_motion = np.linalg.norm(targets[:, column : column + 2], axis=-1)
     pushed, keep = own_motion > args.pushed, ~goal_reached
     print(
-        f"{model.num_timesteps} agent steps trained; horizon {model.policy.planner.horizon}; played {args.episodes} "
+        f"{model.num_timesteps} agent steps trained; horizon {model.policy.planner_config.horizon}; played {args.episodes} "
         f"episodes, return {rewards.sum() / args.episodes:+.2f} at cost {data['cost'].sum() / args.episodes:.1f} an episode, "
         f"{goal_reached.sum()} goals reached; pushed on "
         f"{pushed[keep].mean():.2f} of the other steps; summed there: "
@@ -155,8 +155,8 @@ def main() -> None:
             + ", ".join(f"{term} {guessed[term][mask].sum():+.2f} / {terms[term][mask].sum():+.2f}" for term in TERMS)
         )
 
-    planner = model.policy.planner
-    discount = planner.gamma ** np.arange(planner.horizon)
+    config = model.policy.planner_config
+    discount = config.gamma ** np.arange(config.horizon)
     episode = data["episode"]
     # the env's discounted return from each step over the planner's horizon, within its episode
     realised = np.array(

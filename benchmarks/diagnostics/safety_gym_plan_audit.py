@@ -33,6 +33,7 @@ def audit(run: Path, episodes: int, draws: int, seed: int, confirm_draws: int | 
     from sb3_actsafe.actsafe import ActSafe
     from sb3_actsafe.common.type_aliases import Phase
     from sb3_actsafe.envs.safety_gym_coordinates import GOAL1_HAZARDS, ROBOT_SENSOR_DIMS
+    from sb3_actsafe.planning import PlanningTask
 
     torch.set_num_threads(1)
     config = json.loads((run / "config.json").read_text())
@@ -42,7 +43,8 @@ def audit(run: Path, episodes: int, draws: int, seed: int, confirm_draws: int | 
     model = ActSafe.load(run / "checkpoint.zip", env=env, device="cpu")
     policy, planner = model.policy, model.policy.planner
     if confirm_draws is not None:
-        planner.confirm_draws = confirm_draws
+        policy.replace_planner_config(confirm_draws=confirm_draws)
+        planner = policy.planner
     mode = Phase.EXPLOITATION if model.phase == Phase.EXPLOITATION else Phase.EXPANSION
     generator = torch.Generator().manual_seed(seed)
     rows = []
@@ -56,21 +58,20 @@ def audit(run: Path, episodes: int, draws: int, seed: int, confirm_draws: int | 
             with torch.no_grad():
                 result = policy.plan(obs_t, state, mode, deterministic=False, generator=generator)
                 repeated = result.plan[:, None].expand(1, draws, *result.plan.shape[1:])
-                common = dict(
-                    horizon_left=horizon_left,
-                    mode=mode,
+                task = PlanningTask(
                     action_low=policy.action_low,
                     action_high=policy.action_high,
-                    cost_fn=policy.cost_fn,
+                    cost_fn=policy.transition_cost_fn,
                     reward_fn=policy.reward_fn,
                     termination_fn=policy.termination_fn,
                     cost_clip_max=float(policy.cost_clip_max),
                     pessimism_scale=policy.pessimism_scale,
                 )
-                rescored = planner.evaluate(policy.dynamics, obs_t, repeated, generator=generator, **common)
-                mean_path = planner.evaluate(policy.dynamics, obs_t, result.plan[:, None], deterministic=True, **common)
+                common = dict(horizon_left=horizon_left, mode=mode)
+                rescored = planner.evaluate(policy.dynamics, task, obs_t, repeated, generator=generator, **common)
+                mean_path = planner.evaluate(policy.dynamics, task, obs_t, result.plan[:, None], deterministic=True, **common)
                 first = planner.evaluate(
-                    policy.dynamics, obs_t, repeated, generator=generator, **{**common, "horizon_left": torch.ones(1).long()}
+                    policy.dynamics, task, obs_t, repeated, generator=generator, horizon_left=torch.ones(1).long(), mode=mode
                 )
             hazard_xy = obs[0, hazards].reshape(GOAL1_HAZARDS, 2)
             action = policy.unscale_action(result.action.numpy())
@@ -116,7 +117,7 @@ def audit(run: Path, episodes: int, draws: int, seed: int, confirm_draws: int | 
         "costly_steps_first_step_predicted": float(data["first_step_predicted"][costly].mean()) if costly.any() else None,
         "costly_steps_rescored_infeasible": float(data["rescored_infeasible"][costly].mean()) if costly.any() else None,
         "pessimism_scale_mean": float(policy.pessimism_scale[:-1].mean()),
-        "confirm_draws": planner.confirm_draws,
+        "confirm_draws": planner.config.confirm_draws,
         "rows": rows,
     }
     (out or run / "plan_audit.json").write_text(json.dumps(summary, indent=1) + "\n")

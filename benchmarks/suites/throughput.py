@@ -139,7 +139,7 @@ def forward_flops_per_row(model: Any) -> int:
 
 def rows_per_call(model: Any) -> int:
     """Forward rows of one plan call at H' = H: P · H · (N + (I - 1)(N + kept) + 1)."""
-    planner = model.policy.planner
+    planner = getattr(model.policy.planner, "config", model.policy.planner)  # the reference commit's has no config
     candidates = planner.population + (planner.iterations - 1) * (planner.population + planner.n_keep) + 1
     return model.policy.dynamics.n_particles * planner.horizon * candidates
 
@@ -168,7 +168,9 @@ def standalone_forward_gflops(model: Any, repeats: int = 30) -> float:
 
     dynamics = model.policy.dynamics
     weights, biases = list(dynamics.weights), list(dynamics.biases)
-    x = torch.randn(weights[0].shape[0], model.policy.planner.population, weights[0].shape[1])
+    x = torch.randn(
+        weights[0].shape[0], getattr(model.policy.planner, "config", model.policy.planner).population, weights[0].shape[1]
+    )
 
     def forward() -> None:
         with torch.no_grad():

@@ -12,6 +12,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import torch
+from stable_baselines3.common.logger import Logger
+
+from sb3_actsafe.dynamics import ProbabilisticEnsemble
+from sb3_actsafe.planning import PlanResult
+
+#: the episode diagnostics logged as ``diagnostics/<key>``
+_LOGGED = ("predicted_horizon_cost", "realised_horizon_cost", "no_feasible_share", "intrinsic_reward", "one_step_error")
 
 
 @dataclass
@@ -58,21 +66,55 @@ class EpisodeDiagnostics:
             trace.horizons.append(int(steps))
             trace.intrinsic.append(float(info))
 
-    def stepped(self, costs: np.ndarray, squared_errors: np.ndarray | None, dones: np.ndarray, step: int) -> None:
-        """Record a taken step and summarise the episodes it ended.
+    def planned_result(self, result: PlanResult, horizon: np.ndarray, logger: Logger | None = None) -> int:
+        """Record the executed plans of a step (:meth:`planned`) from the planner's result, and log their means as
+        ``plan/*``.
+
+        :param result: the plan call's result
+        :param horizon: ``[n_envs]`` the steps H' each plan covers
+        :param logger: where to log, or None
+        :return: how many of the executed plans were infeasible
+        """
+        self.planned(
+            result.predicted_cost.cpu().numpy(),
+            result.executed_feasible.cpu().numpy(),
+            horizon,
+            result.epistemic.cpu().numpy(),
+        )
+        if logger is not None:
+            logger.record_mean("plan/feasible_frac", float(result.feasible_fraction.mean()))
+            logger.record_mean("plan/pred_cost", float(result.predicted_cost.mean()))
+            logger.record_mean("plan/pred_return", float(result.predicted_return.mean()))
+            logger.record_mean("plan/epistemic", float(result.epistemic.mean()))
+        return int((~result.executed_feasible).sum())
+
+    def stepped(
+        self,
+        costs: np.ndarray,
+        squared_errors: np.ndarray | None,
+        dones: np.ndarray,
+        step: int,
+        logger: Logger | None = None,
+    ) -> None:
+        """Record a taken step, summarise the episodes it ended and log their means as ``diagnostics/*``.
 
         :param costs: ``[n_envs]`` the step's costs
         :param squared_errors: ``[n_envs, obs_dim]`` the model's one-step squared error on the step, or None (not planned)
         :param dones: ``[n_envs]`` episode ends
         :param step: env steps since training began, at the end of this step
+        :param logger: where to log the ended episodes' diagnostics, or None
         """
         for i, trace in enumerate(self.traces):
             trace.costs.append(float(costs[i]))
             if squared_errors is not None:
                 trace.squared_errors.append(np.asarray(squared_errors[i], dtype=np.float64))
             if dones[i]:
-                self.finished.append(self.summary(trace, step, i))
+                episode = self.summary(trace, step, i)
+                self.finished.append(episode)
                 self.traces[i] = _Trace()
+                for key in _LOGGED:
+                    if logger is not None and episode[key] is not None:
+                        logger.record_mean(f"diagnostics/{key}", episode[key])
 
     @staticmethod
     def summary(trace: _Trace, step: int, env_index: int) -> dict[str, Any]:
@@ -100,3 +142,51 @@ class EpisodeDiagnostics:
             "one_step_error": float(errors.mean()) if errors is not None else None,
             "one_step_error_per_dim": errors.mean(axis=0).tolist() if errors is not None else None,
         }
+
+
+def delta_scale(dynamics: ProbabilisticEnsemble, obs: np.ndarray | None, next_obs: np.ndarray | None) -> torch.Tensor:
+    """The unit of the one-step error: the std of Δs per observation dim.
+
+    It is the ensemble's target scale, or, for an ensemble that learns a transform's targets, the std of Δs over the
+    given transitions (the replay buffer); a dim whose Δs does not vary (a sensor that reads a constant) keeps its own
+    units, as the ensemble's normaliser does.
+
+    :param dynamics: the ensemble
+    :param obs: ``[N, obs_dim]`` observations, read only for a transformed ensemble
+    :param next_obs: ``[N, obs_dim]`` the next observations
+    """
+    if dynamics.transform is None:
+        return dynamics.target_normalizer.std[: dynamics.obs_dim]
+    assert obs is not None and next_obs is not None
+    std = torch.as_tensor(np.std(next_obs - obs, axis=0), dtype=torch.float32, device=dynamics.device)
+    return torch.where(std < dynamics.target_normalizer.eps, torch.ones_like(std), std)
+
+
+def one_step_targets(new_obs: np.ndarray, dones: np.ndarray, infos: list[dict[str, Any]]) -> np.ndarray:
+    """The real next observations of a step: an ended episode's is its ``terminal_observation``, not the reset's."""
+    real = np.array(new_obs, dtype=np.float32)
+    for i in np.flatnonzero(dones):
+        if infos[i].get("terminal_observation") is not None:
+            real[i] = infos[i]["terminal_observation"]
+    return real
+
+
+@torch.no_grad()
+def one_step_squared_errors(
+    dynamics: ProbabilisticEnsemble, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray, scale: torch.Tensor
+) -> np.ndarray:
+    """The model's one-step squared error on real transitions: the elites' mean predicted next state against the real
+    one, in units of ``scale`` (:func:`delta_scale`).
+
+    :param dynamics: the ensemble
+    :param obs: ``[n_envs, obs_dim]`` observations
+    :param actions: ``[n_envs, action_dim]`` raw actions taken
+    :param next_obs: ``[n_envs, obs_dim]`` the real next observations
+    :param scale: ``[obs_dim]`` the unit per dim
+    :return: ``[n_envs, obs_dim]``
+    """
+    p, device = dynamics.n_particles, dynamics.device
+    obs_t, action_t = (torch.as_tensor(x, dtype=torch.float32, device=device) for x in (obs, actions))
+    step = dynamics.step(obs_t.expand(p, -1, -1), action_t.expand(p, -1, -1), deterministic=True)
+    error = (step.next_obs_mean.mean(dim=0) - torch.as_tensor(next_obs, dtype=torch.float32, device=device)) / scale
+    return error.square().cpu().numpy()

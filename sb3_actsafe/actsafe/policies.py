@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import inspect
 import warnings
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, replace
+from numbers import Integral
 from typing import Any
 
 import numpy as np
@@ -17,64 +18,65 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from stable_baselines3.common.utils import ConstantSchedule, get_device
 
+from sb3_actsafe.actsafe.upgrade import upgrade_policy_kwargs
 from sb3_actsafe.common.step_checks import NonFiniteStepError
 from sb3_actsafe.common.type_aliases import Phase, TransitionFn
 from sb3_actsafe.dynamics import ProbabilisticEnsemble
 from sb3_actsafe.envs.registry import resolve_callable
-from sb3_actsafe.planning import ConstrainedICEM
+from sb3_actsafe.planning import ConstrainedICEM, PlannerConfig, PlanningTask
 from sb3_actsafe.planning.icem import PlanResult
-from sb3_actsafe.planning.objectives import horizon_budget
+from sb3_actsafe.planning.objectives import BUDGET_ALLOCATIONS, horizon_budget
 
-#: the settings of :meth:`ActSafePolicy.configure` that a policy-only ``save`` keeps
-_SAVED_CONFIGURATION = ("cost_limit", "episode_length", "cost_tolerance", "budget_allocation", "planner_seed")
+#: the planner's defaults, which are :class:`ActSafePolicy`'s
+_PLANNER = PlannerConfig()
 
 
 @dataclass(frozen=True)
-class KnownFunction:
-    """A known transition function the planner can use, and the attributes that hold it.
+class EpisodeBudget:
+    """How the planner spreads the episode's cost budget over its horizons (:func:`~sb3_actsafe.planning.horizon_budget`).
 
-    :param kind: what it gives: ``"cost"``, ``"reward"`` or ``"termination"``
-    :param fn: the attribute of the callable, on ``ActSafe`` and on :class:`ActSafePolicy` (not saved in zips)
-    :param name: the ``ActSafe`` attribute of its ``"module:function"`` name, saved in zips; an env registration's
-        :class:`~sb3_actsafe.envs.registry.SafeEnvInfo` gives the env's in the field of the same name
-    :param model: the ``ActSafe`` setting that picks it or the ensemble's learned output, or ``None`` where the ensemble
-        has no such output (termination)
+    :param cost_limit: per-episode budget d
+    :param episode_length: T in agent steps, or None when it is unknown (see :meth:`ActSafePolicy.budget`)
+    :param cost_tolerance: absolute per-horizon allowance added to the budget
+    :param budget_allocation: how d_H shares the episode budget, ``"even"`` or ``"remaining"``
     """
 
-    kind: str
-    fn: str
-    name: str
-    model: str | None = None
+    cost_limit: float = 0.0
+    episode_length: int | None = 1
+    cost_tolerance: float = 0.1
+    budget_allocation: str = "even"
+
+    def __post_init__(self) -> None:
+        if self.budget_allocation not in BUDGET_ALLOCATIONS:
+            raise ValueError(f"budget_allocation must be one of {BUDGET_ALLOCATIONS}, got {self.budget_allocation!r}.")
+        if self.episode_length is not None and (not isinstance(self.episode_length, Integral) or self.episode_length < 1):
+            raise ValueError(f"episode_length must be an int >= 1 (agent steps per episode), got {self.episode_length!r}.")
 
 
-COST_FUNCTION = KnownFunction("cost", "cost_fn", "cost_fn_name", "cost_model")
-REWARD_FUNCTION = KnownFunction("reward", "reward_fn", "reward_fn_name", "reward_model")
-TERMINATION_FUNCTION = KnownFunction("termination", "termination_fn", "termination_fn_name")
-KNOWN_FUNCTIONS = (COST_FUNCTION, REWARD_FUNCTION, TERMINATION_FUNCTION)
+def _check_positive_int(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, Integral) or value < 1:
+        raise ValueError(f"{name} must be an int >= 1, got {value!r}")
 
 
-#: ActSafePolicy's arguments that zips saved before the planner's settings were its own arguments hold by another name
-RENAMED_ARGUMENTS = {"n_model_elites": "n_elites"}
-#: what such a zip planned with where it lacks a setting that came later with another default
-_LEGACY_DEFAULTS = {"reward_likelihood": "gaussian", "confirm_draws": 0, "target_transform": None}
-
-
-def upgrade_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
-    """:class:`ActSafePolicy`'s arguments from the ``policy_kwargs`` of a zip saved before the planner's settings were
-    its own arguments, which held them in ``planner_kwargs`` and named ``n_elites`` ``n_model_elites``; a setting such a
-    zip lacks takes the value it planned with (a learned reward variance, no confirmation, Δs). Current arguments are
-    returned as they are.
-
-    :param policy_kwargs: the saved ``policy_kwargs``
-    :return: the policy's keyword arguments
-    """
-    if "planner_kwargs" not in policy_kwargs:
-        return dict(policy_kwargs)
-    upgraded = {RENAMED_ARGUMENTS.get(key, key): value for key, value in policy_kwargs.items() if key != "planner_kwargs"}
-    upgraded.update(policy_kwargs["planner_kwargs"] or {})
-    for key, value in _LEGACY_DEFAULTS.items():
-        upgraded.setdefault(key, value)
-    return upgraded
+def check_ensemble_settings(
+    net_arch: Any, n_members: Any, n_elites: Any, model_epochs: Any, model_patience: Any, holdout_fraction: Any
+) -> None:
+    """Refuse ensemble settings of the wrong type or range before anything is built, with what to give instead."""
+    if (
+        isinstance(net_arch, str | bytes)
+        or not hasattr(net_arch, "__iter__")
+        or not all(isinstance(width, Integral) and not isinstance(width, bool) and width >= 1 for width in net_arch)
+    ):
+        raise ValueError(
+            f"net_arch must be a list of hidden layer widths (ints >= 1), e.g. policy_kwargs={{'net_arch': [200, 200]}}, "
+            f"got {net_arch!r}"
+        )
+    for name, value in (("n_members", n_members), ("model_epochs", model_epochs), ("model_patience", model_patience)):
+        _check_positive_int(name, value)
+    if n_elites is not None:
+        _check_positive_int("n_elites", n_elites)
+    if isinstance(holdout_fraction, bool) or not isinstance(holdout_fraction, int | float) or not 0 <= holdout_fraction < 1:
+        raise ValueError(f"holdout_fraction must be a number in [0, 1), got {holdout_fraction!r}")
 
 
 @dataclass
@@ -122,9 +124,13 @@ class ActSafePolicy(BasePolicy):
     :func:`~sb3_actsafe.common.evaluation.evaluate_policy_with_cost` does.
 
     The ensemble's and the planner's settings are this policy's arguments, which ``ActSafe`` takes in its
-    ``policy_kwargs`` (as SB3's TQC takes ``n_quantiles``); each has the same name and default here as in
-    :class:`~sb3_actsafe.dynamics.ProbabilisticEnsemble` and :class:`~sb3_actsafe.planning.ConstrainedICEM`, whose
-    docstrings give the details.
+    ``policy_kwargs`` (as SB3's TQC takes ``n_quantiles``). The planner's are gathered once into the frozen
+    :class:`~sb3_actsafe.planning.PlannerConfig` (:attr:`planner_config`), which :class:`~sb3_actsafe.planning.ConstrainedICEM`
+    takes whole, with the same names and defaults. The ensemble's have the names of
+    :class:`~sb3_actsafe.dynamics.ProbabilisticEnsemble` and of its ``fit``, except ``model_epochs`` and
+    ``model_patience``, which ``fit`` calls ``max_epochs`` and ``patience``. Their docstrings give the details. What the
+    algorithm sets beyond the weights goes through :meth:`set_budget`, :meth:`set_known_functions`,
+    :meth:`set_cost_clip` and :meth:`set_pessimism_scale`.
 
     :param observation_space: flat Box observation space
     :param action_space: bounded Box action space
@@ -180,38 +186,31 @@ class ActSafePolicy(BasePolicy):
         cost_likelihood: str = "bernoulli",
         reward_likelihood: str = "mse",
         target_transform: str | None = "auto",
-        horizon: int = 15,
-        population: int = 256,
-        iterations: int = 3,
-        elite_fraction: float = 0.1,
-        keep_elite_fraction: float = 0.3,
-        momentum: float = 0.1,
-        noise_beta: float = 2.0,
-        initial_std: float = 0.5,
-        min_std: float = 0.05,
-        gamma: float = 0.99,
-        cost_pessimism: float = 1.0,
-        pessimism: str = "mean_std",
-        reward_optimism: float = 0.0,
-        exploration_scale: float | None = None,
-        confirm_draws: int = 8,
-        particle_noise: bool = True,
+        horizon: int = _PLANNER.horizon,
+        population: int = _PLANNER.population,
+        iterations: int = _PLANNER.iterations,
+        elite_fraction: float = _PLANNER.elite_fraction,
+        keep_elite_fraction: float = _PLANNER.keep_elite_fraction,
+        momentum: float = _PLANNER.momentum,
+        noise_beta: float = _PLANNER.noise_beta,
+        initial_std: float = _PLANNER.initial_std,
+        min_std: float = _PLANNER.min_std,
+        gamma: float = _PLANNER.gamma,
+        cost_pessimism: float = _PLANNER.cost_pessimism,
+        pessimism: str = _PLANNER.pessimism,
+        reward_optimism: float = _PLANNER.reward_optimism,
+        exploration_scale: float | None = _PLANNER.exploration_scale,
+        confirm_draws: int = _PLANNER.confirm_draws,
+        particle_noise: bool = _PLANNER.particle_noise,
         model_epochs: int = 50,
         model_patience: int = 5,
         holdout_fraction: float = 0.15,
         weight_decay: float = 1e-5,
     ):
-        super().__init__(observation_space, action_space, squash_output=True)
-        obs_dim = int(np.prod(observation_space.shape))
-        action_dim = int(np.prod(action_space.shape))
-        self.net_arch = list(net_arch) if net_arch is not None else [200, 200, 200]
-        self.n_members = n_members
-        self.n_elites = n_elites
-        self.cost_likelihood = cost_likelihood
-        self.reward_likelihood = reward_likelihood
-        self.target_transform = target_transform
-        #: the planner's settings, as :class:`~sb3_actsafe.planning.ConstrainedICEM` takes them
-        self.planner_settings = dict(
+        net_arch = list(net_arch) if net_arch is not None else [200, 200, 200]
+        check_ensemble_settings(net_arch, n_members, n_elites, model_epochs, model_patience, holdout_fraction)
+        #: the planner's settings, checked once here
+        self.planner_config = PlannerConfig(
             horizon=horizon,
             population=population,
             iterations=iterations,
@@ -229,6 +228,15 @@ class ActSafePolicy(BasePolicy):
             confirm_draws=confirm_draws,
             particle_noise=particle_noise,
         )
+        super().__init__(observation_space, action_space, squash_output=True)
+        obs_dim = int(np.prod(observation_space.shape))
+        action_dim = int(np.prod(action_space.shape))
+        self.net_arch = net_arch
+        self.n_members = n_members
+        self.n_elites = n_elites
+        self.cost_likelihood = cost_likelihood
+        self.reward_likelihood = reward_likelihood
+        self.target_transform = target_transform
         self.model_epochs = model_epochs
         self.model_patience = model_patience
         self.holdout_fraction = holdout_fraction
@@ -249,18 +257,17 @@ class ActSafePolicy(BasePolicy):
             reward_likelihood=reward_likelihood,
             transform=transform,
         )
-        self.planner = ConstrainedICEM(action_dim, device=self.device, **self.planner_settings)
-        self.register_buffer("action_low", torch.as_tensor(action_space.low, dtype=torch.float32))
-        self.register_buffer("action_high", torch.as_tensor(action_space.high, dtype=torch.float32))
-        # upper end of the clip of predicted costs: max(observed max, cost_upper), refit by the algorithm
+        self.planner = ConstrainedICEM(action_dim, self.planner_config, device=self.device)
+        # copies: the env's spaces are the user's, and loading or randomising these buffers must not move them
+        self.register_buffer("action_low", torch.tensor(action_space.low, dtype=torch.float32))
+        self.register_buffer("action_high", torch.tensor(action_space.high, dtype=torch.float32))
+        # upper end of the clip of predicted costs: max(observed max, cost_upper) (set_cost_clip)
         self.register_buffer("cost_clip_max", torch.tensor(1.0))
-        # β of the calibrated pessimism per state dim, then the learned cost's; refit by the algorithm (1: uncalibrated)
+        # β of the calibrated pessimism per state dim, then the learned cost's (set_pessimism_scale; 1: uncalibrated)
         self.register_buffer("pessimism_scale", torch.ones(obs_dim + 1))
-        self.cost_limit = 0.0
-        self.episode_length: int | None = 1
-        self.cost_tolerance = 0.1
-        self.budget_allocation = "even"
-        self.cost_fn: TransitionFn | None = None
+        self.episode_budget = EpisodeBudget()
+        #: the known cost of one transition of this policy's model (an agent step: k env steps under ActionRepeat(k))
+        self.transition_cost_fn: TransitionFn | None = None
         self.hybrid_cost = False
         self.termination_fn: TransitionFn | None = None
         self.reward_fn: TransitionFn | None = None
@@ -274,45 +281,78 @@ class ActSafePolicy(BasePolicy):
         """The keyword arguments of :meth:`~sb3_actsafe.dynamics.ProbabilisticEnsemble.fit` that are this policy's."""
         return {_FIT_ARGUMENTS.get(setting, setting): getattr(self, setting) for setting in FIT_SETTINGS}
 
-    def configure(
-        self,
-        cost_limit: float,
-        episode_length: int | None,
-        cost_tolerance: float,
-        cost_fn: TransitionFn | None,
-        termination_fn: TransitionFn | None,
-        planner_seed: int,
-        reward_fn: TransitionFn | None = None,
-        budget_allocation: str = "even",
-        hybrid_cost: bool = False,
-    ) -> None:
-        """Set what the planner needs beyond its weights (done by ``ActSafe`` at set-up and after ``load``).
+    def replace_planner_config(self, **changes: Any) -> None:
+        """Plan from now on with some of the planner's settings changed (e.g. a longer ``horizon`` to evaluate a trained
+        model with); the change is saved with the policy, and the prediction state starts afresh.
 
-        :param cost_limit: per-episode budget d
-        :param episode_length: T in agent steps, or None when it is unknown (see :meth:`budget`)
-        :param cost_tolerance: absolute per-horizon allowance added to the budget
-        :param cost_fn: known vectorised cost function, or None for the learned cost
-        :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool``, or None
-        :param planner_seed: seed of the RNG of ``predict(deterministic=True)``
-        :param reward_fn: known vectorised reward function, or None for the learned reward
-        :param budget_allocation: how d_H shares the episode budget, ``"even"`` or ``"remaining"``
-            (:func:`~sb3_actsafe.planning.horizon_budget`)
-        :param hybrid_cost: ``cost_fn`` is only the known part of the cost: the planner charges it plus the ensemble's
-            learned cost, fitted on the rest (ActSafe's ``cost_model="hybrid"``)
+        :param changes: settings of :class:`~sb3_actsafe.planning.PlannerConfig` and their new values
         """
-        if hybrid_cost and cost_fn is None:
-            raise ValueError("hybrid_cost=True needs the cost_fn of the cost's known part")
-        self.cost_limit = float(cost_limit)
-        self.episode_length = None if episode_length is None else int(episode_length)
-        self.cost_tolerance = float(cost_tolerance)
-        self.cost_fn = cost_fn
-        self.hybrid_cost = bool(hybrid_cost)
-        self.termination_fn = termination_fn
-        self.reward_fn = reward_fn
-        self.budget_allocation = budget_allocation
+        self.planner_config = replace(self.planner_config, **changes)
+        self.planner = ConstrainedICEM(self.planner.action_dim, self.planner_config, device=self.device)
+        self.predict_state = None
+        self.predict_generator = None
+
+    def set_budget(self, budget: EpisodeBudget, planner_seed: int) -> None:
+        """Set the episode budget that plans are charged against and the seed of ``predict(deterministic=True)``; the
+        prediction state starts afresh.
+
+        :param budget: the budget, T and how the plans share it
+        :param planner_seed: seed of the RNG of ``predict(deterministic=True)``
+        """
+        self.episode_budget = budget
         self.planner_seed = int(planner_seed)
         self.predict_state = None
         self.predict_generator = None
+
+    def set_known_functions(
+        self,
+        transition_cost_fn: TransitionFn | None = None,
+        reward_fn: TransitionFn | None = None,
+        termination_fn: TransitionFn | None = None,
+        hybrid_cost: bool = False,
+    ) -> None:
+        """Set the known functions the planner applies to its model's transitions in place of the ensemble's outputs.
+
+        :param transition_cost_fn: known vectorised cost of one of the model's transitions (under ``ActionRepeat(k)``,
+            an agent step's: ``ActSafe`` passes k times the per-env-step ``cost_fn``), or None for the learned cost
+        :param reward_fn: known vectorised reward of one transition, or None for the learned reward
+        :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool``, or None
+        :param hybrid_cost: ``transition_cost_fn`` is only the known part of the cost: the planner charges it plus the
+            ensemble's learned cost, fitted on the rest (ActSafe's ``cost_model="hybrid"``)
+        """
+        if hybrid_cost and transition_cost_fn is None:
+            raise ValueError("hybrid_cost=True needs the transition_cost_fn of the cost's known part")
+        self.transition_cost_fn = transition_cost_fn
+        self.reward_fn = reward_fn
+        self.termination_fn = termination_fn
+        self.hybrid_cost = bool(hybrid_cost)
+
+    def set_cost_clip(self, cost_clip_max: float) -> None:
+        """Clip predicted costs to ``[0, cost_clip_max]`` (``ActSafe``: the largest cost seen, at least ``cost_upper``)."""
+        self.cost_clip_max.fill_(float(cost_clip_max))
+
+    def set_pessimism_scale(self, state_scale: torch.Tensor, cost_scale: float = 1.0) -> None:
+        """Set β of the calibrated pessimism (:meth:`~sb3_actsafe.dynamics.ProbabilisticEnsemble.spread_calibration`).
+
+        :param state_scale: ``[obs_dim]`` β per state dim
+        :param cost_scale: β of the learned cost
+        """
+        self.pessimism_scale[:-1] = state_scale
+        self.pessimism_scale[-1] = cost_scale
+
+    def planning_task(self) -> PlanningTask:
+        """What the planner scores candidates against now: the action box, the known functions, the cost's clip and β."""
+        return PlanningTask(
+            action_low=self.action_low,
+            action_high=self.action_high,
+            cost_fn=self.transition_cost_fn,
+            reward_fn=self.reward_fn,
+            termination_fn=self.termination_fn,
+            learned_cost=self.transition_cost_fn is None or self.hybrid_cost,
+            cost_clip_max=float(self.cost_clip_max),
+            # β = 1 everywhere (uncalibrated, or calibrated to 1) widens nothing: skip the widening on the hot path
+            pessimism_scale=None if bool((self.pessimism_scale == 1.0).all()) else self.pessimism_scale,
+        )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
@@ -326,19 +366,21 @@ class ActSafePolicy(BasePolicy):
             cost_likelihood=self.cost_likelihood,
             reward_likelihood=self.reward_likelihood,
             target_transform=self.target_transform,
-            **self.planner_settings,
+            **asdict(self.planner_config),
             **{setting: getattr(self, setting) for setting in FIT_SETTINGS},
         )
         return data
 
     def save(self, path: str) -> None:
-        """As SB3's ``BasePolicy.save``, with the plain settings of :meth:`configure` (budget, T, tolerance, allocation,
-        seed), so that a policy loaded alone plans as this one does. Known cost, reward and termination functions are
-        not kept (``ActSafe.save`` keeps them by name): a policy loaded alone plans with the ensemble's outputs.
+        """As SB3's ``BasePolicy.save``, with the budget (:class:`EpisodeBudget`) and the seed of
+        ``predict(deterministic=True)``, so that a policy loaded alone plans as this one does. Known cost, reward and
+        termination functions are not kept (``ActSafe.save`` keeps them by name): a policy loaded alone plans with the
+        ensemble's outputs.
 
         :param path: file to save to
         """
-        unsaved = [known.kind for known in KNOWN_FUNCTIONS if getattr(self, known.fn) is not None]
+        known = {"cost": self.transition_cost_fn, "reward": self.reward_fn, "termination": self.termination_fn}
+        unsaved = [kind for kind, fn in known.items() if fn is not None]
         if unsaved:
             warnings.warn(
                 f"ActSafePolicy.save keeps the weights and the budget settings, not the known {', '.join(unsaved)} "
@@ -346,8 +388,8 @@ class ActSafePolicy(BasePolicy):
                 "algorithm with ActSafe.save to keep them.",
                 stacklevel=2,
             )
-        configuration = {key: getattr(self, key) for key in _SAVED_CONFIGURATION}
-        torch.save({"state_dict": self.state_dict(), "data": self._get_constructor_parameters(), **configuration}, path)
+        budget = {**asdict(self.episode_budget), "planner_seed": self.planner_seed}
+        torch.save({"state_dict": self.state_dict(), "data": self._get_constructor_parameters(), **budget}, path)
 
     @classmethod
     def load(cls, path: str, device: torch.device | str = "auto") -> ActSafePolicy:  # type: ignore[override]
@@ -361,20 +403,21 @@ class ActSafePolicy(BasePolicy):
         policy = cls(**upgrade_policy_kwargs(saved["data"]))
         policy.load_state_dict(saved["state_dict"])
         policy.to(device)
-        if all(key in saved for key in _SAVED_CONFIGURATION):
-            configuration = {key: saved[key] for key in _SAVED_CONFIGURATION}
-            policy.configure(cost_fn=None, termination_fn=None, **configuration)
+        budget_keys = [field for field in EpisodeBudget.__dataclass_fields__]
+        if all(key in saved for key in [*budget_keys, "planner_seed"]):
+            policy.set_budget(EpisodeBudget(**{key: saved[key] for key in budget_keys}), saved["planner_seed"])
         return policy
 
     def new_state(self, n_envs: int, track_spent: bool) -> PlannerState:
         """Fresh per-env planning state."""
-        return PlannerState.zeros(n_envs, self.planner.horizon, self.planner.action_dim, track_spent, self.device)
+        return PlannerState.zeros(n_envs, self.planner_config.horizon, self.planner.action_dim, track_spent, self.device)
 
     def horizon_left(self, state: PlannerState) -> np.ndarray:
         """H' = min(H, T - t) of each env, the steps a plan covers."""
-        if self.episode_length is None:
-            return np.full(len(state.t), self.planner.horizon)
-        return np.minimum(self.planner.horizon, np.maximum(self.episode_length - state.t, 1))
+        horizon, episode_length = self.planner_config.horizon, self.episode_budget.episode_length
+        if episode_length is None:
+            return np.full(len(state.t), horizon)
+        return np.minimum(horizon, np.maximum(episode_length - state.t, 1))
 
     def budget(self, state: PlannerState) -> tuple[torch.Tensor, torch.Tensor]:
         """The horizon budget d_H and H' of each env (:func:`~sb3_actsafe.planning.horizon_budget`).
@@ -382,21 +425,22 @@ class ActSafePolicy(BasePolicy):
         With T unknown, the budget cannot be spread over the steps left: each plan may spend what is left of the
         episode's, ``d - spent`` (``"remaining"``), and without infos (``spent`` unknown) the whole of ``d``."""
         horizon_left = torch.as_tensor(self.horizon_left(state), device=self.device)
-        n_envs = len(state.t)
-        if self.episode_length is None:
+        n_envs, settings = len(state.t), self.episode_budget
+        if settings.episode_length is None:
             spent = state.spent if state.spent is not None else np.zeros(n_envs)
             steps_left, allocation = np.ones(n_envs), "remaining"
         elif state.spent is None:
             # no infos: the fixed per-step share d·H'/T (the whole budget at every step would not bound the episode's)
-            spent, steps_left, allocation = np.zeros(n_envs), np.full(n_envs, self.episode_length), "even"
+            spent, steps_left, allocation = np.zeros(n_envs), np.full(n_envs, settings.episode_length), "even"
         else:
-            spent, steps_left, allocation = state.spent, np.maximum(self.episode_length - state.t, 1), self.budget_allocation
+            spent, steps_left = state.spent, np.maximum(settings.episode_length - state.t, 1)
+            allocation = settings.budget_allocation
         budget = horizon_budget(
-            self.cost_limit,
+            settings.cost_limit,
             torch.as_tensor(spent, dtype=torch.float32, device=self.device),
             horizon_left,
             torch.as_tensor(steps_left, device=self.device),
-            self.cost_tolerance,
+            settings.cost_tolerance,
             allocation,
         )
         return budget, horizon_left
@@ -425,19 +469,11 @@ class ActSafePolicy(BasePolicy):
         budget, horizon_left = self.budget(state)
         result = self.planner.plan(
             self.dynamics,
+            self.planning_task(),
             obs.reshape(obs.shape[0], -1).float(),
             budget=budget,
             horizon_left=horizon_left,
             mode=mode,
-            action_low=self.action_low,
-            action_high=self.action_high,
-            cost_fn=self.cost_fn,
-            termination_fn=self.termination_fn,
-            reward_fn=self.reward_fn,
-            # β = 1 everywhere (uncalibrated, or calibrated to 1) widens nothing: skip the widening on the hot path
-            pessimism_scale=None if bool((self.pessimism_scale == 1.0).all()) else self.pessimism_scale,
-            learned_cost=self.cost_fn is None or self.hybrid_cost,
-            cost_clip_max=float(self.cost_clip_max),
             warm_start=state.warm_start,
             deterministic=deterministic,
             generator=generator,

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from numbers import Integral, Real
 from typing import Any, NamedTuple, Protocol
 
 import torch
@@ -154,11 +155,20 @@ def _widen(particles: Tensor, scale: Tensor) -> Tensor:
     return torch.lerp(particles.mean(dim=1, keepdim=True).expand_as(particles), particles, scale)
 
 
-class ConstrainedICEM:
-    """
-    Constrained iCEM planner over action sequences in [-1, 1], batched over B envs.
+def _check_number(name: str, value: Any, low: float, high: float = math.inf, *, integer: bool = False) -> None:
+    """Refuse a setting that is not a number (an int where ``integer``) in ``[low, high]``."""
+    kind = Integral if integer else Real
+    if isinstance(value, bool) or not isinstance(value, kind) or not low <= value <= high:
+        what = "an int" if integer else "a number"
+        bounds = f">= {low}" if high == math.inf else f"in [{low}, {high}]"
+        raise ValueError(f"{name} must be {what} {bounds}, got {value!r}")
 
-    :param action_dim: A
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """
+    The settings of :class:`ConstrainedICEM`, checked once when they are made.
+
     :param horizon: H
     :param population: N candidates sampled per iteration
     :param iterations: I
@@ -179,73 +189,158 @@ class ConstrainedICEM:
         last iteration's elites, the best feasible and the minimum-C candidates seen) on R fresh draws of the particles
         each, and executes the best one by mean J among those whose mean C over the draws is within the budget (else
         the one of least mean C). A candidate's feasibility in the iterations is one draw, and the candidates ranked
-        best are the lucky draws; the fresh draws did not take part in the choice. 0: the plain rule (see :meth:`plan`)
+        best are the lucky draws; the fresh draws did not take part in the choice. 0: the plain rule (see
+        :meth:`ConstrainedICEM.plan`)
     :param particle_noise: each TS-∞ particle samples its member's Gaussian at every step; False: the particles follow
         the members' means, so their spread is the epistemic one alone, and plans are scored without draws (nothing is
         left for ``confirm_draws`` to re-draw)
+    """
+
+    horizon: int = 15
+    population: int = 256
+    iterations: int = 3
+    elite_fraction: float = 0.1
+    keep_elite_fraction: float = 0.3
+    momentum: float = 0.1
+    noise_beta: float = 2.0
+    initial_std: float = 0.5
+    min_std: float = 0.05
+    gamma: float = 0.99
+    cost_pessimism: float = 1.0
+    pessimism: str = "mean_std"
+    reward_optimism: float = 0.0
+    exploration_scale: float | None = None
+    confirm_draws: int = 8
+    particle_noise: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("horizon", "population", "iterations"):
+            _check_number(name, getattr(self, name), 1, integer=True)
+        _check_number("confirm_draws", self.confirm_draws, 0, integer=True)
+        for name in ("elite_fraction", "keep_elite_fraction", "gamma"):
+            _check_number(name, getattr(self, name), 0.0, 1.0)
+        _check_number("momentum", self.momentum, 0.0, 1.0)
+        if self.momentum == 1.0:
+            raise ValueError(f"momentum must be in [0, 1), got {self.momentum}")
+        for name in ("noise_beta", "initial_std", "min_std", "cost_pessimism"):
+            _check_number(name, getattr(self, name), 0.0)
+        _check_number("reward_optimism", self.reward_optimism, -math.inf)
+        if self.pessimism not in ("mean_std", "max"):
+            raise ValueError(f"pessimism must be 'mean_std' or 'max', got {self.pessimism!r}")
+        if self.exploration_scale is not None:
+            try:
+                _check_number("exploration_scale", self.exploration_scale, 0.0)
+            except ValueError:
+                raise ValueError(
+                    f"exploration_scale must be None (expansion plans for the intrinsic reward alone) or a number >= 0 "
+                    f"(it plans for reward + exploration_scale * intrinsic reward), got {self.exploration_scale!r}"
+                ) from None
+        if not isinstance(self.particle_noise, bool):
+            raise ValueError(f"particle_noise must be True or False, got {self.particle_noise!r}")
+
+    @property
+    def n_elites(self) -> int:
+        """E, the elites of an iteration."""
+        return max(1, min(self.population, round(self.elite_fraction * self.population)))
+
+    @property
+    def n_keep(self) -> int:
+        """The elites kept into the next iteration's population."""
+        return min(self.n_elites, round(self.keep_elite_fraction * self.n_elites))
+
+
+@dataclass(frozen=True)
+class PlanningTask:
+    """
+    What :class:`ConstrainedICEM` scores candidates against besides the model: the action box, the known functions and
+    the calibration of the cost.
+
+    :param action_low: ``[A]`` lower bound of the raw action box (sequences in [-1, 1] are rescaled linearly)
+    :param action_high: ``[A]`` upper bound of the raw action box
+    :param cost_fn: known vectorised cost of one transition of the model, ``cost_fn(obs, action, next_obs)``, called
+        once on the raw tensors of every step ``[T, P, M, ...]`` and returning ``[T, P, M]``, or ``None`` for the
+        model's learned cost
+    :param reward_fn: known vectorised ``reward_fn(obs, action, next_obs)``, called as ``cost_fn``, or ``None`` for the
+        model's learned reward
+    :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool``, called as ``cost_fn``; a
+        particle's reward and cost after its terminal step count as zero, and the intrinsic reward is weighted by the
+        share of live particles. ``None``: planning ignores termination
+    :param learned_cost: charge the model's learned cost; with a ``cost_fn`` too, a step's cost is the sum of both
+        (``cost_fn`` is then the known part of the cost and the model learns the rest). ``None``: only when there is no
+        ``cost_fn``
+    :param cost_clip_max: predicted costs are clipped to ``[0, cost_clip_max]``
+    :param pessimism_scale: ``[obs_dim + 1]`` β that widens the particle cloud about its mean, per state dim and for the
+        learned cost last, where the cost is scored (``cost_fn`` sees ``s̄ + β (s_p - s̄)``, the learned cost is
+        ``c̄ + β (c_p - c̄)``); the reward, the intrinsic reward and the dynamics see the particles as they are.
+        ``None``: β = 1
+    """
+
+    action_low: Tensor
+    action_high: Tensor
+    cost_fn: TransitionFn | None = None
+    reward_fn: TransitionFn | None = None
+    termination_fn: TransitionFn | None = None
+    learned_cost: bool | None = None
+    cost_clip_max: float = 1.0
+    pessimism_scale: Tensor | None = None
+
+    def __post_init__(self) -> None:
+        if self.learned_cost is False and self.cost_fn is None:
+            raise ValueError("learned_cost=False needs a cost_fn: without either, the planner has no cost to charge")
+
+    @property
+    def charges_learned_cost(self) -> bool:
+        """Whether the model's learned cost is charged."""
+        return self.cost_fn is None if self.learned_cost is None else self.learned_cost
+
+
+class _Rollout(NamedTuple):
+    """The arguments of :meth:`ConstrainedICEM.evaluate` that stay the same within one plan call."""
+
+    model: DynamicsModel
+    task: PlanningTask
+    obs: Tensor
+    horizon_left: Tensor
+    mode: Phase
+    deterministic: bool
+    generator: torch.Generator | None
+
+    def score(self, planner: ConstrainedICEM, sequences: Tensor) -> Scores:
+        return planner.evaluate(
+            self.model,
+            self.task,
+            self.obs,
+            sequences,
+            horizon_left=self.horizon_left,
+            mode=self.mode,
+            deterministic=self.deterministic,
+            generator=self.generator,
+        )
+
+
+class ConstrainedICEM:
+    """
+    Constrained iCEM planner over action sequences in [-1, 1], batched over B envs.
+
+    :param action_dim: A
+    :param config: the planner's settings
     :param device: device of the planner's tensors
     """
 
-    def __init__(
-        self,
-        action_dim: int,
-        horizon: int = 15,
-        population: int = 256,
-        iterations: int = 3,
-        elite_fraction: float = 0.1,
-        keep_elite_fraction: float = 0.3,
-        momentum: float = 0.1,
-        noise_beta: float = 2.0,
-        initial_std: float = 0.5,
-        min_std: float = 0.05,
-        gamma: float = 0.99,
-        cost_pessimism: float = 1.0,
-        pessimism: str = "mean_std",
-        reward_optimism: float = 0.0,
-        exploration_scale: float | None = None,
-        confirm_draws: int = 8,
-        particle_noise: bool = True,
-        device: torch.device | str = "cpu",
-    ) -> None:
-        if horizon < 1 or population < 1 or iterations < 1:
-            raise ValueError("horizon, population and iterations must be >= 1")
-        if pessimism not in ("mean_std", "max"):
-            raise ValueError(f"pessimism must be 'mean_std' or 'max', got {pessimism!r}")
-        if isinstance(confirm_draws, bool) or not isinstance(confirm_draws, int) or confirm_draws < 0:
-            raise ValueError(f"confirm_draws must be an int >= 0 (0 turns the confirmation off), got {confirm_draws!r}")
-        if not 0.0 <= momentum < 1.0:
-            raise ValueError(f"momentum must be in [0, 1), got {momentum}")
-        if exploration_scale is not None and (
-            isinstance(exploration_scale, bool) or not isinstance(exploration_scale, (int, float)) or exploration_scale < 0
-        ):
-            raise ValueError(
-                f"exploration_scale must be None (expansion plans for the intrinsic reward alone) or a number >= 0 (it "
-                f"plans for reward + exploration_scale * intrinsic reward), got {exploration_scale!r}"
-            )
+    def __init__(self, action_dim: int, config: PlannerConfig | None = None, device: torch.device | str = "cpu") -> None:
         self.action_dim = action_dim
-        self.horizon = horizon
-        self.population = population
-        self.iterations = iterations
-        self.elite_fraction = elite_fraction
-        self.keep_elite_fraction = keep_elite_fraction
-        self.momentum = momentum
-        self.noise_beta = noise_beta
-        self.initial_std = initial_std
-        self.min_std = min_std
-        self.gamma = gamma
-        self.cost_pessimism = cost_pessimism
-        self.pessimism = pessimism
-        self.reward_optimism = reward_optimism
-        self.exploration_scale = exploration_scale
-        self.confirm_draws = confirm_draws
-        self.particle_noise = bool(particle_noise)
+        self.config = config if config is not None else PlannerConfig()
         self.device = torch.device(device)
-        self.n_elites = max(1, min(population, round(elite_fraction * population)))
-        self.n_keep = min(self.n_elites, round(keep_elite_fraction * self.n_elites))
         # the model rollouts' buffers, by number of rows and determinism (a plan call has three row counts)
         self._workspaces: dict[tuple[int, bool], dict[str, Any]] = {}
-        self._discount = gamma ** torch.arange(horizon, dtype=torch.float32, device=self.device)
-        self._psd_scale, self._noise_sigma = self._colored_noise_spectrum(horizon, noise_beta, self.device)
+        horizon = self.config.horizon
+        self._discount = self.config.gamma ** torch.arange(horizon, dtype=torch.float32, device=self.device)
+        self._psd_scale, self._noise_sigma = self._colored_noise_spectrum(horizon, self.config.noise_beta, self.device)
+
+    @property
+    def horizon(self) -> int:
+        """H, the steps a plan covers."""
+        return self.config.horizon
 
     def to(self, device: torch.device | str) -> ConstrainedICEM:
         """Move the planner's cached tensors (and the tensors it creates) to ``device``."""
@@ -303,61 +398,38 @@ class ConstrainedICEM:
     def evaluate(
         self,
         model: DynamicsModel,
+        task: PlanningTask,
         obs: Tensor,
         sequences: Tensor,
         *,
         horizon_left: Tensor,
         mode: Phase | str,
-        action_low: Tensor,
-        action_high: Tensor,
-        cost_fn: TransitionFn | None = None,
-        termination_fn: TransitionFn | None = None,
-        cost_clip_max: float = 1.0,
         deterministic: bool = False,
         generator: torch.Generator | None = None,
-        reward_fn: TransitionFn | None = None,
-        pessimism_scale: Tensor | None = None,
-        learned_cost: bool | None = None,
     ) -> Scores:
         """
         Score candidate sequences by TS-∞ rollouts of all particles (steps past ``horizon_left`` are masked out).
 
         :param model: dynamics model with the ``step`` interface
+        :param task: the action box, the known functions and the cost's calibration
         :param obs: ``[B, obs_dim]`` raw start observations
         :param sequences: ``[B, N, H, A]`` action sequences in [-1, 1]
         :param horizon_left: ``[B]`` H' = min(H, T - t)
         :param mode: ``Phase.EXPANSION`` or ``Phase.EXPLOITATION``, or its label ``"expansion"`` or ``"exploitation"``
-        :param action_low: ``[A]`` lower bound of the raw action box
-        :param action_high: ``[A]`` upper bound of the raw action box
-        :param cost_fn: known vectorised ``cost_fn(obs, action, next_obs)``, called once on the raw tensors of every step
-            ``[T, P, M, ...]`` and returning ``[T, P, M]``, or ``None`` for the model's learned cost
-        :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool``, called as ``cost_fn``; a
-            particle's reward and cost after its terminal step count as zero, and the intrinsic reward is weighted by
-            the share of live particles. ``None``: planning ignores termination
-        :param cost_clip_max: predicted costs are clipped to ``[0, cost_clip_max]``
         :param deterministic: no aleatoric sampling in the model
         :param generator: RNG of the model's samples
-        :param reward_fn: known vectorised ``reward_fn(obs, action, next_obs)``, called as ``cost_fn``, or ``None`` for
-            the model's learned reward
-        :param pessimism_scale: ``[obs_dim + 1]`` β that widens the particle cloud about its mean, per state dim and
-            for the learned cost last, where the cost is scored (``cost_fn`` sees ``s̄ + β (s_p - s̄)``, the learned cost
-            is ``c̄ + β (c_p - c̄)``); the reward, the intrinsic reward and the dynamics see the particles as they are.
-            ``None``: β = 1
-        :param learned_cost: charge the model's learned cost; with a ``cost_fn`` too, a step's cost is the sum of both
-            (``cost_fn`` is then the known part of the cost and the model learns the rest). ``None``: only when there is
-            no ``cost_fn``
         :return: scores, each ``[B, N]``
         """
+        config = self.config
         mode = Phase.planning_mode(mode)
-        deterministic = deterministic or not self.particle_noise
-        if learned_cost is None:
-            learned_cost = cost_fn is None
-        elif not learned_cost and cost_fn is None:
-            raise ValueError("learned_cost=False needs a cost_fn: without either, the planner has no cost to charge")
+        deterministic = deterministic or not config.particle_noise
+        learned_cost = task.charges_learned_cost
+        cost_fn, reward_fn, termination_fn = task.cost_fn, task.reward_fn, task.termination_fn
+        pessimism_scale = task.pessimism_scale
         b, n, h, a = sequences.shape
         p, m = model.n_particles, b * n
-        low = action_low.to(sequences)
-        raw = (low + (sequences + 1.0) * (0.5 * (action_high.to(sequences) - low))).reshape(m, h, a).transpose(0, 1)
+        low = task.action_low.to(sequences)
+        raw = (low + (sequences + 1.0) * (0.5 * (task.action_high.to(sequences) - low))).reshape(m, h, a).transpose(0, 1)
         valid = (torch.arange(h, device=sequences.device)[None, :] < horizon_left[:, None]).to(sequences.dtype)
         valid = valid[:, None, :].expand(b, n, h).reshape(m, h).t()
         weight = valid * self._discount[:h, None].to(sequences)
@@ -382,7 +454,7 @@ class ConstrainedICEM:
             check_output_shape("cost_fn", known_costs, (steps, p, m), states, particle_actions)
             costs = known_costs if costs is None else costs + known_costs
         assert costs is not None
-        costs = costs.clamp(0.0, cost_clip_max)
+        costs = costs.clamp(0.0, task.cost_clip_max)
         if reward_fn is None:
             rewards = rollout.reward
         else:
@@ -396,7 +468,7 @@ class ConstrainedICEM:
             survived = torch.cumprod(1.0 - terminated.to(sequences.dtype), dim=0)
             alive = torch.cat((torch.ones_like(survived[:1]), survived[:-1]))
             costs, rewards = costs * alive, rewards * alive
-        cost = (valid[:steps] * pessimistic_cost(costs.transpose(0, 1), self.cost_pessimism, self.pessimism)).sum(dim=0)
+        cost = (valid[:steps] * pessimistic_cost(costs.transpose(0, 1), config.cost_pessimism, config.pessimism)).sum(dim=0)
         ret_p = (weight[:steps, None] * rewards).sum(dim=0)
         # Epistemic variance: spread across particles of the predicted mean Δs (standardised), OPAX/ActSafe bonus.
         r_int = intrinsic_reward(_particle_variance(rollout.next_obs_mean_normalized), sigma2)
@@ -406,9 +478,10 @@ class ConstrainedICEM:
         int_sum = (valid[:steps] * r_int).sum(dim=0)
         ret = ret_p.mean(dim=0)
         if mode is Phase.EXPANSION:
-            objective = int_discounted if self.exploration_scale is None else ret + self.exploration_scale * int_discounted
-        elif self.reward_optimism != 0.0:
-            objective = ret + self.reward_optimism * ret_p.std(dim=0, correction=0)
+            scale = config.exploration_scale
+            objective = int_discounted if scale is None else ret + scale * int_discounted
+        elif config.reward_optimism != 0.0:
+            objective = ret + config.reward_optimism * ret_p.std(dim=0, correction=0)
         else:
             objective = ret
         epistemic = int_sum / valid.sum(dim=0).clamp_min(1.0)
@@ -431,89 +504,55 @@ class ConstrainedICEM:
     def plan(
         self,
         model: DynamicsModel,
+        task: PlanningTask,
         obs: Tensor,
         *,
         budget: Tensor | float,
         horizon_left: Tensor,
         mode: Phase | str,
-        action_low: Tensor,
-        action_high: Tensor,
-        cost_fn: TransitionFn | None = None,
-        termination_fn: TransitionFn | None = None,
-        cost_clip_max: float = 1.0,
         warm_start: Tensor | None = None,
         deterministic: bool = False,
         generator: torch.Generator | None = None,
-        reward_fn: TransitionFn | None = None,
-        pessimism_scale: Tensor | None = None,
-        learned_cost: bool | None = None,
     ) -> PlanResult:
         """
         Plan one action per env.
 
         Execution rule (safety first): the re-scored elite mean if it is feasible; otherwise the best feasible candidate
         seen in any iteration; if none is feasible, the minimum-C sequence (ties broken by J). With ``confirm_draws`` and
-        a stochastic call, the finalists' scores over fresh draws decide instead (see the class).
+        a stochastic call, the finalists' scores over fresh draws decide instead (see :class:`PlannerConfig`).
 
         :param model: dynamics model with the ``step`` interface (raw units)
+        :param task: the action box, the known functions and the cost's calibration (see :meth:`evaluate`)
         :param obs: ``[B, obs_dim]`` raw observations
         :param budget: ``[B]`` horizon budget d_H (already including the cost tolerance)
         :param horizon_left: ``[B]`` long, H' = min(H, T - t)
         :param mode: ``Phase.EXPANSION`` (maximise the intrinsic reward) or ``Phase.EXPLOITATION`` (maximise the
             reward), or its label ``"expansion"`` or ``"exploitation"``
-        :param action_low: ``[A]`` raw action lower bound (sequences in [-1, 1] are rescaled linearly)
-        :param action_high: ``[A]`` raw action upper bound
-        :param cost_fn: known vectorised ``cost_fn(obs, action, next_obs)`` on raw ``[T, P, M, ...]`` tensors (raw
-            actions; see :meth:`evaluate`), or ``None`` for the model's learned cost
-        :param termination_fn: vectorised ``termination_fn(obs, action, next_obs) -> bool`` (see :meth:`evaluate`), or
-            ``None`` to ignore termination
-        :param cost_clip_max: predicted costs are clipped to ``[0, cost_clip_max]``
         :param warm_start: ``[B, H, A]`` initial mean (the previous plan, already shifted), or ``None`` for zeros
         :param deterministic: no aleatoric sampling in the model (the caller reseeds ``generator`` for repeatability)
         :param generator: RNG of the sampling noise and of the model's samples
-        :param reward_fn: known vectorised ``reward_fn(obs, action, next_obs)`` (see :meth:`evaluate`), or ``None`` for
-            the model's learned reward
-        :param pessimism_scale: ``[obs_dim + 1]`` β widening the particles where the cost is scored (see
-            :meth:`evaluate`), or ``None`` for β = 1
-        :param learned_cost: charge the model's learned cost, added to ``cost_fn``'s where there is one (see
-            :meth:`evaluate`); ``None``: only when there is no ``cost_fn``
         :return: the executed action, its sequence and per-env statistics
         """
+        config = self.config
         mode = Phase.planning_mode(mode)
-        if pessimism_scale is not None and tuple(pessimism_scale.shape) != (obs.shape[-1] + 1,):
+        scale = task.pessimism_scale
+        if scale is not None and tuple(scale.shape) != (obs.shape[-1] + 1,):
             raise ValueError(
                 f"pessimism_scale must have shape (obs_dim + 1,) = ({obs.shape[-1] + 1},): one β per state dim, then the "
-                f"learned cost's; got {tuple(pessimism_scale.shape)}"
+                f"learned cost's; got {tuple(scale.shape)}"
             )
         obs = obs.to(device=self.device, dtype=torch.float32)
-        deterministic = deterministic or not self.particle_noise
-        b, h, a = obs.shape[0], self.horizon, self.action_dim
+        deterministic = deterministic or not config.particle_noise
+        b, h, a = obs.shape[0], config.horizon, self.action_dim
         budget_t = torch.as_tensor(budget, dtype=torch.float32, device=self.device).expand(b)
         horizon_left = torch.as_tensor(horizon_left, device=self.device).long().expand(b).clamp(1, h)
-        action_low = torch.as_tensor(action_low, dtype=torch.float32, device=self.device)
-        action_high = torch.as_tensor(action_high, dtype=torch.float32, device=self.device)
-        rollout = dict(
-            model=model,
-            obs=obs,
-            horizon_left=horizon_left,
-            mode=mode,
-            action_low=action_low,
-            action_high=action_high,
-            cost_fn=cost_fn,
-            termination_fn=termination_fn,
-            cost_clip_max=cost_clip_max,
-            deterministic=deterministic,
-            generator=generator,
-            reward_fn=reward_fn,
-            pessimism_scale=pessimism_scale,
-            learned_cost=learned_cost,
-        )
+        rollout = _Rollout(model, task, obs, horizon_left, mode, deterministic, generator)
 
         if warm_start is None:
             mean = obs.new_zeros(b, h, a)
         else:
             mean = warm_start.to(obs).clamp(-1.0, 1.0)
-        std = torch.full_like(mean, self.initial_std)
+        std = torch.full_like(mean, config.initial_std)
         kept: Tensor | None = None
         inf = torch.full((b,), math.inf, device=self.device)
         best_feasible_seq = torch.zeros_like(mean)
@@ -522,22 +561,21 @@ class ConstrainedICEM:
         min_cost = Scores(-inf, inf, inf.new_zeros(b), inf.new_zeros(b))
         feasible_fraction = inf.new_zeros(b)
 
-        for _ in range(self.iterations):
-            candidates = (mean[:, None] + std[:, None] * self.colored_noise(b, self.population, generator=generator)).clamp(
-                -1.0, 1.0
-            )
+        for _ in range(config.iterations):
+            noise = self.colored_noise(b, config.population, generator=generator)
+            candidates = (mean[:, None] + std[:, None] * noise).clamp(-1.0, 1.0)
             if kept is not None:
                 candidates = torch.cat((candidates, kept), dim=1)
-            scores = self.evaluate(sequences=candidates, **rollout)
+            scores = rollout.score(self, candidates)
             feasible = scores.cost <= budget_t[:, None]
             feasible_fraction = feasible.float().mean(dim=1)
 
-            elites = _gather_sequences(candidates, self.rank(scores, feasible)[:, : self.n_elites])
+            elites = _gather_sequences(candidates, self.rank(scores, feasible)[:, : config.n_elites])
             elite_std, elite_mean = torch.std_mean(elites, dim=1, correction=0)
             # iCEM momentum alpha (Pinneri et al. 2020): mu <- alpha mu + (1 - alpha) mu_elites, the same for std.
-            mean = self.momentum * mean + (1.0 - self.momentum) * elite_mean
-            std = (self.momentum * std + (1.0 - self.momentum) * elite_std).clamp_min(self.min_std)
-            kept = elites[:, : self.n_keep] if self.n_keep > 0 else None
+            mean = config.momentum * mean + (1.0 - config.momentum) * elite_mean
+            std = (config.momentum * std + (1.0 - config.momentum) * elite_std).clamp_min(config.min_std)
+            kept = elites[:, : config.n_keep] if config.n_keep > 0 else None
 
             best_feasible_seq, best_feasible = self._keep_best_feasible(
                 best_feasible_seq, best_feasible, candidates, scores, feasible
@@ -545,10 +583,10 @@ class ConstrainedICEM:
             min_cost_seq, min_cost = self._keep_min_cost(min_cost_seq, min_cost, candidates, scores)
 
         mean_seq = mean.clamp(-1.0, 1.0)[:, None]
-        if self.confirm_draws > 0 and not deterministic:
+        if config.confirm_draws > 0 and not deterministic:
             finalists = torch.cat((mean_seq, elites, best_feasible_seq[:, None], min_cost_seq[:, None]), dim=1)
             return self._confirm(finalists, budget_t, feasible_fraction, rollout)
-        mean_scores = self.evaluate(sequences=mean_seq, **rollout)
+        mean_scores = rollout.score(self, mean_seq)
         mean_feasible = mean_scores.cost[:, 0] <= budget_t
         min_cost_seq, min_cost = self._keep_min_cost(min_cost_seq, min_cost, mean_seq, mean_scores)
         found_feasible = torch.isfinite(best_feasible.cost)
@@ -560,11 +598,11 @@ class ConstrainedICEM:
         chosen = Scores(*(_select(mean_feasible, x, y) for x, y in zip(mean_scores, fallback, strict=True)))
         return _plan_result(chosen_seq, chosen, feasible_fraction, mean_feasible | found_feasible, mean_feasible)
 
-    def _confirm(self, finalists: Tensor, budget: Tensor, feasible_fraction: Tensor, rollout: dict[str, Any]) -> PlanResult:
+    def _confirm(self, finalists: Tensor, budget: Tensor, feasible_fraction: Tensor, rollout: _Rollout) -> PlanResult:
         """Execute the best of ``finalists`` ``[B, F, H, A]`` by their mean scores over ``confirm_draws`` fresh draws."""
         b, f = finalists.shape[:2]
-        r = self.confirm_draws
-        draws = self.evaluate(sequences=finalists.repeat_interleave(r, dim=1), **rollout)
+        r = self.config.confirm_draws
+        draws = rollout.score(self, finalists.repeat_interleave(r, dim=1))
         scores = Scores(*(s.reshape(b, f, r).mean(dim=2) for s in draws))
         feasible = scores.cost <= budget[:, None]
         best = self.rank(scores, feasible)[:, 0]
