@@ -141,15 +141,21 @@ def select(runs: Sequence[Run], algos: Sequence[str] = (), seeds: Sequence[int] 
 def parse_seeds(text: str) -> list[int]:
     """``0-4`` or ``3,5`` or ``0-2,7`` as a list of seeds.
 
-    :raises ValueError: for anything else
+    :raises ValueError: for anything else, and for a range that selects no seed (``5-3``: an empty selection would
+        otherwise run every seed of the suite)
     """
     seeds: list[int] = []
     try:
         for part in text.split(","):
             low, _, high = part.strip().partition("-")
             seeds += list(range(int(low), int(high) + 1)) if high else [int(low)]
-    except ValueError:
-        raise ValueError(f"{text!r}: expected seeds such as 0-4, 3,5 or 0-2,7") from None
+            if high and int(high) < int(low):
+                raise ValueError(f"{part.strip()!r} is a reversed range, which selects no seed; write {high}-{low}")
+    except ValueError as error:
+        detail = f" ({error})" if "reversed" in str(error) else ""
+        raise ValueError(f"{text!r}: expected seeds such as 0-4, 3,5 or 0-2,7{detail}") from None
+    if not seeds:
+        raise ValueError(f"{text!r} selects no seed: expected seeds such as 0-4, 3,5 or 0-2,7")
     return seeds
 
 

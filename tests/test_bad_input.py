@@ -254,3 +254,43 @@ def test_a_file_that_is_not_a_replay_buffer_is_refused(tmp_path: Any) -> None:
         model.load_replay_buffer(tmp_path / "buffer.pkl")
     with pytest.raises(FileNotFoundError):
         model.load_replay_buffer(tmp_path / "missing.pkl")
+
+
+@pytest.mark.parametrize(
+    "moved, policy_kwargs",
+    [
+        ({"horizon": 3}, {"horizon": 3}),
+        ({"population": 32, "n_members": 3}, {"population": 32, "n_members": 3}),
+        ({"n_model_elites": 2}, {"n_elites": 2}),
+        ({"planner_kwargs": {"horizon": 3}}, {"horizon": 3}),
+    ],
+)
+def test_an_actsafe_argument_that_moved_to_the_policy_names_the_policy_kwargs_to_give(
+    moved: dict, policy_kwargs: dict
+) -> None:
+    with pytest.raises(TypeError, match="settings of ActSafePolicy, not of ActSafe") as error:
+        ActSafe("MlpPolicy", "SafePendulum-v0", **moved)
+    assert f"policy_kwargs={policy_kwargs!r}" in str(error.value)
+    with pytest.raises(TypeError, match=r"unexpected keyword arguments \['horizn'\]"):
+        ActSafe("MlpPolicy", "SafePendulum-v0", horizn=3)
+
+
+@pytest.mark.parametrize(
+    "policy_kwargs, match",
+    [
+        ({"net_arch": "big"}, r"net_arch must be a list of hidden layer widths .* got 'big'"),
+        ({"net_arch": [64, 0]}, "net_arch must be a list of hidden layer widths"),
+        ({"n_members": 2.5}, "n_members must be an int >= 1, got 2.5"),
+        ({"horizon": "10"}, "horizon must be an int >= 1, got '10'"),
+        ({"population": 0}, "population must be an int >= 1, got 0"),
+        ({"gamma": 1.5}, r"gamma must be a number in \[0.0, 1.0\], got 1.5"),
+        ({"pessimism": "median"}, "pessimism must be 'mean_std' or 'max'"),
+        ({"holdout_fraction": 1.0}, r"holdout_fraction must be a number in \[0, 1\)"),
+    ],
+)
+def test_settings_of_the_wrong_type_or_range_are_refused_before_any_work(policy_kwargs: dict, match: str, monkeypatch) -> None:
+    built = []
+    monkeypatch.setattr(ActSafe, "_setup_model", lambda self: built.append(self))
+    with pytest.raises(ValueError, match=match):
+        ActSafe("MlpPolicy", "SafePendulum-v0", policy_kwargs=policy_kwargs)
+    assert not built, "refused before the model is built"

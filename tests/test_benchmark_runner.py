@@ -36,6 +36,10 @@ def test_seeds_and_filters() -> None:
     assert parse_seeds("0-2,7") == [0, 1, 2, 7] and parse_seeds("3") == [3]
     with pytest.raises(ValueError, match="expected seeds"):
         parse_seeds("0..4")
+    with pytest.raises(ValueError, match=r"'5-3' is a reversed range, which selects no seed; write 3-5"):
+        parse_seeds("5-3")
+    with pytest.raises(ValueError, match="expected seeds"):
+        parse_seeds("")
     runs = SUITES["safety_gym"].runs()
     assert {(run.algo, run.seed) for run in select(runs, ["actsafe"], [4, 5])} == {("actsafe", 4), ("actsafe", 5)}
     assert {run.env_id for run in select(runs, envs=["SafetyCarGoal1Coordinates-v0"])} == {"SafetyCarGoal1Coordinates-v0"}

@@ -198,3 +198,28 @@ def test_the_callers_policy_kwargs_are_not_changed() -> None:
     settings = {"horizon": 2, "population": 8, "iterations": 1}
     ActSafe("MlpPolicy", "SafePendulum-v0", policy_kwargs=settings)
     assert settings == {"horizon": 2, "population": 8, "iterations": 1}
+
+
+@pytest.mark.parametrize("algo", ["actsafe", "ppolag", "cpo"])
+def test_randomised_parameters_leave_the_envs_spaces_as_they_were(algo: str) -> None:
+    """As sb3-contrib's ``test_save_load``: every parameter and buffer is set to random values, and the env's spaces,
+    which the model's buffers describe, must not move (the buffers are copies, not views)."""
+    env = make_vec_env("SafePendulum-v0")
+    low, high = env.action_space.low.copy(), env.action_space.high.copy()
+    obs_low, obs_high = env.observation_space.low.copy(), env.observation_space.high.copy()
+    if algo == "actsafe":
+        model = ActSafe("MlpPolicy", env, policy_kwargs={"net_arch": [8], "horizon": 2, "population": 8})
+    else:
+        model = (PPOLagrangian if algo == "ppolag" else CPO)("MlpPolicy", env, n_steps=64, batch_size=64)
+    state = model.policy.state_dict()
+    # floating tensors only: the ensemble's elite indices are integers
+    randomised = {
+        name: torch.rand_like(value) + 100.0 if value.is_floating_point() else value for name, value in state.items()
+    }
+    model.policy.load_state_dict(randomised)
+    assert (model.policy.action_low >= 100).all() if algo == "actsafe" else True
+    np.testing.assert_array_equal(env.action_space.low, low)
+    np.testing.assert_array_equal(env.action_space.high, high)
+    np.testing.assert_array_equal(env.observation_space.low, obs_low)
+    np.testing.assert_array_equal(env.observation_space.high, obs_high)
+    env.action_space.sample()
