@@ -75,6 +75,23 @@ def _without_subnormals(x: Tensor) -> Tensor:
     return x.masked_fill(x.abs() < torch.finfo(x.dtype).tiny, 0.0)
 
 
+def _bounded_std(raw_logvar: Tensor, max_logvar: Tensor, bound_ratio: Tensor, std_floor: Tensor) -> Tensor:
+    """
+    σ of the soft log-variance bounds of :meth:`ProbabilisticEnsemble._bound_logvar` (PETS, Chua et al. 2018, App. A.1)
+    in closed form: ``log σ² = min + softplus(max - softplus(max - raw) - min)`` gives
+    ``σ = e^(min/2) · sqrt(1 + e^(max - min) / (1 + e^(max - raw)))``, one exp and one sqrt instead of two softplus and
+    an exp.
+
+    :param raw_logvar: the unbounded log-variances
+    :param max_logvar: the upper bounds ``max``
+    :param bound_ratio: ``e^(max - min)``
+    :param std_floor: ``e^(min/2)``, times any scale that σ is wanted in
+    :return: σ, times that scale
+    """
+    std = torch.sub(max_logvar, raw_logvar).exp_().add_(1.0).reciprocal_().mul_(bound_ratio)
+    return std.add_(1.0).sqrt_().mul_(std_floor)
+
+
 class ProbabilisticEnsemble(nn.Module):
     """
     Ensemble of Gaussian MLPs predicting ``[Δs, r, c]`` from ``(s, a)``, with TS-∞ propagation (one particle per member).
@@ -182,12 +199,24 @@ class ProbabilisticEnsemble(nn.Module):
             nll = torch.cat((nll[..., :c], bernoulli.unsqueeze(-1)), dim=-1)
         return nll
 
-    def _cost_from_output(self, mean: Tensor) -> Tensor:
-        """Raw-unit cost from the standardised output ``[..., out_dim]``."""
-        c = self.out_dim - 1
+    def _cost_from_output(self, output: Tensor) -> Tensor:
+        """Raw-unit cost from the cost's standardised output ``[...]`` (a logit, under a Bernoulli likelihood)."""
         if self._bernoulli_index is not None:
-            return torch.sigmoid(mean[..., c]) * self.cost_scale
-        return mean[..., c] * self.target_normalizer.std[c] + self.target_normalizer.mean[c]
+            return torch.sigmoid(output) * self.cost_scale
+        c = self.out_dim - 1
+        return output * self.target_normalizer.std[c] + self.target_normalizer.mean[c]
+
+    def _probability_scale(self, mean: Tensor, variance: Tensor) -> tuple[Tensor, Tensor]:
+        """
+        The outputs' means and variances ``[..., out_dim]`` with a Bernoulli cost's on the probability scale: its mean
+        logit as the probability p, its variance as p (1 - p).
+        """
+        c = self._bernoulli_index
+        if c is None:
+            return mean, variance
+        probability = mean[..., c:].sigmoid()
+        mean = torch.cat((mean[..., :c], probability), dim=-1)
+        return mean, torch.cat((variance[..., :c], probability * (1 - probability)), dim=-1)
 
     def reset_parameters(self) -> None:
         """Re-initialise the weights (truncated normal, std ``1 / (2 sqrt(fan_in))`` as in mbrl-lib) and zero the biases."""
@@ -232,19 +261,20 @@ class ProbabilisticEnsemble(nn.Module):
         mean, raw_logvar = x.split(self.out_dim, dim=-1)
         return mean, raw_logvar
 
-    def _bound_logvar(self, raw_logvar: Tensor, members: Tensor | None, dims: int | None = None) -> Tensor:
-        max_lv, min_lv = self.max_logvar[..., :dims], self.min_logvar[..., :dims]
+    def _bound_logvar(self, raw_logvar: Tensor, members: Tensor | None) -> Tensor:
+        max_lv, min_lv = self.max_logvar, self.min_logvar
         if members is not None:
             max_lv, min_lv = max_lv[members], min_lv[members]
         # Soft bounds on log σ² (PETS, Chua et al. 2018, App. A.1): softplus keeps them differentiable and learnable.
-        logvar = max_lv - F.softplus(max_lv - raw_logvar[..., :dims])
+        logvar = max_lv - F.softplus(max_lv - raw_logvar)
         return min_lv + F.softplus(logvar - min_lv)
 
     def step(
         self, obs: Tensor, actions: Tensor, *, deterministic: bool, generator: torch.Generator | None = None
     ) -> ModelStep:
         """
-        Propagate P particles one step; particle p uses elite member p for the whole horizon (TS-∞).
+        Propagate P particles one step; particle p uses elite member p for the whole horizon (TS-∞). A one-step
+        :meth:`rollout`, so it computes no gradient.
 
         :param obs: raw observations ``[P, M, obs_dim]``
         :param actions: raw actions ``[P, M, action_dim]``
@@ -252,40 +282,12 @@ class ProbabilisticEnsemble(nn.Module):
         :param generator: RNG for the aleatoric sample
         :return: the predicted step
         """
-        if obs.shape[0] != self.n_particles:
-            raise ValueError(f"Expected {self.n_particles} particles on dim 0, got obs of shape {tuple(obs.shape)}")
-        o = self.state_dim
-        x = self.input_normalizer.normalize(torch.cat((obs, actions), dim=-1))
-        members = self._member_index()
-        mean, raw_logvar = self._forward_raw(x, members)
-        t_mean, t_std = self.target_normalizer.mean, self.target_normalizer.std
-        delta_mean_n = mean[..., :o]
-        if self.transform is None:
-            next_obs_mean = obs + delta_mean_n * t_std[:o] + t_mean[:o]
-        else:
-            target_mean = delta_mean_n * t_std[:o] + t_mean[:o]
-            next_obs_mean = self.transform.next_obs(obs, target_mean)
-        if deterministic:
-            next_obs = next_obs_mean
-        else:
-            noise = torch.randn(delta_mean_n.shape, generator=generator, device=obs.device, dtype=obs.dtype)
-            logvar = self._bound_logvar(raw_logvar, members, dims=o)
-            aleatoric = noise * torch.exp(0.5 * logvar) * t_std[:o]
-            if self.transform is None:
-                next_obs = next_obs_mean + aleatoric
-            else:
-                next_obs = self.transform.next_obs(obs, target_mean + aleatoric)
-        if self.learn_reward:
-            reward = mean[..., o] * t_std[o] + t_mean[o]
-        else:
-            reward = obs.new_zeros(obs.shape[:-1])
-        if self.learn_cost:
-            cost = self._cost_from_output(mean)
-        else:
-            cost = obs.new_zeros(obs.shape[:-1])
-        return ModelStep(next_obs, next_obs_mean, delta_mean_n, reward, cost)
+        rollout, means = self._propagate(obs, actions[None], deterministic=deterministic, generator=generator, keep_means=True)
+        next_obs = rollout.states[1]
+        next_obs_mean = next_obs if means is None else means[0]
+        cost = obs.new_zeros(obs.shape[:-1]) if rollout.cost is None else rollout.cost[0]
+        return ModelStep(next_obs, next_obs_mean, rollout.next_obs_mean_normalized[0], rollout.reward[0], cost)
 
-    @torch.no_grad()
     def rollout(
         self,
         obs: Tensor,
@@ -297,8 +299,8 @@ class ProbabilisticEnsemble(nn.Module):
         workspace: dict[str, Any] | None = None,
     ) -> Rollout:
         """
-        Propagate P particles through a sequence of actions shared by all of them: :meth:`step` at each action in turn,
-        with the same random draws in the same order, computed with fewer ops and no allocation per step.
+        Propagate P particles through a sequence of actions: :meth:`step` at each action in turn, with the same random
+        draws in the same order, computed with fewer ops and no allocation per step, and no gradient.
 
         Per call, the input standardisation is folded into the first layer, ``((x - μ) / σ) W = x (W / σ) - (μ / σ) W``,
         and every bias into its layer's product; the last layer keeps only the outputs used (the means of Δs, r and,
@@ -307,7 +309,7 @@ class ProbabilisticEnsemble(nn.Module):
         outputs once, after the last step.
 
         :param obs: raw observations ``[P, M, obs_dim]``
-        :param actions: raw actions ``[T, M, action_dim]``, the same for every particle
+        :param actions: raw actions ``[T, M, action_dim]``, the same for every particle, or ``[T, P, M, action_dim]``
         :param deterministic: take each member's mean instead of sampling from its Gaussian
         :param generator: RNG for the aleatoric samples
         :param learned_cost: predict the cost (else ``cost`` is None, for a caller with a known cost)
@@ -315,6 +317,26 @@ class ProbabilisticEnsemble(nn.Module):
             many steps, which then allocates nothing; the returned states and Δs are views into them, valid until that
             call. None: fresh buffers
         :return: the T steps, stacked
+        """
+        return self._propagate(
+            obs, actions, deterministic=deterministic, generator=generator, learned_cost=learned_cost, workspace=workspace
+        )[0]
+
+    @torch.no_grad()
+    def _propagate(
+        self,
+        obs: Tensor,
+        actions: Tensor,
+        *,
+        deterministic: bool,
+        generator: torch.Generator | None,
+        learned_cost: bool = True,
+        workspace: dict[str, Any] | None = None,
+        keep_means: bool = False,
+    ) -> tuple[Rollout, Tensor | None]:
+        """
+        :meth:`rollout`, and with ``keep_means`` (for :meth:`step`) the raw mean next states ``[T, P, M, obs_dim]`` of
+        a sampling rollout (None when deterministic: they are its states)
         """
         if obs.shape[0] != self.n_particles:
             raise ValueError(f"Expected {self.n_particles} particles on dim 0, got obs of shape {tuple(obs.shape)}")
@@ -362,7 +384,8 @@ class ProbabilisticEnsemble(nn.Module):
         inputs, outputs = buffers["inputs"][: n_steps + 1], buffers["outputs"][:n_steps]
         hidden = buffers["hidden"]
         inputs[0, ..., :d] = obs
-        inputs[:-1, ..., d:-1] = actions[:, None]
+        inputs[:-1, ..., d:-1] = actions if actions.dim() == 4 else actions[:, None]
+        means = obs.new_empty(n_steps, p, m, d) if keep_means and not deterministic else None
         for t in range(n_steps):
             x = inputs[t]
             for w, buffer in zip(weights[:-1], hidden, strict=True):
@@ -370,32 +393,25 @@ class ProbabilisticEnsemble(nn.Module):
                 x = buffer
             out = torch.bmm(x, weights[-1], out=outputs[t])
             state, next_state = inputs[t, ..., :d], inputs[t + 1, ..., :d]
-            if self.transform is not None:
-                target = out[..., :o] * t_std[:o] + t_mean[:o]
-                if not deterministic:
-                    noise = torch.randn((p, m, o), generator=generator, device=obs.device, dtype=obs.dtype)
-                    std = torch.sub(max_lv, out[..., n_means : n_means + o]).exp_().add_(1.0).reciprocal_().mul_(bound_ratio)
-                    target = target + noise * std.add_(1.0).sqrt_().mul_(std_floor)
-                next_state.copy_(self.transform.next_obs(state, target))
-                continue
-            torch.addcmul(state, out[..., :o], t_std[:o], out=next_state).add_(t_mean[:o])
             if not deterministic:
                 noise = torch.randn((p, m, o), generator=generator, device=obs.device, dtype=obs.dtype)
-                # σ of the soft log-variance bounds of _bound_logvar (PETS, Chua et al. 2018, App. A.1), in closed form:
-                # log σ² = min + softplus(max - softplus(max - raw) - min) gives
-                # σ = e^(min/2) · sqrt(1 + e^(max - min) / (1 + e^(max - raw))), one exp and one sqrt instead of two
-                # softplus and an exp.
-                std = torch.sub(max_lv, out[..., n_means : n_means + o]).exp_().add_(1.0).reciprocal_().mul_(bound_ratio)
-                next_state.addcmul_(noise, std.add_(1.0).sqrt_().mul_(std_floor))
-        reward = outputs[..., o] * t_std[o] + t_mean[o] if reward_col is not None else obs.new_zeros(n_steps, p, m)
-        cost = None
-        if cost_col is not None:
-            logits = outputs[..., n_means - 1]
-            if self._bernoulli_index is not None:
-                cost = torch.sigmoid(logits) * self.cost_scale
+                std = _bounded_std(out[..., n_means : n_means + o], max_lv, bound_ratio, std_floor)
+            if self.transform is None:
+                torch.addcmul(state, out[..., :o], t_std[:o], out=next_state).add_(t_mean[:o])
+                if means is not None:
+                    means[t] = next_state
+                if not deterministic:
+                    next_state.addcmul_(noise, std)
             else:
-                cost = logits * t_std[cost_col] + t_mean[cost_col]
-        return Rollout(inputs[..., :d], outputs[..., :o], reward, cost)
+                target = out[..., :o] * t_std[:o] + t_mean[:o]
+                if means is not None:
+                    means[t] = self.transform.next_obs(state, target)
+                if not deterministic:
+                    target = torch.addcmul(target, noise, std)
+                next_state.copy_(self.transform.next_obs(state, target))
+        reward = outputs[..., o] * t_std[o] + t_mean[o] if reward_col is not None else obs.new_zeros(n_steps, p, m)
+        cost = self._cost_from_output(outputs[..., n_means - 1]) if cost_col is not None else None
+        return Rollout(inputs[..., :d], outputs[..., :o], reward, cost), means
 
     @torch.no_grad()
     def predict_variance(self, obs: ArrayLike, actions: ArrayLike) -> tuple[Tensor, Tensor]:
@@ -411,12 +427,8 @@ class ProbabilisticEnsemble(nn.Module):
         act_t = _as_2d(actions, obs_t.shape[0], self.device, self.max_logvar.dtype)
         x = self.input_normalizer.normalize(torch.cat((obs_t, act_t), dim=-1))
         mean, logvar = self._forward(x.expand(self.n_particles, -1, -1), self._member_index())
-        var = logvar.exp()
-        c = self._bernoulli_index
-        if c is not None:
-            # on the probability scale; the Bernoulli variance p(1 - p) is the aleatoric part
-            p = mean[..., c:].sigmoid()
-            mean, var = torch.cat((mean[..., :c], p), dim=-1), torch.cat((var[..., :c], p * (1 - p)), dim=-1)
+        # a Bernoulli cost on the probability scale: its variance p(1 - p) is the aleatoric part
+        mean, var = self._probability_scale(mean, logvar.exp())
         return mean.var(dim=0, correction=0), var.mean(dim=0)
 
     def _inputs_and_targets(
@@ -488,15 +500,11 @@ class ProbabilisticEnsemble(nn.Module):
         x, y = self.input_normalizer.normalize(inputs), self._standardize_targets(target)
         squared_error = x.new_zeros(self.out_dim)
         predicted_variance = x.new_zeros(self.out_dim)
-        members, c = self._member_index(), self._bernoulli_index
+        members = self._member_index()
         for start in range(0, x.shape[0], _EVAL_CHUNK):
             xb, yb = x[start : start + _EVAL_CHUNK], y[start : start + _EVAL_CHUNK]
             mean, logvar = self._forward(xb.expand(self.n_particles, -1, -1), members)
-            variance = logvar.exp()
-            if c is not None:
-                probability = mean[..., c:].sigmoid()
-                mean = torch.cat((mean[..., :c], probability), dim=-1)
-                variance = torch.cat((variance[..., :c], probability * (1 - probability)), dim=-1)
+            mean, variance = self._probability_scale(mean, logvar.exp())
             squared_error += ((mean.mean(dim=0) - yb) ** 2).sum(dim=0)
             spread = mean.var(dim=0, correction=0)
             predicted_variance += (spread if epistemic_only else spread + variance.mean(dim=0)).sum(dim=0)
@@ -511,7 +519,7 @@ class ProbabilisticEnsemble(nn.Module):
         x, y = self.input_normalizer.normalize(inputs), self._standardize_targets(target)
         real = _as_2d(next_obs, inputs.shape[0], inputs.device, inputs.dtype)
         squared_error, predicted_variance = x.new_zeros(d + self.out_dim - o), x.new_zeros(d + self.out_dim - o)
-        members, c = self._member_index(), self._bernoulli_index
+        members = self._member_index()
         t_mean, t_std = self.target_normalizer.mean[:o], self.target_normalizer.std[:o]
         generator = torch.Generator(device=x.device).manual_seed(0)
         for start in range(0, x.shape[0], _EVAL_CHUNK):
@@ -526,11 +534,7 @@ class ProbabilisticEnsemble(nn.Module):
                 spread = spread + (self.transform.next_obs(obs_b.expand_as(states), drawn) - states).square().mean(dim=0)
             squared_error[:d] += ((states.mean(dim=0) - real_b) ** 2).sum(dim=0)
             predicted_variance[:d] += spread.sum(dim=0)
-            rest_mean, rest_variance = mean[..., o:], logvar[..., o:].exp()
-            if c is not None:
-                probability = rest_mean[..., -1:].sigmoid()
-                rest_mean = torch.cat((rest_mean[..., :-1], probability), dim=-1)
-                rest_variance = torch.cat((rest_variance[..., :-1], probability * (1 - probability)), dim=-1)
+            rest_mean, rest_variance = (v[..., o:] for v in self._probability_scale(mean, logvar.exp()))
             squared_error[d:] += ((rest_mean.mean(dim=0) - yb[:, o:]) ** 2).sum(dim=0)
             rest_spread = rest_mean.var(dim=0, correction=0)
             predicted_variance[d:] += (rest_spread if epistemic_only else rest_spread + rest_variance.mean(dim=0)).sum(dim=0)
@@ -550,12 +554,9 @@ class ProbabilisticEnsemble(nn.Module):
             xb, yb = x[start : start + _EVAL_CHUNK], y[start : start + _EVAL_CHUNK]
             mean, logvar = self._forward(xb.expand(self.n_members, -1, -1))
             nll += (0.5 * (self._nll(mean, logvar, yb) + _LOG_2PI)).sum(dim=(1, 2))
-            c = self._bernoulli_index
-            if c is not None:
-                mean = torch.cat((mean[..., :c], mean[..., c:].sigmoid()), dim=-1)
-            sq = (mean - yb) ** 2
-            mse += sq.sum(dim=(1, 2))
-            var += logvar.exp().sum(dim=1)
+            variance = logvar.exp()
+            var += variance.sum(dim=1)
+            mse += ((self._probability_scale(mean, variance)[0] - yb) ** 2).sum(dim=(1, 2))
         n = x.shape[0]
         return nll / (n * self.out_dim), mse / (n * self.out_dim), var / n
 
