@@ -19,7 +19,7 @@ drop_adroit_notice()
 
 from sb3_actsafe.envs import register_envs  # noqa: E402  (after the notice is dropped: this imports gymnasium)
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 _LAZY = {
     "ActSafe": "sb3_actsafe.actsafe",

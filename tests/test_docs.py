@@ -30,6 +30,21 @@ def _source_files() -> list[Path]:
     return files
 
 
+def test_the_package_and_its_packaging_cite_no_issue_tracker_or_brief() -> None:
+    """A reader of the repo has neither the team's brief nor its issue tracker: the package, ``pyproject.toml`` and the
+    requirements say what they mean instead (provenance lives in the benchmark NOTEs)."""
+    files = [p for p in (ROOT / "sb3_actsafe").rglob("*.py")] + [ROOT / "pyproject.toml"]
+    files += sorted((ROOT / "requirements").glob("*.txt"))
+    pattern = re.compile(PRIVATE_BRIEF + r" §|\bissue [0-9]")
+    offenders = [
+        f"{path.relative_to(ROOT)}:{number}"
+        for path in files
+        for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1)
+        if pattern.search(line)
+    ]
+    assert not offenders, offenders
+
+
 def test_no_file_cites_the_private_brief() -> None:
     offenders = [
         f"{path.relative_to(ROOT)}:{number}"

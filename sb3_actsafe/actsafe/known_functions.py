@@ -2,7 +2,7 @@
 
 Each comes from ``ActSafe``'s arguments (a callable or its saved name) or from the env's registration
 (:class:`~sb3_actsafe.envs.registry.SafeEnvInfo`); ``cost_model`` and ``reward_model`` say whether the planner uses it
-or the ensemble's learned output. See docs/algorithm.md, 'Where the planner's cost and reward come from'.
+or the ensemble's learned output. See docs/algorithm.md, 'Cost and reward paths'.
 """
 
 from __future__ import annotations
