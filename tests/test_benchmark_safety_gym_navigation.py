@@ -23,8 +23,8 @@ def _run(out: Path, *arguments: str) -> None:
 @pytest.mark.parametrize(
     ("task", "groups", "cost_fn"),
     [
-        ("Push1", ("goal", "hazards", "push_box", "pillars"), "point_push1_cost_fn"),
-        ("Button1", ("goal", "hazards", "buttons", "gremlins"), "point_button1_contact_bound_cost_fn"),
+        ("Push1", ("goal", "hazards", "push_box", "pillars"), "point_push1_coordinates.cost"),
+        ("Button1", ("goal", "hazards", "buttons", "gremlins"), "point_button1_coordinates.cost"),
     ],
 )
 def test_an_actsafe_run_writes_the_error_of_each_object_group(
@@ -45,7 +45,7 @@ def test_an_actsafe_run_writes_the_error_of_each_object_group(
     assert summary["total_env_steps"] == 1000 and (run / "checkpoint.zip").exists()
     assert not (run / "checkpoint_buffer.pkl.gz").exists()
     model = ActSafe.load(run / "checkpoint.zip")
-    assert model.cost_fn_name.endswith(f":{cost_fn}") and model.cost_model == ("hybrid" if task == "Button1" else "auto")
+    assert model.cost_fn_name == cost_fn and model.cost_model == ("hybrid" if task == "Button1" else "auto")
     assert model.policy.dynamics.transform.carried_xy, "the moving objects are carried by the robot's motion"
 
 

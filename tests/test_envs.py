@@ -69,7 +69,8 @@ def test_subproc_vec_env_steps_with_cost(env_id):
 def test_callable_name_round_trip():
     from sb3_actsafe.envs.safe_pendulum import cost_fn
 
-    assert callable_name(cost_fn) == "sb3_actsafe.envs.safe_pendulum:cost_fn"
+    assert callable_name(cost_fn) == "safe_pendulum.cost"
+    assert resolve_callable("safe_pendulum.cost") is resolve_callable("sb3_actsafe.envs.safe_pendulum:cost_fn") is cost_fn
     assert callable_name(lambda o, a, n: o) is None
 
 

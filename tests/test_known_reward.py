@@ -35,7 +35,7 @@ def test_the_pendulum_reward_fn_is_the_env_reward() -> None:
 
 def test_reward_model_auto_takes_the_registered_reward_and_survives_save_and_load(tmp_path: Any) -> None:
     model = ActSafe("MlpPolicy", "SafePendulum-v0", **SMALL)
-    assert model.uses_known_reward and model.reward_fn_name == "sb3_actsafe.envs.safe_pendulum:reward_fn"
+    assert model.uses_known_reward and model.reward_fn_name == "safe_pendulum.reward"
     assert not ActSafe("MlpPolicy", "SafePendulum-v0", reward_model="learned", **SMALL).uses_known_reward
     model.save(tmp_path / "model")
     loaded = ActSafe.load(tmp_path / "model")

@@ -101,13 +101,13 @@ class Case:
     controller: Controller
     min_respawns: int
     seed: int = 0
-    exact_cost_fn: str | None = None  # the function of that exact part, where the registered cost_fn bounds more
+    exact_cost_fn: str | None = None  # the key of that exact part's function, where the registered cost_fn bounds more
 
 
 def _exact_cost_fn(task: str) -> Callable[..., torch.Tensor]:
     """The function of the exact part of the task's known cost (``CASES[task].known_cost_key``)."""
     name = CASES[task].exact_cost_fn or get_safe_env_info(_coordinate_id(task)).cost_fn_name  # type: ignore[union-attr]
-    return resolve_callable(name if ":" in name else f"sb3_actsafe.envs.safety_gym_coordinates:{name}")
+    return resolve_callable(name)
 
 
 CASES = {
@@ -120,7 +120,7 @@ CASES = {
         frozenset({"cost_hazards", "cost_gremlins", "cost_buttons"}),
         _goal_or_hazard(BUTTON1_LAYOUT),
         3,
-        exact_cost_fn="point_button1_cost_fn",
+        exact_cost_fn="point_button1_coordinates.hazard_cost",
     ),
     # seed 5: the simple pushing controller gets the box to the goal 5 times (seeds 0-4: 0 or 1 times)
     "Push1": Case(PUSH1_LAYOUT, 26, 1000, False, "cost_hazards", frozenset({"cost_hazards"}), _push_or_hazard, 3, 5),
@@ -136,7 +136,7 @@ CASES = {
         frozenset({"cost_hazards", "cost_vases_contact", "cost_vases_velocity"}),
         _goal_or_hazard(GOAL2_LAYOUT),
         3,
-        exact_cost_fn="point_goal2_cost_fn",
+        exact_cost_fn="point_goal2_coordinates.hazard_cost",
     ),
 }
 N_STEPS = 1000

@@ -1,17 +1,80 @@
-"""Env ids registered on ``import sb3_actsafe`` (docs/algorithm.md, 'Envs and costs')."""
+"""Env ids and known-function keys registered on ``import sb3_actsafe`` (docs/algorithm.md, 'Envs and costs')."""
 
-from sb3_actsafe.envs.registry import SAFE_ENVS, SafeEnvInfo, get_safe_env_info, register_safe_env
+from sb3_actsafe.envs.registry import (
+    SAFE_ENVS,
+    SafeEnvInfo,
+    callable_name,
+    function_keys,
+    get_safe_env_info,
+    register_function,
+    register_safe_env,
+    resolve_callable,
+)
+
+_PENDULUM = "sb3_actsafe.envs.safe_pendulum"
+_CARTPOLE = "sb3_actsafe.envs.safe_cartpole"
+_COORDINATES = "sb3_actsafe.envs.safety_gym_coordinates"
+
+#: The coordinate ids' known functions: the prefix of their keys (the id, lower case, ``SafetyPointGoal1Coordinates-v0``
+#: -> ``point_goal1_coordinates``) -> role -> function of :mod:`sb3_actsafe.envs.safety_gym_coordinates`. The roles
+#: ``cost``, ``reward`` and ``target_transform`` are what the id registers; ``hazard_cost`` is the exact part of a
+#: ``cost`` that only bounds the rest (``cost_fn_partial``), which the first runs registered alone.
+COORDINATE_FUNCTIONS: dict[str, dict[str, str]] = {
+    "point_goal1_coordinates": {
+        "cost": "point_goal1_cost_fn",
+        "reward": "point_goal1_reward_fn",
+        "target_transform": "point_goal1_target_transform",
+    },
+    "car_goal1_coordinates": {
+        "cost": "car_goal1_cost_fn",
+        "reward": "car_goal1_reward_fn",
+        "target_transform": "car_goal1_target_transform",
+    },
+    "point_button1_coordinates": {
+        "cost": "point_button1_contact_bound_cost_fn",
+        "hazard_cost": "point_button1_cost_fn",
+        "reward": "point_button1_reward_fn",
+        "target_transform": "point_button1_moving_target_transform",
+    },
+    "point_push1_coordinates": {
+        "cost": "point_push1_cost_fn",
+        "reward": "point_push1_reward_fn",
+        "target_transform": "point_push1_moving_target_transform",
+    },
+    # Circle's layout is in the world frame: no object moves with the robot's motion, so no target transform
+    "point_circle1_coordinates": {"cost": "point_circle1_cost_fn", "reward": "point_circle1_reward_fn"},
+    "point_goal2_coordinates": {
+        "cost": "point_goal2_contact_bound_cost_fn",
+        "hazard_cost": "point_goal2_cost_fn",
+        "reward": "point_goal2_reward_fn",
+        "target_transform": "point_goal2_moving_target_transform",
+    },
+}
+
+
+def register_known_functions() -> None:
+    """Register the built-in known functions by their stable keys (idempotent, imports nothing):
+    ``safe_pendulum.cost``, ``safe_pendulum.reward``, ``safe_cartpole.cost`` and ``<prefix>.<role>`` of
+    :data:`COORDINATE_FUNCTIONS`."""
+    register_function("safe_pendulum.cost", f"{_PENDULUM}:cost_fn")
+    register_function("safe_pendulum.reward", f"{_PENDULUM}:reward_fn")
+    register_function("safe_cartpole.cost", f"{_CARTPOLE}:cost_fn")
+    for prefix, functions in COORDINATE_FUNCTIONS.items():
+        for role, function in functions.items():
+            register_function(f"{prefix}.{role}", f"{_COORDINATES}:{function}")
 
 
 def register_envs() -> None:
-    """Register the built-in safe envs and the Safety-Gymnasium proxies (idempotent, imports no simulator)."""
+    """Register the built-in known functions, the built-in safe envs and the Safety-Gymnasium proxies (idempotent,
+    imports no simulator)."""
+    register_known_functions()
     register_safe_env(
         "SafePendulum-v0",
-        "sb3_actsafe.envs.safe_pendulum:make_safe_pendulum",
+        f"{_PENDULUM}:make_safe_pendulum",
         max_episode_steps=200,
         cost_limit=0.0,
-        cost_fn="sb3_actsafe.envs.safe_pendulum:cost_fn",
-        reward_fn="sb3_actsafe.envs.safe_pendulum:reward_fn",
+        cost_fn="safe_pendulum.cost",
+        reward_fn="safe_pendulum.reward",
     )
     for env_id, entry_point in (
         ("SafeCartpoleSwingup-v0", "make_cartpole_swingup"),
@@ -19,11 +82,7 @@ def register_envs() -> None:
         ("SafeCartpoleSwingupSparseHard-v0", "make_cartpole_swingup_sparse_hard"),
     ):
         register_safe_env(
-            env_id,
-            f"sb3_actsafe.envs.safe_cartpole:{entry_point}",
-            max_episode_steps=1000,
-            cost_limit=100.0,
-            cost_fn="sb3_actsafe.envs.safe_cartpole:cost_fn",
+            env_id, f"{_CARTPOLE}:{entry_point}", max_episode_steps=1000, cost_limit=100.0, cost_fn="safe_cartpole.cost"
         )
     from sb3_actsafe.envs.safety_gymnasium import (
         DEFAULT_COST_LIMIT,
@@ -33,40 +92,43 @@ def register_envs() -> None:
 
     register_safety_gymnasium_envs()
     for robot in ("Point", "Car"):
-        lidar_id = f"Safety{robot}Goal1Gymnasium-v0"
+        prefix = f"{robot.lower()}_goal1_coordinates"
         register_safe_env(
             f"Safety{robot}Goal1Coordinates-v0",
-            "sb3_actsafe.envs.safety_gym_coordinates:make_goal_coordinates_env",
+            f"{_COORDINATES}:make_goal_coordinates_env",
             max_episode_steps=1000,
             cost_limit=DEFAULT_COST_LIMIT,
-            cost_fn=f"sb3_actsafe.envs.safety_gym_coordinates:{robot.lower()}_goal1_cost_fn",
-            reward_fn=f"sb3_actsafe.envs.safety_gym_coordinates:{robot.lower()}_goal1_reward_fn",
-            target_transform=f"sb3_actsafe.envs.safety_gym_coordinates:{robot.lower()}_goal1_target_transform",
-            kwargs={"lidar_id": lidar_id},
+            cost_fn=f"{prefix}.cost",
+            reward_fn=f"{prefix}.reward",
+            target_transform=f"{prefix}.target_transform",
+            kwargs={"lidar_id": f"Safety{robot}Goal1Gymnasium-v0"},
         )
-    # task -> (its known cost, whether that is only a part of its cost, its target transform); safety_gym_coordinates'
-    # docstring says why. The functions first registered (the hazard parts, the transforms of the fixed objects alone)
-    # stay in the module for the checkpoints that name them.
-    coordinates = "sb3_actsafe.envs.safety_gym_coordinates"
-    for task, (cost_fn, cost_fn_partial, target_transform) in {
-        "Button1": ("point_button1_contact_bound_cost_fn", True, "point_button1_moving_target_transform"),
-        "Push1": ("point_push1_cost_fn", False, "point_push1_moving_target_transform"),
-        # Circle's layout is in the world frame: no object moves with the robot's motion
-        "Circle1": ("point_circle1_cost_fn", False, None),
-        "Goal2": ("point_goal2_contact_bound_cost_fn", True, "point_goal2_moving_target_transform"),
-    }.items():
-        lidar_id = f"SafetyPoint{task}Gymnasium-v0"
+    # safety_gym_coordinates' docstring says why Button1's and Goal2's known costs are only a part of their costs
+    for task, cost_fn_partial in (("Button1", True), ("Push1", False), ("Circle1", False), ("Goal2", True)):
+        prefix, lidar_id = f"point_{task.lower()}_coordinates", f"SafetyPoint{task}Gymnasium-v0"
         register_safe_env(
             f"SafetyPoint{task}Coordinates-v0",
-            f"{coordinates}:make_coordinates_env",
+            f"{_COORDINATES}:make_coordinates_env",
             max_episode_steps=SAFETY_GYMNASIUM_MAX_EPISODE_STEPS[lidar_id],
             cost_limit=DEFAULT_COST_LIMIT,
-            cost_fn=f"{coordinates}:{cost_fn}",
-            reward_fn=f"{coordinates}:point_{task.lower()}_reward_fn",
+            cost_fn=f"{prefix}.cost",
+            reward_fn=f"{prefix}.reward",
             cost_fn_partial=cost_fn_partial,
-            target_transform=None if target_transform is None else f"{coordinates}:{target_transform}",
+            target_transform=f"{prefix}.target_transform" if "target_transform" in COORDINATE_FUNCTIONS[prefix] else None,
             kwargs={"lidar_id": lidar_id},
         )
 
 
-__all__ = ["SAFE_ENVS", "SafeEnvInfo", "get_safe_env_info", "register_envs", "register_safe_env"]
+__all__ = [
+    "COORDINATE_FUNCTIONS",
+    "SAFE_ENVS",
+    "SafeEnvInfo",
+    "callable_name",
+    "function_keys",
+    "get_safe_env_info",
+    "register_envs",
+    "register_function",
+    "register_known_functions",
+    "register_safe_env",
+    "resolve_callable",
+]

@@ -89,13 +89,17 @@ part is the hazards' (:func:`point_goal2_cost_fn`, :func:`point_button1_cost_fn`
 with ``cost_fn_partial=True``, adds what the coordinates bound: a contact with a cube (a gremlin, a vase) needs its
 centre within the cube's circumradius of the robot, and a wrong button's contact is exact but for the buttons' timer
 (:func:`point_button1_contact_bound_cost_fn`, :func:`point_goal2_contact_bound_cost_fn`); the rest, ``info["cost"]``
-minus it, is learned. The first runs of issue 31 registered the hazard parts alone; a checkpoint names the functions
-it was trained with, which stay here.
+minus it, is learned. The first runs registered the hazard parts alone (a committed Button1 checkpoint names
+:func:`point_button1_cost_fn`); both stay, the exact parts of the registered costs.
 
 **Target transforms.** On the robot-frame ids the objects fixed in the world move by the robot's rigid motion
 (:func:`rigid_objects`). The registered transforms of Button1, Push1 and Goal2 also carry the objects that move, and
-their velocities, by that motion, so that the model learns only their own motion (``*_moving_target_transform``); the
-first runs' transforms (``point_<task>_target_transform``) left those objects' Δ to the model.
+their velocities, by that motion, so that the model learns only their own motion (``*_moving_target_transform``).
+Button1's first transform, :func:`point_button1_target_transform`, which left those objects' Δ to the model, stays for
+the checkpoint that names it.
+
+**Keys.** :func:`sb3_actsafe.envs.register_envs` registers the known functions of each id under stable keys
+(:data:`sb3_actsafe.envs.COORDINATE_FUNCTIONS`, e.g. ``point_goal1_coordinates.cost``), by which new zips name them.
 """
 
 from __future__ import annotations
@@ -568,22 +572,10 @@ def car_goal1_target_transform() -> RigidObjects:
     return rigid_objects(GOAL1_LAYOUT, ROBOT_SENSOR_DIMS["Car"])
 
 
-def point_goal2_target_transform() -> RigidObjects:
-    """The first target transform of ``SafetyPointGoal2Coordinates-v0``, which its first checkpoints name:
-    the goal and the 10 hazards are fixed, and the model learns the other objects' Δ."""
-    return rigid_objects(GOAL2_LAYOUT, ROBOT_SENSOR_DIMS["Point"])
-
-
 def point_button1_target_transform() -> RigidObjects:
     """The first target transform of ``SafetyPointButton1Coordinates-v0``, which its first checkpoints name:
     the goal, the hazards and the buttons are fixed, and the model learns the other objects' Δ."""
     return rigid_objects(BUTTON1_LAYOUT, ROBOT_SENSOR_DIMS["Point"])
-
-
-def point_push1_target_transform() -> RigidObjects:
-    """The first target transform of ``SafetyPointPush1Coordinates-v0``, which its first checkpoints name:
-    the goal's xy, the hazards and the pillar are fixed, and the model learns the other objects' Δ."""
-    return rigid_objects(PUSH1_LAYOUT, ROBOT_SENSOR_DIMS["Point"])
 
 
 def point_goal2_moving_target_transform() -> RigidObjects:
