@@ -68,11 +68,12 @@ class ActSafe(OffPolicyAlgorithm):
         only part of its cost, or the one passed), ``"learned"``, ``"known"`` (``cost_fn`` is the whole cost) or
         ``"hybrid"`` (``cost_fn`` is the exactly known part of the cost; the ensemble's cost output learns the rest,
         ``max(0, c - cost_fn(s, a, s'))``, and the planner charges both, pessimistically)
-    :param cost_fn: vectorised ``cost_fn(obs, action, next_obs)`` or its ``"module:function"`` name; None takes the env's
+    :param cost_fn: vectorised ``cost_fn(obs, action, next_obs)``, or its registry key or ``"module:function"`` name
+        (:func:`~sb3_actsafe.envs.register_function`); None takes the env's
     :param reward_model: ``"auto"`` (a known ``reward_fn`` if there is one), ``"learned"`` or ``"known"``
-    :param reward_fn: vectorised ``reward_fn(obs, action, next_obs)`` or its ``"module:function"`` name; None takes the
-        env's. Under ``ActionRepeat(k)`` it must give the summed reward of the k inner steps (it is not multiplied by k:
-        a distance reward telescopes)
+    :param reward_fn: vectorised ``reward_fn(obs, action, next_obs)``, or its key or ``"module:function"`` name; None
+        takes the env's. Under ``ActionRepeat(k)`` it must give the summed reward of the k inner steps (it is not
+        multiplied by k: a distance reward telescopes)
     :param cost_upper: upper bound of one agent step's cost, used to clip predicted costs; under ``ActionRepeat(k)`` it
         bounds the k inner costs summed. None takes the env's per-step bound (default 1) times k
     :param calibrate_pessimism: before each refit, score the model on the transitions gathered since the last one,

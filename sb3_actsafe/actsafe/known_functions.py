@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from sb3_actsafe.common.type_aliases import TransitionFn
-from sb3_actsafe.envs.registry import SafeEnvInfo, callable_name, resolve_callable
+from sb3_actsafe.envs.registry import SafeEnvInfo, callable_name, canonical_name, resolve_callable
 
 #: ``cost_model``: where the planner's cost comes from ("hybrid": a known part from ``cost_fn``, the rest learned)
 COST_MODELS = ("auto", "learned", "known", "hybrid")
@@ -62,9 +62,10 @@ def check_model_settings(cost_model: str, reward_model: str) -> None:
 
 
 def function_and_name(fn: TransitionFn | str | None) -> tuple[TransitionFn | None, str | None]:
-    """A known function and the name it is saved by (None for a lambda, which cannot be)."""
+    """A known function and the name it is saved by: its registry key where it has one, else its ``"module:function"``
+    (None for a lambda, which cannot be saved by name)."""
     if isinstance(fn, str):
-        return resolve_callable(fn), fn
+        return resolve_callable(fn), canonical_name(fn)
     return fn, callable_name(fn) if fn is not None else None
 
 

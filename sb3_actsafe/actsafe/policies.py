@@ -144,10 +144,11 @@ class ActSafePolicy(BasePolicy):
         error on the standardised reward, as Dreamer's reward head), ``"beta_nll"`` (β-NLL, Seitzer et al. 2022) or
         ``"gaussian"`` (a learned variance, which explains a rare reward as noise about 0; chosen by measurement in
         ``benchmarks/results/cartpole_sparse/reward_likelihood.md``). The state dims keep their Gaussian NLL
-    :param target_transform: what the ensemble learns of the next state: ``"module:function"`` of a function of no
-        arguments returning a :class:`~sb3_actsafe.dynamics.transforms.TargetTransform`, ``None`` for Δs, or
-        ``"auto"``: the env registration's, which ``ActSafe`` looks up (the Safety-Gymnasium coordinate ids register
-        :class:`~sb3_actsafe.dynamics.transforms.RigidObjects`); a policy made without ``ActSafe`` takes ``"auto"`` as Δs
+    :param target_transform: what the ensemble learns of the next state: the registry key or ``"module:function"`` of a
+        function of no arguments returning a :class:`~sb3_actsafe.dynamics.transforms.TargetTransform`, ``None`` for
+        Δs, or ``"auto"``: the env registration's, which ``ActSafe`` looks up (the Safety-Gymnasium coordinate ids
+        register :class:`~sb3_actsafe.dynamics.transforms.RigidObjects`); a policy made without ``ActSafe`` takes
+        ``"auto"`` as Δs
     :param horizon: planning horizon H
     :param population: candidates N per iteration
     :param iterations: iCEM iterations I
