@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
+import numpy as np
 import pytest
 import torch
 from torch import Tensor
@@ -341,3 +343,30 @@ def test_termination_masks_reward_and_cost_after_the_terminal_step() -> None:
     # x = 0.5, then x = 1 (inside the wall, terminal: counted); nothing after.
     assert float(scores.cost[0, 0]) == 1.0
     assert float(scores.ret[0, 0]) == pytest.approx(0.5 + 0.5 * 1.0)
+
+
+def test_the_planner_config_is_checked_once_frozen_and_taken_whole() -> None:
+    config = PlannerConfig(horizon=4, population=20, elite_fraction=0.25, keep_elite_fraction=0.4)
+    assert (config.n_elites, config.n_keep) == (5, 2)
+    planner = ConstrainedICEM(2, config)
+    assert planner.config is config and planner.horizon == 4 and planner.colored_noise(3).shape == (3, 4, 2)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.horizon = 5  # type: ignore[misc]
+    for bad, match in (
+        ({"iterations": 0}, "iterations must be an int >= 1, got 0"),
+        ({"population": 2.0}, "population must be an int >= 1, got 2.0"),
+        ({"momentum": 1.0}, r"momentum must be in \[0, 1\)"),
+        ({"elite_fraction": -0.1}, r"elite_fraction must be a number in \[0.0, 1.0\]"),
+        ({"min_std": "0.1"}, "min_std must be a number >= 0.0"),
+        ({"particle_noise": 1}, "particle_noise must be True or False"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            PlannerConfig(**bad)
+    assert PlannerConfig(horizon=np.int64(3)).horizon == 3, "numpy ints are ints"
+
+
+def test_a_planning_task_without_a_cost_is_refused() -> None:
+    with pytest.raises(ValueError, match="learned_cost=False needs a cost_fn"):
+        PlanningTask(*BOX, learned_cost=False)
+    assert PlanningTask(*BOX).charges_learned_cost and not PlanningTask(*BOX, cost_fn=wall_cost).charges_learned_cost
+    assert PlanningTask(*BOX, cost_fn=wall_cost, learned_cost=True).charges_learned_cost

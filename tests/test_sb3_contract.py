@@ -223,3 +223,25 @@ def test_randomised_parameters_leave_the_envs_spaces_as_they_were(algo: str) -> 
     np.testing.assert_array_equal(env.observation_space.low, obs_low)
     np.testing.assert_array_equal(env.observation_space.high, obs_high)
     env.action_space.sample()
+
+
+def test_the_algorithm_sets_the_policy_through_its_documented_methods(tmp_path: Any) -> None:
+    """The budget, the known functions and a changed planner setting reach the plans, and the change is saved."""
+    model = ActSafe("MlpPolicy", "SafePendulum-v0", seed=0, **{**SMALL, "cost_limit": 3.0})
+    policy = model.policy
+    assert policy.episode_budget == EpisodeBudget(3.0, 200, 0.1, "even") and policy.transition_cost_fn is not None
+    task = policy.planning_task()
+    assert task.cost_fn is policy.transition_cost_fn and not task.charges_learned_cost and task.pessimism_scale is None
+    policy.set_pessimism_scale(torch.full((3,), 2.0), 1.5)
+    policy.set_cost_clip(4.0)
+    task = policy.planning_task()
+    assert task.cost_clip_max == 4.0 and task.pessimism_scale is not None and float(task.pessimism_scale[-1]) == 1.5
+    horizon = SMALL["policy_kwargs"]["horizon"]
+    policy.replace_planner_config(horizon=horizon + 2)
+    assert policy.planner.config.horizon == horizon + 2 and policy.new_state(1, True).warm_start.shape[1] == horizon + 2
+    model.save(tmp_path / "model.zip")
+    assert ActSafe.load(tmp_path / "model.zip").policy.planner_config.horizon == horizon + 2
+    with pytest.raises(ValueError, match="hybrid_cost=True needs the transition_cost_fn"):
+        policy.set_known_functions(hybrid_cost=True)
+    with pytest.raises(ValueError, match="budget_allocation must be one of"):
+        EpisodeBudget(budget_allocation="front")

@@ -103,8 +103,7 @@ class ActSafe(OffPolicyAlgorithm):
     :param seed: seed of the RNGs
     :param device: torch device
     :param _init_setup_model: build the networks at construction
-    :param moved_settings: refused: the ensemble's and the planner's settings are :class:`ActSafePolicy`'s (the error
-        says how to give them in ``policy_kwargs``)
+    :param moved_settings: refused, saying how to give :class:`ActSafePolicy`'s settings in ``policy_kwargs``
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": ActSafePolicy}
@@ -307,7 +306,6 @@ class ActSafe(OffPolicyAlgorithm):
     ) -> tuple[int, Any]:
         resets_env = reset_num_timesteps or self._last_obs is None
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
-        assert self.env is not None
         check_finite_observation(self._last_obs, "the first observation, from env.reset()")
         if self.cost_tracker is None or reset_num_timesteps:
             self.cost_tracker = EpisodeCostTracker(self.n_envs, float(self.cost_limit))
@@ -323,11 +321,15 @@ class ActSafe(OffPolicyAlgorithm):
 
     @classmethod
     def load(cls, path: Any, env: Any = None, device: Any = "auto", *args: Any, **kwargs: Any) -> Any:
-        """As SB3's ``load``; a zip saved by another algorithm class is refused with an error naming that class, and a
-        zip saved before the ensemble's and the planner's settings were :class:`ActSafePolicy`'s loads with the settings
-        it planned with (:mod:`sb3_actsafe.actsafe.upgrade`)."""
+        """As SB3's ``load``; a zip saved by another class is refused naming it, and zips of earlier versions load with
+        the settings they planned with (:mod:`sb3_actsafe.actsafe.upgrade`)."""
         check_saved_by(cls, path)
         return super().load(path, env, device, *args, **kwargs)
+
+    def save(self, path: Any, exclude: Any = None, include: Any = None) -> None:
+        """As SB3's ``save``, with the planner's settings as the policy plans now (``policy.replace_planner_config``)."""
+        self.policy_kwargs = self.policy.settings_with_planner(self.policy_kwargs)
+        super().save(path, exclude, include)
 
     def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
         """Load a replay buffer (with costs); the model is refit on it before the next planned action."""

@@ -293,6 +293,20 @@ class ActSafePolicy(BasePolicy):
         self.predict_state = None
         self.predict_generator = None
 
+    def settings_with_planner(self, policy_kwargs: dict[str, Any]) -> dict[str, Any]:
+        """``policy_kwargs`` with the planner's settings where they differ from it (changed by
+        :meth:`replace_planner_config` since the policy was made from it).
+
+        :param policy_kwargs: the arguments this policy was made with
+        :return: a new dict
+        """
+        changed = {
+            name: value
+            for name, value in asdict(self.planner_config).items()
+            if value != policy_kwargs.get(name, policy_default(name))
+        }
+        return {**policy_kwargs, **changed}
+
     def set_budget(self, budget: EpisodeBudget, planner_seed: int) -> None:
         """Set the episode budget that plans are charged against and the seed of ``predict(deterministic=True)``; the
         prediction state starts afresh.

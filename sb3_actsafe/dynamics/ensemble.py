@@ -407,7 +407,9 @@ class ProbabilisticEnsemble(nn.Module):
                 if means is not None:
                     means[t] = self.transform.next_obs(state, target)
                 if not deterministic:
-                    target = torch.addcmul(target, noise, std)
+                    # unfused, as the committed runs planned: a fused multiply-add rounds differently, and which
+                    # candidates are elites is sensitive to the last bit of their scores
+                    target = target + noise * std
                 next_state.copy_(self.transform.next_obs(state, target))
         reward = outputs[..., o] * t_std[o] + t_mean[o] if reward_col is not None else obs.new_zeros(n_steps, p, m)
         cost = self._cost_from_output(outputs[..., n_means - 1]) if cost_col is not None else None
