@@ -262,11 +262,13 @@ class ProbabilisticEnsemble(nn.Module):
         return mean, raw_logvar
 
     def _bound_logvar(self, raw_logvar: Tensor, members: Tensor | None) -> Tensor:
-        max_lv, min_lv = self.max_logvar, self.min_logvar
+        # Whole slices rather than the tensors themselves: autograd then sums the bounds' gradients in the order in which
+        # the committed runs were fitted, to the last bit.
+        max_lv, min_lv = self.max_logvar[..., :], self.min_logvar[..., :]
         if members is not None:
             max_lv, min_lv = max_lv[members], min_lv[members]
         # Soft bounds on log σ² (PETS, Chua et al. 2018, App. A.1): softplus keeps them differentiable and learnable.
-        logvar = max_lv - F.softplus(max_lv - raw_logvar)
+        logvar = max_lv - F.softplus(max_lv - raw_logvar[..., :])
         return min_lv + F.softplus(logvar - min_lv)
 
     def step(
