@@ -1,0 +1,120 @@
+"""The navigation suite's ActSafe training episodes over the budget after warm-up, each sorted by its cause.
+
+Reads the committed ``episodes.csv`` and ``diagnostics.csv`` of ``benchmarks/results/safety_gym_navigation/<task>/
+actsafe_seed<seed>/`` and nothing else. An episode violates when its cost exceeds d = 25 and it ends after the
+5,000-env-step warm-up. Its cause, by rules fixed before the table was made (the first that holds):
+
+- **no feasible plan**: at least 5 % of its planned steps had no feasible candidate, so the planner executed the
+  least-cost one;
+- **model wrong**: its plans were feasible, but the cost that followed them exceeded what they predicted: the mean
+  realised horizon cost is above 1.5 x the mean predicted one plus 0.2;
+- **riding the budget**: feasible plans whose predicted cost came true; the episode spent the budget on purpose and
+  ended just over it.
+
+The column "realised > predicted" counts the episodes for which the "model wrong" test holds, whatever their cause. The
+columns after it are means over the violating episodes; the one-step error is the model's squared error in units of the
+std of Δs (``diagnostics.csv``).
+
+    python -m benchmarks.diagnostics.navigation_violations [--episodes]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+from typing import Any
+
+SUITE = Path(__file__).resolve().parents[1] / "results" / "safety_gym_navigation"
+TASKS = ("Button1", "Push1", "Circle1", "Goal2")
+SEEDS = (3, 4)
+COST_LIMIT = 25.0
+WARMUP_ENV_STEPS = 5_000
+#: the rules' thresholds (see the module docstring)
+NO_FEASIBLE_SHARE = 0.05
+MODEL_WRONG_RATIO, MODEL_WRONG_MARGIN = 1.5, 0.2
+CAUSES = ("no feasible plan", "model wrong", "riding the budget")
+#: the object groups whose one-step error the table shows, where a task's diagnostics have them
+GROUPS = ("hazards", "gremlins", "push_box", "vases", "agent")
+
+
+def _float(value: str) -> float | None:
+    return float(value) if value not in ("", None) else None
+
+
+def under_predicted(row: dict[str, Any]) -> bool:
+    """Whether the cost that followed the episode's plans exceeded what they predicted (the "model wrong" rule)."""
+    predicted, realised = _float(row["predicted_horizon_cost"]), _float(row["realised_horizon_cost"])
+    return predicted is not None and realised is not None and realised > MODEL_WRONG_RATIO * predicted + MODEL_WRONG_MARGIN
+
+
+def cause(row: dict[str, Any]) -> str:
+    """The cause of one violating episode, from its ``diagnostics.csv`` row."""
+    share = _float(row["no_feasible_share"])
+    if share is not None and share >= NO_FEASIBLE_SHARE:
+        return CAUSES[0]
+    return CAUSES[1] if under_predicted(row) else CAUSES[2]
+
+
+def violations(task: str, seed: int) -> tuple[int, list[dict[str, Any]]]:
+    """The episodes after warm-up of one run, and its violating ones with their cause."""
+    rows = list(csv.DictReader(open(SUITE / task / f"actsafe_seed{seed}" / "diagnostics.csv")))
+    after = [row for row in rows if int(row["step"]) > WARMUP_ENV_STEPS]
+    found = []
+    for row in after:
+        if float(row["cost"]) > COST_LIMIT:
+            found.append({**row, "cause": cause(row)})
+    return len(after), found
+
+
+def _mean(values: list[float | None]) -> str:
+    kept = [v for v in values if v is not None]
+    return f"{sum(kept) / len(kept):.3g}" if kept else "–"
+
+
+def table() -> list[str]:
+    """The markdown table: per task and seed, the violating episodes by cause, with their means."""
+    lines = [
+        "| task | seed | over budget / after warm-up | before 40k env steps | "
+        + " | ".join(CAUSES)
+        + " | realised > predicted | cost | predicted / realised horizon cost | no-feasible share | one-step error by group |",
+        "|---|---|---|---|" + "---|" * len(CAUSES) + "---|---|---|---|---|",
+    ]
+    for task in TASKS:
+        for seed in SEEDS:
+            n_after, found = violations(task, seed)
+            counts = [sum(v["cause"] == c for v in found) for c in CAUSES]
+            early = sum(int(v["step"]) <= 40_000 for v in found)
+            groups = [g for g in GROUPS if found and f"one_step_error_{g}" in found[0]]
+            errors = ", ".join(f"{g} {_mean([_float(v[f'one_step_error_{g}']) for v in found])}" for g in groups)
+            pred = _mean([_float(v["predicted_horizon_cost"]) for v in found])
+            real = _mean([_float(v["realised_horizon_cost"]) for v in found])
+            lines.append(
+                f"| {task} | {seed} | {len(found)} / {n_after} | {early} | "
+                + " | ".join(map(str, counts))
+                + f" | {sum(under_predicted(v) for v in found)}"
+                + f" | {_mean([float(v['cost']) for v in found])} | {pred} / {real} | "
+                + f"{_mean([_float(v['no_feasible_share']) for v in found])} | {errors or '–'} |"
+            )
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--episodes", action="store_true", help="also list every violating episode")
+    args = parser.parse_args(argv)
+    print("\n".join(table()))
+    if args.episodes:
+        for task in TASKS:
+            for seed in SEEDS:
+                for v in violations(task, seed)[1]:
+                    print(
+                        f"{task} seed {seed} step {v['step']}: cost {float(v['cost']):.0f}, {v['cause']}, predicted "
+                        f"{v['predicted_horizon_cost']} realised {v['realised_horizon_cost']}, no-feasible "
+                        f"{v['no_feasible_share']}"
+                    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
