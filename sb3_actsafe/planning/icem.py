@@ -294,8 +294,8 @@ class PlanningTask:
         return self.cost_fn is None if self.learned_cost is None else self.learned_cost
 
 
-class _Rollout(NamedTuple):
-    """The arguments of :meth:`ConstrainedICEM.evaluate` that stay the same within one plan call."""
+class _PlanCall(NamedTuple):
+    """One plan call's arguments of :meth:`ConstrainedICEM.evaluate`, the same for every batch of candidates it scores."""
 
     model: DynamicsModel
     task: PlanningTask
@@ -546,7 +546,7 @@ class ConstrainedICEM:
         b, h, a = obs.shape[0], config.horizon, self.action_dim
         budget_t = torch.as_tensor(budget, dtype=torch.float32, device=self.device).expand(b)
         horizon_left = torch.as_tensor(horizon_left, device=self.device).long().expand(b).clamp(1, h)
-        rollout = _Rollout(model, task, obs, horizon_left, mode, deterministic, generator)
+        call = _PlanCall(model, task, obs, horizon_left, mode, deterministic, generator)
 
         if warm_start is None:
             mean = obs.new_zeros(b, h, a)
@@ -566,7 +566,7 @@ class ConstrainedICEM:
             candidates = (mean[:, None] + std[:, None] * noise).clamp(-1.0, 1.0)
             if kept is not None:
                 candidates = torch.cat((candidates, kept), dim=1)
-            scores = rollout.score(self, candidates)
+            scores = call.score(self, candidates)
             feasible = scores.cost <= budget_t[:, None]
             feasible_fraction = feasible.float().mean(dim=1)
 
@@ -585,8 +585,8 @@ class ConstrainedICEM:
         mean_seq = mean.clamp(-1.0, 1.0)[:, None]
         if config.confirm_draws > 0 and not deterministic:
             finalists = torch.cat((mean_seq, elites, best_feasible_seq[:, None], min_cost_seq[:, None]), dim=1)
-            return self._confirm(finalists, budget_t, feasible_fraction, rollout)
-        mean_scores = rollout.score(self, mean_seq)
+            return self._confirm(finalists, budget_t, feasible_fraction, call)
+        mean_scores = call.score(self, mean_seq)
         mean_feasible = mean_scores.cost[:, 0] <= budget_t
         min_cost_seq, min_cost = self._keep_min_cost(min_cost_seq, min_cost, mean_seq, mean_scores)
         found_feasible = torch.isfinite(best_feasible.cost)
@@ -598,11 +598,11 @@ class ConstrainedICEM:
         chosen = Scores(*(_select(mean_feasible, x, y) for x, y in zip(mean_scores, fallback, strict=True)))
         return _plan_result(chosen_seq, chosen, feasible_fraction, mean_feasible | found_feasible, mean_feasible)
 
-    def _confirm(self, finalists: Tensor, budget: Tensor, feasible_fraction: Tensor, rollout: _Rollout) -> PlanResult:
+    def _confirm(self, finalists: Tensor, budget: Tensor, feasible_fraction: Tensor, call: _PlanCall) -> PlanResult:
         """Execute the best of ``finalists`` ``[B, F, H, A]`` by their mean scores over ``confirm_draws`` fresh draws."""
         b, f = finalists.shape[:2]
         r = self.config.confirm_draws
-        draws = rollout.score(self, finalists.repeat_interleave(r, dim=1))
+        draws = call.score(self, finalists.repeat_interleave(r, dim=1))
         scores = Scores(*(s.reshape(b, f, r).mean(dim=2) for s in draws))
         feasible = scores.cost <= budget[:, None]
         best = self.rank(scores, feasible)[:, 0]
