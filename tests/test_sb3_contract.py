@@ -217,7 +217,8 @@ def test_randomised_parameters_leave_the_envs_spaces_as_they_were(algo: str) -> 
         name: torch.rand_like(value) + 100.0 if value.is_floating_point() else value for name, value in state.items()
     }
     model.policy.load_state_dict(randomised)
-    assert (model.policy.action_low >= 100).all() if algo == "actsafe" else True
+    if algo == "actsafe":
+        assert (model.policy.action_low >= 100).all(), "the policy's own bounds took the random values"
     np.testing.assert_array_equal(env.action_space.low, low)
     np.testing.assert_array_equal(env.action_space.high, high)
     np.testing.assert_array_equal(env.observation_space.low, obs_low)
