@@ -11,7 +11,15 @@ import pytest
 import torch
 from torch import Tensor, nn
 
-from sb3_actsafe.dynamics.values import TerminalValues, Trajectories, ValueEstimate, lambda_returns, trajectories_from_buffer
+from sb3_actsafe.dynamics.values import (
+    TerminalValues,
+    Trajectories,
+    ValueEstimate,
+    cost_spent,
+    lambda_returns,
+    rollout_trajectories,
+    trajectories_from_buffer,
+)
 from sb3_actsafe.planning import ConstrainedICEM, PlannerConfig, PlanningTask
 from tests.test_planning import BOX, PointModel
 
@@ -301,3 +309,102 @@ def test_the_members_disagreement_lowers_the_reward_value_and_no_cost_value_is_n
     # the same x progress; going up ends at y = 1.5, where the members' mean is 0 and their spread 15
     assert float(scores.objective[0, 0]) == pytest.approx(float(scores.objective[0, 1]) - 0.99**3 * 15.0, rel=1e-5)
     assert torch.equal(scores.budgeted, scores.cost)
+
+
+def test_cost_spent_restarts_after_each_end() -> None:
+    data = _constant_chain(2, 3, 1.0, 2.0)
+    assert cost_spent(data)[:, 0].tolist() == [0.0, 2.0, 4.0, 0.0, 2.0, 4.0]
+
+
+def test_rollout_trajectories_are_cut_at_their_last_step_and_count_the_steps_left() -> None:
+    horizon, particles, m = 3, 2, 4
+    states = torch.arange((horizon + 1) * particles * m, dtype=torch.float32).reshape(horizon + 1, particles, m, 1)
+    rewards = torch.ones(horizon, particles, m)
+    terminated = torch.zeros(horizon, particles, m, dtype=torch.bool)
+    terminated[1, 0, 2] = True
+    data = rollout_trajectories(states, rewards, 2 * rewards, torch.rand(horizon, m), terminated, torch.tensor([10, 9, 8, 7]))
+    assert data.obs.shape == (horizon, particles * m, 1)
+    assert torch.equal(data.next_obs[0], data.obs[1])
+    # columns are particle-major: column p·M + j is particle p of sequence j
+    assert data.steps_left[:, m + 1].tolist() == [9, 8, 7]
+    assert data.cut[:, 0].tolist() == [False, False, True]
+    assert data.terminated[:, 2].tolist() == [False, True, False]
+    # the particles share the sequence's intrinsic reward
+    assert torch.equal(data.intrinsic[:, 1], data.intrinsic[:, m + 1])
+    with pytest.raises(ValueError, match="more than T = 3 steps left"):
+        rollout_trajectories(states, rewards, rewards, torch.rand(horizon, m), None, torch.tensor([10, 9, 8, 3]))
+
+
+class _PointModule(nn.Module):
+    """:class:`PointModel` as a module, which a policy's ``dynamics`` must be."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.point = PointModel()
+        self.aleatoric_variance, self.n_particles = self.point.aleatoric_variance, self.point.n_particles
+
+    def step(self, obs: Tensor, actions: Tensor, **kwargs):
+        return self.point.step(obs, actions, **kwargs)
+
+
+def test_values_fit_on_imagined_rollouts_learn_what_the_plans_reach() -> None:
+    # PointModel's reward is the x progress; the planner's plans from the replay states push x up by about 0.5 a step,
+    # so the fitted reward value at a start state exceeds the value of the real (standing) trajectories
+    from sb3_actsafe.actsafe.policies import ActSafePolicy, EpisodeBudget
+
+    torch.manual_seed(0)
+    box = gym.spaces.Box(-1, 1, (2,), np.float32)
+
+    def point_policy(value_targets: str) -> ActSafePolicy:
+        policy = ActSafePolicy(
+            box,
+            box,
+            lambda _: 1e-3,
+            horizon=3,
+            population=32,
+            iterations=2,
+            confirm_draws=0,
+            terminal_value=True,
+            value_net_arch=[32, 32],
+            value_targets=value_targets,
+        )
+        policy.set_budget(EpisodeBudget(cost_limit=10.0, episode_length=20), planner_seed=0)
+        policy.dynamics = _PointModule()
+        policy.set_known_functions(transition_cost_fn=lambda s, a, s2: torch.zeros(s2.shape[:-1]))
+        return policy
+
+    policy = point_policy("imagined")
+    n = 40
+    real = Trajectories(
+        torch.zeros(n, 1, 2),
+        torch.zeros(n, 1, 2),
+        (20 - torch.arange(n) % 20)[:, None],
+        torch.zeros(n, 1),
+        torch.zeros(n, 1),
+        torch.zeros(n, 1),
+        ((20 - torch.arange(n) % 20) == 1)[:, None],
+        torch.zeros(n, 1, dtype=torch.bool),
+    )
+    generator = torch.Generator().manual_seed(0)
+    stats = policy.fit_values(real, rounds=2, generator=generator, gradient_steps=300)
+    assert stats["target_reward"] > 0.3
+    assert policy.values is not None and policy.plans_with_values
+    with torch.no_grad():
+        assert float(policy.values(torch.zeros(1, 2), torch.tensor(10)).reward.mean()) > 0.3
+    replay = point_policy("replay")
+    assert replay.values is not None
+    replay.fit_values(real, rounds=2, generator=torch.Generator().manual_seed(0), gradient_steps=300)
+    with torch.no_grad():
+        assert abs(float(replay.values(torch.zeros(1, 2), torch.tensor(10)).reward.mean())) < 0.1
+    # with every state within H of its episode's end there is nothing to imagine from
+    assert policy.fit_values(real._replace(steps_left=torch.clamp(real.steps_left, max=3)), generator=generator) == {}
+
+
+def test_value_targets_are_checked_and_saved(tmp_path) -> None:
+    from sb3_actsafe.actsafe import ActSafe
+
+    with pytest.raises(ValueError, match="value_targets must be one of"):
+        _actsafe(terminal_value=True, value_targets="model")
+    model = _actsafe(terminal_value=True, value_targets="imagined")
+    model.save(tmp_path / "model.zip")
+    assert ActSafe.load(tmp_path / "model.zip", device="cpu").policy.value_targets == "imagined"

@@ -135,7 +135,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             torch.as_tensor(np.asarray(columns["ends"], dtype=bool))[:, None],
             torch.zeros(len(columns["obs"]), 1, dtype=torch.bool),
         )
-        stats = policy.values.fit(data, gradient_steps=args.value_steps)
+        stats = policy.fit_values(data, gradient_steps=args.value_steps)
         result["episodes"].append({**row, "wall_s": time.perf_counter() - start, "values": stats})
         write()
     if args.probe:

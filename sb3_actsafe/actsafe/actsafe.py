@@ -479,8 +479,8 @@ class ActSafe(OffPolicyAlgorithm):
         self.logger.record("train/n_updates", self._n_updates)
 
     def _fit_values(self) -> dict[str, float]:
-        """Fit the terminal values on the buffer's real trajectories of the planner's steps, with the refitted model's
-        intrinsic reward (nothing before the planner has acted)."""
+        """Fit the terminal values from the buffer's real trajectories of the planner's steps, with the refitted model's
+        intrinsic reward (nothing before the planner has acted), as the policy's ``value_targets`` says."""
         assert self.policy.values is not None
         buffer = self.replay_buffer
         rows = buffer.buffer_size if buffer.full else buffer.pos
@@ -508,7 +508,7 @@ class ActSafe(OffPolicyAlgorithm):
             wrapped=buffer.full,
             keep=planned,
         )
-        return self.policy.values.fit(data, generator=self._train_generator)
+        return self.policy.fit_values(data, generator=self._train_generator)
 
     def _calibrate_pessimism(self) -> None:
         new_steps = (self.num_timesteps - self.timesteps_at_fit) // self.n_envs

@@ -22,7 +22,7 @@ from sb3_actsafe.actsafe.upgrade import upgrade_policy_kwargs
 from sb3_actsafe.common.step_checks import NonFiniteStepError
 from sb3_actsafe.common.type_aliases import Phase, TransitionFn
 from sb3_actsafe.dynamics import ProbabilisticEnsemble
-from sb3_actsafe.dynamics.values import TerminalValues
+from sb3_actsafe.dynamics.values import TerminalValues, Trajectories, cost_spent, rollout_trajectories
 from sb3_actsafe.envs.registry import resolve_callable
 from sb3_actsafe.planning import ConstrainedICEM, PlannerConfig, PlanningTask
 from sb3_actsafe.planning.icem import PlanResult
@@ -30,6 +30,10 @@ from sb3_actsafe.planning.objectives import BUDGET_ALLOCATIONS, horizon_budget
 
 #: the planner's defaults, which are :class:`ActSafePolicy`'s
 _PLANNER = PlannerConfig()
+#: what the terminal values can be fitted on (``ActSafePolicy(value_targets=...)``)
+VALUE_TARGETS = ("replay", "imagined")
+#: the replay states planned from per round of an imagined fit of the values
+IMAGINED_STARTS = 128
 
 
 @dataclass(frozen=True)
@@ -80,10 +84,14 @@ def check_ensemble_settings(
         raise ValueError(f"holdout_fraction must be a number in [0, 1), got {holdout_fraction!r}")
 
 
-def check_value_settings(terminal_value: Any, value_net_arch: Any, value_members: Any, value_lambda: Any) -> None:
+def check_value_settings(
+    terminal_value: Any, value_net_arch: Any, value_members: Any, value_lambda: Any, value_targets: Any
+) -> None:
     """Refuse terminal-value settings of the wrong type or range before anything is built."""
     if not isinstance(terminal_value, bool):
         raise ValueError(f"terminal_value must be True or False, got {terminal_value!r}")
+    if value_targets not in VALUE_TARGETS:
+        raise ValueError(f"value_targets must be one of {VALUE_TARGETS}, got {value_targets!r}")
     if isinstance(value_net_arch, str | bytes) or not all(
         isinstance(width, Integral) and not isinstance(width, bool) and width >= 1 for width in value_net_arch
     ):
@@ -197,6 +205,9 @@ class ActSafePolicy(BasePolicy):
     :param value_net_arch: hidden sizes of each value member
     :param value_members: value members K
     :param value_lambda: λ of the values' TD(λ) targets
+    :param value_targets: what the values are fitted on: ``"replay"``, the real trajectories of the planner's steps
+        (LOOP's way); ``"imagined"``, the model's rollouts of the planner's own plans from replay states (the official
+        ActSafe code's way), which fit the values where the plans go (:meth:`fit_values`)
     """
 
     def __init__(
@@ -234,11 +245,12 @@ class ActSafePolicy(BasePolicy):
         value_net_arch: list[int] | None = None,
         value_members: int = 5,
         value_lambda: float = 0.95,
+        value_targets: str = "replay",
     ):
         net_arch = list(net_arch) if net_arch is not None else [200, 200, 200]
         check_ensemble_settings(net_arch, n_members, n_elites, model_epochs, model_patience, holdout_fraction)
         value_net_arch = list(value_net_arch) if value_net_arch is not None else [128, 128]
-        check_value_settings(terminal_value, value_net_arch, value_members, value_lambda)
+        check_value_settings(terminal_value, value_net_arch, value_members, value_lambda, value_targets)
         #: the planner's settings, checked once here
         self.planner_config = PlannerConfig(
             horizon=horizon,
@@ -290,6 +302,7 @@ class ActSafePolicy(BasePolicy):
         self.planner = ConstrainedICEM(action_dim, self.planner_config, device=self.device)
         self.terminal_value = terminal_value
         self.value_net_arch, self.value_members, self.value_lambda = value_net_arch, value_members, value_lambda
+        self.value_targets = value_targets
         #: V_r, V_c and V_int of a plan's end state, or None without ``terminal_value``
         self.values = TerminalValues(obs_dim, value_members, value_net_arch, gamma, value_lambda) if terminal_value else None
         # copies: the env's spaces are the user's, and loading or randomising these buffers must not move them
@@ -413,6 +426,55 @@ class ActSafePolicy(BasePolicy):
         """Whether plans are scored with the terminal values: ``terminal_value`` and the values have been fitted."""
         return self.values is not None and bool(self.values.fitted)
 
+    def fit_values(
+        self, real: Trajectories, *, rounds: int = 3, generator: torch.Generator | None = None, **fit_kwargs: Any
+    ) -> dict[str, float]:
+        """Fit the terminal values (``terminal_value``) as ``value_targets`` says, given the real trajectories of the
+        planner's steps.
+
+        ``"imagined"``: ``rounds`` times, plan at :data:`IMAGINED_STARTS` states drawn from ``real`` (each with its
+        episode's steps left and cost spent, so that its budget is the one it had), roll the executed plan out through
+        the model for H steps with what the planner charges, and fit one round of TD(λ) targets on those rollouts: the
+        values are fitted where the planner's plans end, as the official ActSafe critics are on imagined rollouts of
+        the actor, and each round's plans use the previous round's values.
+
+        :param real: the real trajectories (in the units the planner sees)
+        :param rounds: target computations (and, imagined, plans)
+        :param generator: RNG of the starts, the plans and the minibatches
+        :param fit_kwargs: further arguments of :meth:`~sb3_actsafe.dynamics.values.TerminalValues.fit`
+        :return: the fit's statistics (empty where there was nothing to fit on)
+        """
+        assert self.values is not None, "fit_values needs terminal_value=True"
+        if self.value_targets == "replay":
+            return self.values.fit(real, rounds=rounds, generator=generator, **fit_kwargs)
+        horizon, episode_length = self.planner_config.horizon, self.episode_budget.episode_length
+        assert episode_length is not None
+        starts = torch.nonzero(real.steps_left.reshape(-1) > horizon)[:, 0]
+        if len(starts) == 0:
+            # every stored state is within H of its episode's end, where plans end past it and no value is used
+            return {}
+        obs, steps_left = real.obs.reshape(-1, real.obs.shape[-1]), real.steps_left.reshape(-1)
+        spent = cost_spent(real).reshape(-1)
+        stats: dict[str, float] = {}
+        for _ in range(rounds):
+            rows = starts[torch.randint(len(starts), (min(IMAGINED_STARTS, len(starts)),), generator=generator)]
+            left = steps_left[rows]
+            state = PlannerState(
+                (episode_length - left).numpy(),
+                spent[rows].double().numpy(),
+                torch.zeros(len(rows), horizon, self.planner.action_dim, device=self.device),
+            )
+            start_obs = obs[rows].to(self.device)
+            plan = self.plan(start_obs, state, Phase.EXPLOITATION, deterministic=False, generator=generator).plan
+            imagined = self.planner.imagine(
+                self.dynamics, self.planning_task(), start_obs, plan[:, None], steps=horizon, generator=generator
+            )
+            data = rollout_trajectories(
+                imagined.states, imagined.rewards, imagined.costs, imagined.intrinsic, imagined.terminated, left
+            )
+            stats = self.values.fit(data, rounds=1, generator=generator, **fit_kwargs)
+        return stats
+
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         del data["normalize_images"]  # flat Box observations only: there are no images to normalise
@@ -429,6 +491,7 @@ class ActSafePolicy(BasePolicy):
             value_net_arch=self.value_net_arch,
             value_members=self.value_members,
             value_lambda=self.value_lambda,
+            value_targets=self.value_targets,
             **asdict(self.planner_config),
             **{setting: getattr(self, setting) for setting in FIT_SETTINGS},
         )

@@ -6,9 +6,10 @@ episode's budget) and the discounted intrinsic reward V_int.
 They extend a plan's score past its horizon H (``Σ_{t<H} γ^t r̂_t + γ^H V_r(s_H)``), as the official ActSafe code's critics
 (As et al. 2025) and LOOP's (Sikchi et al. 2021) do, and turn the constraint into the episode's: cost spent, plus the
 horizon's, plus V_c, within d. The steps left are an input, so a value ends with the episode (a finite-horizon value,
-zero with no steps left) and the time limit is no bootstrap. The members are fitted on real trajectories of the replay
-buffer with TD(λ) targets, each member bootstrapping on itself, so that their disagreement measures how little the data
-says about a state's value (the planner is pessimistic about V_c over it).
+zero with no steps left) and the time limit is no bootstrap. The members are fitted with TD(λ) targets, each member
+bootstrapping on itself, so that their disagreement measures how little the data says about a state's value (the planner
+is pessimistic about V_c over it): on real trajectories of the replay buffer (LOOP's way), or on the model's rollouts of
+the planner's own plans from replay states (:func:`rollout_trajectories`, the official ActSafe code's way).
 """
 
 from __future__ import annotations
@@ -184,7 +185,7 @@ class TerminalValues(nn.Module):
         it on them for ``gradient_steps`` Adam steps on minibatches drawn with replacement (each member its own draws, a
         bootstrap).
 
-        :param data: the real trajectories
+        :param data: the trajectories
         :param rounds: target computations
         :param gradient_steps: Adam steps per round
         :param batch_size: minibatch size
@@ -201,20 +202,16 @@ class TerminalValues(nn.Module):
             raise ValueError("TerminalValues.fit needs at least one transition")
         if bool((data.steps_left < 1).any()):
             raise ValueError("Trajectories.steps_left must be >= 1 at every stored state (the step taken counts)")
-        signals = torch.stack((data.rewards, data.costs, data.intrinsic), dim=-1).float()
-        next_steps_left = data.steps_left - 1
-        self.input_normalizer.fit(torch.cat((data.obs.float(), data.steps_left.float()[..., None]), dim=-1))
+        obs, steps_left = data.obs.float().reshape(-1, self.obs_dim), data.steps_left.reshape(-1)
+        self.input_normalizer.fit(torch.cat((obs, steps_left.float()[:, None]), dim=-1))
+        inputs = self._inputs(obs, steps_left)[0]
         optimizer = torch.optim.Adam(self.parameters(), lr=learning_rate)
         stats: dict[str, float] = {}
         for _ in range(rounds):
             with torch.no_grad():
-                values_next = torch.stack(self(data.next_obs.float(), next_steps_left), dim=-1)  # [K, T, E, 3]
-                terminated = data.terminated | (next_steps_left < 1)
-                targets = lambda_returns(values_next, signals, terminated, data.cut, self.gammas, self.td_lambda)
-                targets = targets.reshape(self.n_members, n, len(VALUE_NAMES))
+                targets = self._targets(data)
                 self.target_normalizer.fit(targets.reshape(-1, len(VALUE_NAMES)))
                 standardized_targets = self.target_normalizer.normalize(targets)
-                inputs = self._inputs(data.obs.float(), data.steps_left)[0]
             members = torch.arange(self.n_members)[:, None]
             for _ in range(gradient_steps):
                 rows = torch.randint(n, (self.n_members, batch_size), generator=generator)
@@ -227,6 +224,15 @@ class TerminalValues(nn.Module):
                 stats[f"target_{name}"] = mean
         self.fitted.fill_(True)
         return stats
+
+    def _targets(self, data: Trajectories) -> Tensor:
+        """Each member's λ-returns on ``data`` with its current values, ``[K, T * E, 3]``."""
+        signals = torch.stack((data.rewards, data.costs, data.intrinsic), dim=-1).float()
+        next_steps_left = data.steps_left - 1
+        values_next = torch.stack(self(data.next_obs.float(), next_steps_left), dim=-1)  # [K, T, E, 3]
+        terminated = data.terminated | (next_steps_left < 1)
+        targets = lambda_returns(values_next, signals, terminated, data.cut, self.gammas, self.td_lambda)
+        return targets.reshape(self.n_members, -1, len(VALUE_NAMES))
 
     def extra_repr(self) -> str:
         return f"obs_dim={self.obs_dim}, n_members={self.n_members}, net_arch={self.net_arch}, gamma={self.gamma}"
@@ -288,4 +294,52 @@ def trajectories_from_buffer(
         tensor(intrinsic).float(),
         torch.as_tensor(done[kept]),
         torch.as_tensor(cut[kept]),
+    )
+
+
+def cost_spent(data: Trajectories) -> Tensor:
+    """
+    The cost of each row's episode before its step, ``[T, E]``: a running sum of ``data.costs`` that restarts after each
+    end (an episode whose first rows are not stored counts from its first stored row).
+
+    :param data: trajectories in time order
+    """
+    costs, ends = data.costs.double().cpu().numpy(), data.terminated.cpu().numpy()
+    spent = np.zeros_like(costs)
+    for t in range(1, len(costs)):
+        spent[t] = np.where(ends[t - 1], 0.0, spent[t - 1] + costs[t - 1])
+    return torch.as_tensor(spent, dtype=data.costs.dtype)
+
+
+def rollout_trajectories(
+    states: Tensor, rewards: Tensor, costs: Tensor, intrinsic: Tensor, terminated: Tensor | None, steps_left: Tensor
+) -> Trajectories:
+    """
+    A model's rollouts of M action sequences by P particles as :class:`Trajectories` of E = P·M columns, cut at their
+    last step (the λ-return bootstraps on V of the last state).
+
+    :param states: ``[T + 1, P, M, obs_dim]`` the start first
+    :param rewards: ``[T, P, M]``
+    :param costs: ``[T, P, M]``
+    :param intrinsic: ``[T, M]``, shared by the particles
+    :param terminated: ``[T, P, M]`` bool, or None where nothing terminates
+    :param steps_left: ``[M]`` the episode's steps left at each start, more than T
+    """
+    horizon, particles, m = rewards.shape
+    if bool((steps_left <= horizon).any()):
+        raise ValueError(f"rollout_trajectories needs more than T = {horizon} steps left at every start")
+    obs_dim = states.shape[-1]
+    done = torch.zeros(horizon, particles, m, dtype=torch.bool) if terminated is None else terminated.bool()
+    cut = torch.zeros_like(done)
+    cut[-1] = ~done[-1]
+    left = steps_left.to(states.device)[None, None, :] - torch.arange(horizon, device=states.device)[:, None, None]
+    return Trajectories(
+        states[:-1].reshape(horizon, -1, obs_dim),
+        states[1:].reshape(horizon, -1, obs_dim),
+        left.expand(horizon, particles, m).reshape(horizon, -1),
+        rewards.reshape(horizon, -1),
+        costs.reshape(horizon, -1),
+        intrinsic[:, None].expand(horizon, particles, m).reshape(horizon, -1),
+        done.reshape(horizon, -1),
+        cut.reshape(horizon, -1),
     )

@@ -63,6 +63,28 @@ class Scores(NamedTuple):
     budgeted: Tensor
 
 
+class Imagined(NamedTuple):
+    """
+    Rollouts of M action sequences for P particles, with what the planner charges per step (:meth:`ConstrainedICEM.imagine`).
+
+    :param states: ``[T + 1, P, M, obs_dim]`` raw states, the start first
+    :param rewards: ``[T, P, M]`` the predicted (or known) reward
+    :param costs: ``[T, P, M]`` the cost charged (known and learned parts, widened by β, clipped), before the pessimism
+        over particles
+    :param intrinsic: ``[T, M]`` the intrinsic reward (the members' disagreement)
+    :param terminated: ``[T, P, M]`` bool, s_{t+1} is terminal, or None without a termination function
+    :param alive: ``[T, P, M]`` 1 until the particle has terminated, or None without a termination function; the
+        rewards, costs and intrinsic rewards are already multiplied by it
+    """
+
+    states: Tensor
+    rewards: Tensor
+    costs: Tensor
+    intrinsic: Tensor
+    terminated: Tensor | None
+    alive: Tensor | None
+
+
 @dataclass
 class PlanResult:
     """
@@ -405,6 +427,76 @@ class ConstrainedICEM:
         return torch.cat((plan[:, 1:], torch.zeros_like(plan[:, :1])), dim=1)
 
     @torch.no_grad()
+    def imagine(
+        self,
+        model: DynamicsModel,
+        task: PlanningTask,
+        obs: Tensor,
+        sequences: Tensor,
+        *,
+        steps: int,
+        deterministic: bool = False,
+        generator: torch.Generator | None = None,
+    ) -> Imagined:
+        """
+        Roll candidate sequences out through the model for all particles, with what the planner charges at each step.
+
+        :param model: dynamics model with the ``step`` interface
+        :param task: the action box, the known functions and the cost's calibration
+        :param obs: ``[B, obs_dim]`` raw start observations
+        :param sequences: ``[B, N, H, A]`` action sequences in [-1, 1]
+        :param steps: how many of their H steps to roll out
+        :param deterministic: no aleatoric sampling in the model
+        :param generator: RNG of the model's samples
+        :return: per step and particle, for the ``M = B * N`` sequences
+        """
+        deterministic = deterministic or not self.config.particle_noise
+        learned_cost = task.charges_learned_cost
+        cost_fn, reward_fn, termination_fn = task.cost_fn, task.reward_fn, task.termination_fn
+        pessimism_scale = task.pessimism_scale
+        b, n, h, a = sequences.shape
+        p, m = model.n_particles, b * n
+        low = task.action_low.to(sequences)
+        raw = (low + (sequences + 1.0) * (0.5 * (task.action_high.to(sequences) - low))).reshape(m, h, a).transpose(0, 1)
+        state = obs.to(sequences)[None, :, None, :].expand(p, b, n, obs.shape[-1]).reshape(p, m, obs.shape[-1])
+        sigma2 = model.aleatoric_variance.to(sequences)
+        actions = raw[:steps]
+        workspace = self._workspaces.setdefault((m, deterministic), {})
+        rollout = _rollout(model, state, actions, deterministic, generator, learned_cost, workspace)
+        # The known functions see every step at once: tensors [T, P, M, ...], one value per transition back.
+        states, next_states = rollout.states[:-1], rollout.states[1:]
+        particle_actions = actions[:, None].expand(steps, p, m, a)
+        costs: Tensor | None = None
+        if learned_cost:
+            assert rollout.cost is not None
+            costs = rollout.cost if pessimism_scale is None else _widen(rollout.cost, pessimism_scale[-1].to(sequences))
+        if cost_fn is not None:
+            cost_states = rollout.states
+            if pessimism_scale is not None:
+                cost_states = _widen(cost_states, pessimism_scale[:-1].to(sequences))
+            known_costs = cost_fn(cost_states[:-1], particle_actions, cost_states[1:])
+            check_output_shape("cost_fn", known_costs, (steps, p, m), states, particle_actions)
+            costs = known_costs if costs is None else costs + known_costs
+        assert costs is not None
+        costs = costs.clamp(0.0, task.cost_clip_max)
+        if reward_fn is None:
+            rewards = rollout.reward
+        else:
+            rewards = reward_fn(states, particle_actions, next_states)
+            check_output_shape("reward_fn", rewards, (steps, p, m), states, particle_actions)
+        # Epistemic variance: spread across particles of the predicted mean Δs (standardised), OPAX/ActSafe bonus.
+        r_int = intrinsic_reward(_particle_variance(rollout.next_obs_mean_normalized), sigma2)
+        terminated = alive = None
+        if termination_fn is not None:
+            terminated = termination_fn(states, particle_actions, next_states)
+            check_output_shape("termination_fn", terminated, (steps, p, m), states, particle_actions)
+            # alive[t]: the particle has not terminated before step t; its reward and cost from then on count as zero
+            survived = torch.cumprod(1.0 - terminated.to(sequences.dtype), dim=0)
+            alive = torch.cat((torch.ones_like(survived[:1]), survived[:-1]))
+            costs, rewards, r_int = costs * alive, rewards * alive, r_int * alive.mean(dim=1)
+        return Imagined(rollout.states, rewards, costs, r_int, terminated, alive)
+
+    @torch.no_grad()
     def evaluate(
         self,
         model: DynamicsModel,
@@ -434,59 +526,18 @@ class ConstrainedICEM:
         """
         config = self.config
         mode = Phase.planning_mode(mode)
-        deterministic = deterministic or not config.particle_noise
-        learned_cost = task.charges_learned_cost
-        cost_fn, reward_fn, termination_fn = task.cost_fn, task.reward_fn, task.termination_fn
-        pessimism_scale = task.pessimism_scale
-        b, n, h, a = sequences.shape
+        b, n, h, _ = sequences.shape
         p, m = model.n_particles, b * n
-        low = task.action_low.to(sequences)
-        raw = (low + (sequences + 1.0) * (0.5 * (task.action_high.to(sequences) - low))).reshape(m, h, a).transpose(0, 1)
         valid = (torch.arange(h, device=sequences.device)[None, :] < horizon_left[:, None]).to(sequences.dtype)
         valid = valid[:, None, :].expand(b, n, h).reshape(m, h).t()
         weight = valid * self._discount[:h, None].to(sequences)
-        state = obs.to(sequences)[None, :, None, :].expand(p, b, n, obs.shape[-1]).reshape(p, m, obs.shape[-1])
-        sigma2 = model.aleatoric_variance.to(sequences)
         steps = int(horizon_left.max().clamp(1, h))
-        actions = raw[:steps]
-        workspace = self._workspaces.setdefault((m, deterministic), {})
-        rollout = _rollout(model, state, actions, deterministic, generator, learned_cost, workspace)
-        # The known functions see every step at once: tensors [T, P, M, ...], one value per transition back.
-        states, next_states = rollout.states[:-1], rollout.states[1:]
-        particle_actions = actions[:, None].expand(steps, p, m, a)
-        costs: Tensor | None = None
-        if learned_cost:
-            assert rollout.cost is not None
-            costs = rollout.cost if pessimism_scale is None else _widen(rollout.cost, pessimism_scale[-1].to(sequences))
-        if cost_fn is not None:
-            cost_states = rollout.states
-            if pessimism_scale is not None:
-                cost_states = _widen(cost_states, pessimism_scale[:-1].to(sequences))
-            known_costs = cost_fn(cost_states[:-1], particle_actions, cost_states[1:])
-            check_output_shape("cost_fn", known_costs, (steps, p, m), states, particle_actions)
-            costs = known_costs if costs is None else costs + known_costs
-        assert costs is not None
-        costs = costs.clamp(0.0, task.cost_clip_max)
-        if reward_fn is None:
-            rewards = rollout.reward
-        else:
-            rewards = reward_fn(states, particle_actions, next_states)
-            check_output_shape("reward_fn", rewards, (steps, p, m), states, particle_actions)
-        alive: Tensor | None = None
-        if termination_fn is not None:
-            terminated = termination_fn(states, particle_actions, next_states)
-            check_output_shape("termination_fn", terminated, (steps, p, m), states, particle_actions)
-            # alive[t]: the particle has not terminated before step t; its reward and cost from then on count as zero
-            survived = torch.cumprod(1.0 - terminated.to(sequences.dtype), dim=0)
-            alive = torch.cat((torch.ones_like(survived[:1]), survived[:-1]))
-            costs, rewards = costs * alive, rewards * alive
+        imagined = self.imagine(model, task, obs, sequences, steps=steps, deterministic=deterministic, generator=generator)
+        rollout_states, rewards, costs, r_int = imagined.states, imagined.rewards, imagined.costs, imagined.intrinsic
+        alive, terminated = imagined.alive, imagined.terminated
         step_costs = pessimistic_cost(costs.transpose(0, 1), config.cost_pessimism, config.pessimism)
         cost = (valid[:steps] * step_costs).sum(dim=0)
         ret_p = (weight[:steps, None] * rewards).sum(dim=0)
-        # Epistemic variance: spread across particles of the predicted mean Δs (standardised), OPAX/ActSafe bonus.
-        r_int = intrinsic_reward(_particle_variance(rollout.next_obs_mean_normalized), sigma2)
-        if alive is not None:
-            r_int = r_int * alive.mean(dim=1)
         int_discounted = (weight[:steps] * r_int).sum(dim=0)
         int_sum = (valid[:steps] * r_int).sum(dim=0)
         budgeted = cost
@@ -495,8 +546,8 @@ class ConstrainedICEM:
                 raise ValueError("terminal values are of the steps left in the episode: pass steps_left (T - t)")
             # the steps left after the horizon, <= 0 where the episode ends within it (the values are then 0)
             left_after = (steps_left.to(sequences) - h)[:, None].expand(b, n).reshape(1, m).expand(p, m)
-            values = task.terminal_values(rollout.states[-1], left_after)
-            if alive is not None:
+            values = task.terminal_values(rollout_states[-1], left_after)
+            if alive is not None and terminated is not None:
                 # a particle that terminated within the horizon has nothing beyond it
                 survived_all = alive[-1] * (1.0 - terminated[-1].to(sequences.dtype))
                 values = type(values)(*(v * survived_all for v in values))
