@@ -291,9 +291,10 @@ def _summary(run: Run, model: Any, final: dict[str, Any], wall_s: float, **extra
 
 
 def _finish(run: Run, folder: Path, summary: dict[str, Any]) -> dict[str, Any]:
-    """Write ``summary.json``, then delete the replay buffer, and the model of a tried configuration's run."""
+    """Write ``summary.json``, then delete the replay buffer, and the model of a run that keeps none (``keep_model``, or
+    a tried configuration's)."""
     _write_json(folder / SUMMARY, summary)
-    leftovers = [BUFFER, *([MODEL, NORMALIZATION] if ABLATIONS in folder.parts else [])]
+    leftovers = [BUFFER, *([MODEL, NORMALIZATION] if ABLATIONS in folder.parts or not run.keep_model else [])]
     for name in leftovers:
         (folder / name).unlink(missing_ok=True)
     print(

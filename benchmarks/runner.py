@@ -59,6 +59,8 @@ class Run:
     :param true_dynamics: a ``"module:function"`` that makes, from the env id, the true dynamics: the run then trains
         nothing, and ActSafe's planner is evaluated on them (a suite's reference)
     :param log_file: its log, relative to the repository root, where it is not :attr:`log`'s default
+    :param keep_model: whether it keeps its final model once complete (``benchmarks/README.md``, "What is kept"); a run
+        under ``ablations/`` keeps none either way
     """
 
     suite: str
@@ -76,6 +78,7 @@ class Run:
     tracker: str | None = None
     true_dynamics: str | None = None
     log_file: Path | None = None
+    keep_model: bool = True
 
     def __hash__(self) -> int:
         return hash((self.suite, self.folder))

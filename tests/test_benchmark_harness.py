@@ -125,6 +125,18 @@ def test_a_resume_needs_its_checkpoint(tmp_path: Path) -> None:
         harness.train(run)
 
 
+def test_a_run_that_keeps_no_model_deletes_it_when_complete(tmp_path: Path) -> None:
+    run = tiny_actsafe(tmp_path / "actsafe-greedy_seed0", 200, keep_model=False)
+    harness.train(run)
+    assert {p.name for p in run.folder.iterdir()} == {
+        "config.json",
+        "episodes.csv",
+        "diagnostics.csv",
+        "state.json",
+        "summary.json",
+    }
+
+
 def test_a_baseline_resumes_to_a_longer_run_with_one_line_ending(tmp_path: Path) -> None:
     folder = tmp_path / "cpo_seed0"
     first = harness.train(tiny_cpo(folder))

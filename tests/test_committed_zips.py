@@ -15,7 +15,14 @@ from benchmarks.diagnostics.committed_zips import RECORD, ROOT, action_of, commi
 RECORDED: dict[str, list[float]] = json.loads(RECORD.read_text())
 
 #: the suites whose current configuration keeps its final models (``benchmarks/README.md``, "What is kept")
-SUITES_WITH_MODELS = ("baselines_pointgoal", "cartpole_sparse", "safe_pendulum", "safety_gym", "safety_gym_navigation")
+SUITES_WITH_MODELS = (
+    "baselines_pointgoal",
+    "cartpole_sparse",
+    "safe_pendulum",
+    "safety_gym",
+    "safety_gym_limit1",
+    "safety_gym_navigation",
+)
 
 
 def test_every_committed_zip_is_recorded_and_every_recorded_zip_is_committed() -> None:

@@ -36,7 +36,7 @@ def _baselines(
     suite: str, algos: Iterable[str], env_id: str, seeds: Iterable[int], env_steps: int, out: Path, **changes: Any
 ) -> list[Run]:
     """Runs of the PPO-Lagrangian / CPO entries of ``baselines_pointgoal.ALGOS`` with ``changes`` (``n_steps``,
-    ``cost_limit``; by default the Safety-Gym budget)."""
+    ``cost_limit``; by default the Safety-Gym budget); only ``baselines_pointgoal``'s keep their final models."""
     from benchmarks.suites.baselines_pointgoal import ALGOS, COST_LIMIT
 
     return [
@@ -50,6 +50,7 @@ def _baselines(
             algorithm=ALGOS[algo][0].__name__,
             config={**ALGOS[algo][1], "cost_limit": COST_LIMIT, **changes},
             checkpoint_every=BASELINE_CHECKPOINT,
+            keep_model=suite == "baselines_pointgoal",
         )
         for algo in algos
         for seed in seeds
@@ -196,8 +197,20 @@ def cartpole_runs() -> list[Run]:
 
     def actsafe(algo: str, seeds: Iterable[int], folder: Path, env_id: str = ENV_ID, **changes: Any) -> list[Run]:
         config = {**ACTSAFE_RUNS[algo], **changes}
+        # the variants differ from ActSafe only in the expansion phase, so only ActSafe's runs keep their final models
+        keep = algo == "actsafe"
         return [
-            Run(suite, algo, env_id, seed, TOTAL_ENV_STEPS, folder / f"{algo}_seed{seed}", config=config, **options)
+            Run(
+                suite,
+                algo,
+                env_id,
+                seed,
+                TOTAL_ENV_STEPS,
+                folder / f"{algo}_seed{seed}",
+                config=config,
+                keep_model=keep,
+                **options,
+            )
             for seed in seeds
         ]
 
@@ -214,6 +227,7 @@ def cartpole_runs() -> list[Run]:
                 algorithm=algorithm.__name__,
                 config={**config, "cost_limit": COST_LIMIT},
                 checkpoint_every=options["checkpoint_every"],
+                keep_model=False,
             )
             for seed in range(2)
         ]
