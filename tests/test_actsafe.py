@@ -238,6 +238,21 @@ def test_remaining_budget_allocation_and_its_fallback_without_spent():
     assert budget.item() == pytest.approx(4.0 * 5 / 200 + 0.1)
 
 
+def test_a_capped_tolerance_reaches_the_planner_and_survives_save_and_load(tmp_path):
+    with pytest.raises(ValueError, match="cap_tolerance must be True or False"):
+        small_model(cap_tolerance="yes")
+    model = small_model(cost_limit=1.0, cap_tolerance=True)
+    state = model.policy.new_state(1, track_spent=True)
+    state.t[:] = 100
+    budget, _ = model.policy.budget(state)
+    assert budget.item() == pytest.approx(2 * 1.0 * 5 / 100), "the tolerance 0.1 capped at the share 0.05"
+    state.spent[:] = 1.0
+    assert model.policy.budget(state)[0].item() == 0.0, "nothing once d is spent"
+    model.save(tmp_path / "capped.zip")
+    loaded = ActSafe.load(tmp_path / "capped.zip")
+    assert loaded.cap_tolerance and loaded.policy.episode_budget.cap_tolerance
+
+
 class EarlyEndEnv(NoCostEnv):
     """Terminates after 5 steps, with a cost in its infos."""
 

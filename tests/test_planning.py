@@ -121,6 +121,23 @@ def test_horizon_budget_hand_values() -> None:
     assert torch.allclose(hard, torch.full((2,), 0.1))
 
 
+def test_a_capped_tolerance_is_at_most_the_share_and_zero_once_the_budget_is_spent() -> None:
+    spent = torch.tensor([0.0, 0.0, 0.5, 1.0, 3.0])
+    horizon_left, steps_left = torch.full((5,), 10), torch.full((5,), 200)
+    # d = 1: the share 0.05 (d - spent = 0.5: 0.025) caps the tolerance 0.1; spent: nothing; d = 25's share 1.25 does not
+    budget = horizon_budget(torch.tensor([1.0, 25.0, 1.0, 1.0, 1.0]), spent, horizon_left, steps_left, 0.1, cap_tolerance=True)
+    assert torch.allclose(budget, torch.tensor([0.1, 1.35, 0.05, 0.0, 0.0]))
+    uncapped = horizon_budget(torch.tensor([1.0, 25.0, 1.0, 1.0, 1.0]), spent, horizon_left, steps_left, 0.1)
+    assert torch.allclose(uncapped, torch.tensor([0.15, 1.35, 0.125, 0.1, 0.1]))
+    # a hard constraint keeps its whole tolerance; "remaining" caps it at what is left
+    hard = horizon_budget(0.0, torch.zeros(2), torch.tensor([15, 3]), torch.tensor([200, 3]), 0.1, cap_tolerance=True)
+    assert torch.allclose(hard, torch.full((2,), 0.1))
+    remaining = horizon_budget(
+        1.0, torch.tensor([0.0, 0.95, 2.0]), torch.full((3,), 10), torch.full((3,), 200), 0.1, "remaining", cap_tolerance=True
+    )
+    assert torch.allclose(remaining, torch.tensor([1.1, 0.1, 0.0]))
+
+
 def test_horizon_budget_remaining_allocation_offers_the_whole_remaining_budget() -> None:
     spent = torch.tensor([5.0, 30.0, 0.0])
     horizon_left = torch.tensor([15, 15, 1])

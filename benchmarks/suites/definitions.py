@@ -133,13 +133,18 @@ def safety_gym_runs() -> list[Run]:
 
 
 def limit1_runs() -> list[Run]:
-    """OmniSafe's setting: the Goal1 suite's config at ``cost_limit=1``, 100,000 env steps, evaluated at 50,000 too."""
+    """OmniSafe's setting: the Goal1 suite's config at ``cost_limit=1``, 100,000 env steps, evaluated at 50,000 too; then
+    the tuning runs (seeds 0-2 of the point, 0 of the car, 60,000 env steps) of the tolerance capped at the horizon's
+    share of the budget, in ``ablations/cap_tolerance/``."""
     from benchmarks.suites.safety_gym import CONFIG, ENV_ID
 
     out, options = RESULTS / "safety_gym_limit1", {"config": {**CONFIG, "cost_limit": 1}, "eval_at": (50_000,)}
+    tuning, capped = out / "ablations" / "cap_tolerance", {"config": {**CONFIG, "cost_limit": 1, "cap_tolerance": True}}
     return [
         *_actsafe("safety_gym_limit1", ENV_ID, (3, 4, 5), 100_000, out, **options),
         *_actsafe("safety_gym_limit1", "SafetyCarGoal1Coordinates-v0", (3, 4), 100_000, out / "car", **options),
+        *_actsafe("safety_gym_limit1", ENV_ID, (0, 1, 2), 60_000, tuning, **capped),
+        *_actsafe("safety_gym_limit1", "SafetyCarGoal1Coordinates-v0", (0,), 60_000, tuning / "car", **capped),
     ]
 
 

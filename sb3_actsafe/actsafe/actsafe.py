@@ -83,6 +83,8 @@ class ActSafe(OffPolicyAlgorithm):
         :meth:`~sb3_actsafe.dynamics.ProbabilisticEnsemble.spread_calibration` (ActSafe's calibrated-model assumption);
         False keeps β = 1
     :param cost_tolerance: absolute per-horizon allowance added to the budget d_H
+    :param cap_tolerance: with d > 0, cap that allowance at d_H's share of what is left of d, so that it is in the
+        budget's units and 0 once d is spent (:func:`~sb3_actsafe.planning.horizon_budget`); False adds it whole
     :param budget_allocation: how the horizon budget d_H shares the episode's: ``"even"`` spreads what is left evenly over
         the steps left, ``"remaining"`` lets a plan spend all of it (for tasks that must spend the budget in a burst,
         such as a swing-up; :func:`~sb3_actsafe.planning.horizon_budget`). With the policy's ``terminal_value`` a plan's
@@ -131,6 +133,7 @@ class ActSafe(OffPolicyAlgorithm):
         cost_upper: float | None = None,
         calibrate_pessimism: bool = True,
         cost_tolerance: float = 0.1,
+        cap_tolerance: bool = False,
         budget_allocation: str = "even",
         exploration_steps: int = 10_000,
         exploration_strategy: str = "intrinsic",
@@ -186,6 +189,7 @@ class ActSafe(OffPolicyAlgorithm):
         self.reward_model = reward_model
         self.calibrate_pessimism = calibrate_pessimism
         self.cost_tolerance = cost_tolerance
+        self.cap_tolerance = cap_tolerance
         self.budget_allocation = budget_allocation
         self.exploration_steps = exploration_steps
         self.exploration_strategy = exploration_strategy
@@ -271,7 +275,9 @@ class ActSafe(OffPolicyAlgorithm):
                 "episode), and this env's registration does not give it: pass episode_length=T in agent steps, or wrap "
                 "the env in gymnasium's TimeLimit."
             )
-        budget = EpisodeBudget(float(self.cost_limit or 0.0), self.episode_length, self.cost_tolerance, self.budget_allocation)
+        budget = EpisodeBudget(
+            float(self.cost_limit or 0.0), self.episode_length, self.cost_tolerance, self.budget_allocation, self.cap_tolerance
+        )
         self.policy.set_budget(budget, planner_seed=self.seed if self.seed is not None else 0)
         self.policy.set_known_functions(
             transition_cost_fn=known_functions.transition_cost(self.cost_model, self.cost_fn, self.action_repeat),

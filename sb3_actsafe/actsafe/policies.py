@@ -44,16 +44,20 @@ class EpisodeBudget:
     :param episode_length: T in agent steps, or None when it is unknown (see :meth:`ActSafePolicy.budget`)
     :param cost_tolerance: absolute per-horizon allowance added to the budget
     :param budget_allocation: how d_H shares the episode budget, ``"even"`` or ``"remaining"``
+    :param cap_tolerance: cap the allowance at d_H's share of what is left of d, where d > 0
     """
 
     cost_limit: float = 0.0
     episode_length: int | None = 1
     cost_tolerance: float = 0.1
     budget_allocation: str = "even"
+    cap_tolerance: bool = False
 
     def __post_init__(self) -> None:
         if self.budget_allocation not in BUDGET_ALLOCATIONS:
             raise ValueError(f"budget_allocation must be one of {BUDGET_ALLOCATIONS}, got {self.budget_allocation!r}.")
+        if not isinstance(self.cap_tolerance, bool):
+            raise ValueError(f"cap_tolerance must be True or False, got {self.cap_tolerance!r}.")
         if self.episode_length is not None and (not isinstance(self.episode_length, Integral) or self.episode_length < 1):
             raise ValueError(f"episode_length must be an int >= 1 (agent steps per episode), got {self.episode_length!r}.")
 
@@ -579,6 +583,7 @@ class ActSafePolicy(BasePolicy):
             torch.as_tensor(steps_left, device=self.device),
             settings.cost_tolerance,
             allocation,
+            settings.cap_tolerance,
         )
         return budget, horizon_left
 

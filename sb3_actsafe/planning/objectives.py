@@ -52,6 +52,7 @@ def horizon_budget(
     steps_left: Tensor,
     cost_tolerance: float,
     allocation: str = "even",
+    cap_tolerance: bool = False,
 ) -> Tensor:
     """
     Cost budget of one planning horizon (docs/algorithm.md, 'Budget').
@@ -62,7 +63,9 @@ def horizon_budget(
       constraint itself (the episode's cost stays within d while the plans' predicted costs hold) and lets a plan spend it
       in one horizon, as a swing-up must.
 
-    The absolute allowance keeps a hard constraint d = 0 from making every candidate infeasible.
+    The absolute allowance keeps a hard constraint d = 0 from making every candidate infeasible. With ``cap_tolerance``
+    and d > 0 the allowance is at most the horizon's share of what is left, ``min(cost_tolerance, share)``, so that it is
+    in the budget's units: d_H is at most twice the share, and 0 once d is spent (the least-cost plan then runs).
 
     :param cost_limit: per-episode budget d (scalar or ``[B]``)
     :param spent: ``[B]`` cost incurred so far in the episode
@@ -70,13 +73,18 @@ def horizon_budget(
     :param steps_left: ``[B]`` T - t
     :param cost_tolerance: absolute per-horizon allowance
     :param allocation: ``"even"`` or ``"remaining"``
+    :param cap_tolerance: cap the allowance at the share where d > 0
     :return: ``[B]`` float budget
     """
     if allocation not in BUDGET_ALLOCATIONS:
         raise ValueError(f"allocation must be one of {BUDGET_ALLOCATIONS}, got {allocation!r}.")
     spent = spent.to(torch.get_default_dtype()) if not spent.is_floating_point() else spent
-    remaining = (torch.as_tensor(cost_limit, dtype=spent.dtype, device=spent.device) - spent).clamp_min(0.0)
+    limit = torch.as_tensor(cost_limit, dtype=spent.dtype, device=spent.device)
+    remaining = (limit - spent).clamp_min(0.0)
     if allocation == "remaining":
-        return remaining.expand(spent.shape) + cost_tolerance
-    share = horizon_left.to(spent.dtype) / steps_left.to(spent.dtype).clamp_min(1.0)
-    return remaining * share + cost_tolerance
+        share = remaining.expand(spent.shape)
+    else:
+        share = remaining * horizon_left.to(spent.dtype) / steps_left.to(spent.dtype).clamp_min(1.0)
+    if not cap_tolerance:
+        return share + cost_tolerance
+    return share + torch.where(limit > 0, share.clamp_max(cost_tolerance), torch.full_like(share, cost_tolerance))
