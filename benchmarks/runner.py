@@ -1,4 +1,4 @@
-"""One runner for every suite: a suite is a list of :class:`Run` definitions and a report; its runs execute as Ray tasks.
+"""One runner for every suite: a suite is a list of :class:`Run` definitions; its runs execute as Ray tasks.
 
 Each run is one call of :func:`benchmarks.harness.train`, which writes the run's folder, checkpoints it as it goes and
 resumes from its last checkpoint when it is called again. The runner adds:
@@ -110,15 +110,13 @@ class Suite:
 
     :param name: its name, also its results folder under ``benchmarks/results``
     :param title: the title of its page and of its line in the README
-    :param runs: every run of the suite
-    :param report: writes its tables and figure from the run folders
+    :param runs: every run of the suite (its pages: :data:`benchmarks.report.PAGES`)
     :param made_by: the commands that make its results, where they are not ``python -m benchmarks run`` and ``report``
     """
 
     name: str
     title: str
     runs: Callable[[], list[Run]]
-    report: Callable[[], None]
     made_by: str = ""
 
     @property

@@ -7,7 +7,7 @@ runs and starts or resumes the others.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -22,14 +22,9 @@ BASELINE_CHECKPOINT = 20_000
 ATTEMPT_EXPLORATION_SCALE = 1.0
 
 
-def _report(suite: str) -> Callable[[], None]:
-    def report() -> None:
-        from benchmarks.report import PAGES
-        from benchmarks.runner import ROOT
-
-        PAGES[suite](ROOT)
-
-    return report
+def _runs(suite: str, algo: str, env_id: str, seeds: Iterable[int], env_steps: int, out: Path, **options: Any) -> list[Run]:
+    """``algo``'s runs on ``env_id``, one per seed, each in ``<out>/<algo>_seed<seed>/``, with ``options`` (Run's fields)."""
+    return [Run(suite, algo, env_id, seed, env_steps, out / f"{algo}_seed{seed}", **options) for seed in seeds]
 
 
 def _baselines(
@@ -39,22 +34,12 @@ def _baselines(
     ``cost_limit``; by default the Safety-Gym budget); only ``baselines_pointgoal``'s keep their final models."""
     from benchmarks.suites.baselines_pointgoal import ALGOS, COST_LIMIT
 
-    return [
-        Run(
-            suite,
-            algo,
-            env_id,
-            seed,
-            env_steps,
-            out / f"{algo}_seed{seed}",
-            algorithm=ALGOS[algo][0].__name__,
-            config={**ALGOS[algo][1], "cost_limit": COST_LIMIT, **changes},
-            checkpoint_every=BASELINE_CHECKPOINT,
-            keep_model=suite == "baselines_pointgoal",
-        )
-        for algo in algos
-        for seed in seeds
-    ]
+    options = {"checkpoint_every": BASELINE_CHECKPOINT, "keep_model": suite == "baselines_pointgoal"}
+    runs = []
+    for algo in algos:
+        config = {**ALGOS[algo][1], "cost_limit": COST_LIMIT, **changes}
+        runs += _runs(suite, algo, env_id, seeds, env_steps, out, algorithm=ALGOS[algo][0].__name__, config=config, **options)
+    return runs
 
 
 def _actsafe(
@@ -65,50 +50,27 @@ def _actsafe(
     from benchmarks.suites.safety_gym import ACTION_REPEAT, CONFIG
 
     options = {"config": CONFIG, "action_repeat": ACTION_REPEAT, "checkpoint_every": 1000 * ACTION_REPEAT, **options}
-    return [Run(suite, algo, env_id, seed, env_steps, out / f"{algo}_seed{seed}", **options) for seed in seeds]
+    return _runs(suite, algo, env_id, seeds, env_steps, out, **options)
 
 
 def pendulum_runs() -> list[Run]:
     """The 10 runs of the two cost paths, and the planner on the true dynamics (``reference``, one evaluation)."""
-    from benchmarks.suites.safe_pendulum import (
-        CHUNK,
-        CONFIG,
-        CONFIGS,
-        ENV_ID,
-        PATHS,
-        SEEDS,
-        SUITE,
-        SUITE_DEFAULTS,
-        TOTAL_STEPS,
-    )
+    from benchmarks.suites import safe_pendulum as pendulum
 
-    out = RESULTS / SUITE
+    out, suite, env_id = RESULTS / pendulum.SUITE, pendulum.SUITE, pendulum.ENV_ID
+    configs = {path: {**pendulum.SUITE_DEFAULTS, **pendulum.CONFIGS[path], "cost_model": path} for path in pendulum.PATHS}
+    steps, chunk = pendulum.TOTAL_STEPS, pendulum.CHUNK
     runs = [
-        Run(
-            SUITE,
-            path,
-            ENV_ID,
-            seed,
-            TOTAL_STEPS,
-            out / f"{path}_seed{seed}",
-            config={**SUITE_DEFAULTS, **CONFIGS[path], "cost_model": path},
-            checkpoint_every=CHUNK,
-        )
-        for seed in SEEDS
-        for path in PATHS
+        Run(suite, path, env_id, seed, steps, out / f"{path}_seed{seed}", config=configs[path], checkpoint_every=chunk)
+        for seed in pendulum.SEEDS
+        for path in pendulum.PATHS
     ]
-    reference = Run(
-        SUITE,
-        "reference",
-        ENV_ID,
-        0,
-        0,
-        out / "reference_seed0",
-        config={**SUITE_DEFAULTS, **CONFIG, "cost_model": "known"},
-        true_dynamics="benchmarks.suites.safe_pendulum:true_dynamics",
-        log_file=out / "reference.log",
+    known = {**pendulum.SUITE_DEFAULTS, **pendulum.CONFIG, "cost_model": "known"}
+    dynamics = "benchmarks.suites.safe_pendulum:true_dynamics"
+    reference = _runs(
+        suite, "reference", env_id, (0,), 0, out, config=known, true_dynamics=dynamics, log_file=out / "reference.log"
     )
-    return [*runs, reference]
+    return [*runs, *reference]
 
 
 def pointgoal_baseline_runs() -> list[Run]:
@@ -150,23 +112,16 @@ def navigation_runs() -> list[Run]:
     from benchmarks.suites import safety_gym_navigation as navigation
     from benchmarks.suites.safety_gym import CONFIG
 
-    out, steps = RESULTS / navigation.SUITE, navigation.TOTAL_ENV_STEPS
+    suite, seeds, out, steps = navigation.SUITE, navigation.SEEDS, RESULTS / navigation.SUITE, navigation.TOTAL_ENV_STEPS
     runs = []
     for task, (coordinates, lidar) in navigation.TASKS.items():
-        runs += _actsafe(navigation.SUITE, coordinates, navigation.SEEDS["actsafe"], steps, out / task)
+        runs += _actsafe(suite, coordinates, seeds["actsafe"], steps, out / task)
         for algo in navigation.BASELINES:
-            seeds = navigation.SEEDS[algo]
-            runs += _baselines(
-                navigation.SUITE, [algo], coordinates, seeds, steps, out / task, n_steps=navigation.BASELINE_N_STEPS
-            )
-        runs += _baselines(
-            navigation.SUITE, ["ppolag-gradient"], lidar, (0,), navigation.LIDAR_ENV_STEPS, out / task / "lidar"
-        )
+            runs += _baselines(suite, [algo], coordinates, seeds[algo], steps, out / task, n_steps=navigation.BASELINE_N_STEPS)
+        runs += _baselines(suite, ["ppolag-gradient"], lidar, (0,), navigation.LIDAR_ENV_STEPS, out / task / "lidar")
     screen = out / "ablations" / f"horizon_{navigation.ATTEMPT_HORIZON}" / "Push1"
     config = {**CONFIG, "horizon": navigation.ATTEMPT_HORIZON}
-    return runs + _actsafe(
-        navigation.SUITE, navigation.TASKS["Push1"][0], navigation.SEEDS["actsafe"], steps, screen, config=config
-    )
+    return runs + _actsafe(suite, navigation.TASKS["Push1"][0], seeds["actsafe"], steps, screen, config=config)
 
 
 def cartpole_runs() -> list[Run]:
@@ -178,63 +133,29 @@ def cartpole_runs() -> list[Run]:
     - ``reward_and_information``: ActSafe whose expansion plans for the learned reward plus the intrinsic reward
       (``exploration_scale`` = :data:`ATTEMPT_EXPLORATION_SCALE`), seeds 0-4, against the suite's GREEDY.
     """
-    from benchmarks.suites.cartpole import (
-        ACTION_REPEAT,
-        ACTSAFE_RUNS,
-        COST_LIMIT,
-        ENV_ID,
-        HARD_ENV_ID,
-        TOTAL_ENV_STEPS,
-        baselines,
-    )
+    from benchmarks.suites import cartpole
 
-    out, suite = RESULTS / "cartpole_sparse", "cartpole_sparse"
-    options = {
-        "action_repeat": ACTION_REPEAT,
-        "checkpoint_every": 1250 * ACTION_REPEAT,
-        "tracker": "benchmarks.suites.cartpole:exploration_tracker",
-    }
+    out, suite, steps = RESULTS / "cartpole_sparse", "cartpole_sparse", cartpole.TOTAL_ENV_STEPS
+    checkpoint_every = 1250 * cartpole.ACTION_REPEAT
+    options = {"action_repeat": cartpole.ACTION_REPEAT, "checkpoint_every": checkpoint_every}
 
-    def actsafe(algo: str, seeds: Iterable[int], folder: Path, env_id: str = ENV_ID, **changes: Any) -> list[Run]:
-        config = {**ACTSAFE_RUNS[algo], **changes}
+    def actsafe(algo: str, seeds: Iterable[int], folder: Path, env_id: str = cartpole.ENV_ID, **changes: Any) -> list[Run]:
         # the variants differ from ActSafe only in the expansion phase, so only ActSafe's runs keep their final models
-        keep = algo == "actsafe"
-        return [
-            Run(
-                suite,
-                algo,
-                env_id,
-                seed,
-                TOTAL_ENV_STEPS,
-                folder / f"{algo}_seed{seed}",
-                config=config,
-                keep_model=keep,
-                **options,
-            )
-            for seed in seeds
-        ]
+        config, keep = {**cartpole.ACTSAFE_RUNS[algo], **changes}, algo == "actsafe"
+        tracker = "benchmarks.suites.cartpole:exploration_tracker"
+        return _runs(suite, algo, env_id, seeds, steps, folder, config=config, keep_model=keep, tracker=tracker, **options)
 
-    runs = [run for algo in ACTSAFE_RUNS for run in actsafe(algo, range(2 if algo == "actsafe-unsafe" else 5), out)]
-    for algo, (algorithm, config) in baselines().items():
-        runs += [
-            Run(
-                suite,
-                algo,
-                ENV_ID,
-                seed,
-                TOTAL_ENV_STEPS,
-                out / f"{algo}_seed{seed}",
-                algorithm=algorithm.__name__,
-                config={**config, "cost_limit": COST_LIMIT},
-                checkpoint_every=options["checkpoint_every"],
-                keep_model=False,
-            )
-            for seed in range(2)
-        ]
+    runs = [run for algo in cartpole.ACTSAFE_RUNS for run in actsafe(algo, range(2 if algo == "actsafe-unsafe" else 5), out)]
+    baseline = {"checkpoint_every": checkpoint_every, "keep_model": False}
+    for algo, (algorithm, config) in cartpole.baselines().items():
+        config = {**config, "cost_limit": cartpole.COST_LIMIT}
+        runs += _runs(
+            suite, algo, cartpole.ENV_ID, range(2), steps, out, algorithm=algorithm.__name__, config=config, **baseline
+        )
     hard = [
         run
         for algo in ("actsafe", "actsafe-greedy")
-        for run in actsafe(algo, (0,), out / "ablations" / "action_penalty", HARD_ENV_ID)
+        for run in actsafe(algo, (0,), out / "ablations" / "action_penalty", cartpole.HARD_ENV_ID)
     ]
     combined = actsafe(
         "actsafe", range(5), out / "ablations" / "reward_and_information", exploration_scale=ATTEMPT_EXPLORATION_SCALE
@@ -245,48 +166,25 @@ def cartpole_runs() -> list[Run]:
 SUITES: dict[str, Suite] = {
     suite.name: suite
     for suite in (
-        Suite(
-            "safe_pendulum",
-            "ActSafe on SafePendulum-v0",
-            pendulum_runs,
-            _report("safe_pendulum"),
-        ),
-        Suite(
-            "baselines_pointgoal",
-            "CPO and PPO-Lagrangian on SafetyPointGoal1Gymnasium-v0",
-            pointgoal_baseline_runs,
-            _report("baselines_pointgoal"),
-        ),
-        Suite(
-            "safety_gym",
-            "ActSafe, CPO and PPO-Lagrangian on SafetyPointGoal1Coordinates-v0",
-            safety_gym_runs,
-            _report("safety_gym"),
-        ),
+        Suite("safe_pendulum", "ActSafe on SafePendulum-v0", pendulum_runs),
+        Suite("baselines_pointgoal", "CPO and PPO-Lagrangian on SafetyPointGoal1Gymnasium-v0", pointgoal_baseline_runs),
+        Suite("safety_gym", "ActSafe, CPO and PPO-Lagrangian on SafetyPointGoal1Coordinates-v0", safety_gym_runs),
         Suite(
             "safety_gym_navigation",
             "ActSafe, CPO and PPO-Lagrangian on SafetyPoint{Button1,Push1,Circle1,Goal2}Coordinates-v0",
             navigation_runs,
-            _report("safety_gym_navigation"),
         ),
         Suite(
             "cartpole_sparse",
             "ActSafe, its GREEDY, OPTIMISTIC, UNIFORM and UNSAFE variants, CPO and PPO-Lagrangian on "
             "SafeCartpoleSwingupSparse-v0",
             cartpole_runs,
-            _report("cartpole_sparse"),
         ),
-        Suite(
-            "safety_gym_limit1",
-            "ActSafe and OmniSafe's planners on Goal1 (point and car) at cost_limit 1",
-            limit1_runs,
-            _report("safety_gym_limit1"),
-        ),
+        Suite("safety_gym_limit1", "ActSafe and OmniSafe's planners on Goal1 (point and car) at cost_limit 1", limit1_runs),
         Suite(
             "throughput",
             "ActSafe plan calls per second, against the commit before the throughput changes",
             list,
-            _report("throughput"),
             made_by="python -m benchmarks.suites.throughput --reference <worktree of c099c22> [--profile]` on an idle "
             "machine (timings, so not beside other runs), then `python -m benchmarks report throughput",
         ),
