@@ -42,8 +42,6 @@ TOTAL_ENV_STEPS = 100_000
 #: the baselines' rollout: 10 updates in the run
 BASELINE_N_STEPS = 10_000
 LIDAR_ENV_STEPS = 1_000_000
-#: ActSafe's cumulative cost against the lowest baseline's
-CUMULATIVE_FRACTION = 1 / 3
 #: The second attempt at Push1's return (``NOTE.md``): the planner's horizon H in agent steps, 20 (100 env steps)
 #: against CONFIG's 10, which ends before pushing the box towards the goal pays (``Push1/horizon_probe.txt``); its screen
 #: on Push1 failed, so CONFIG keeps 10 (``ablations/table.md``)
