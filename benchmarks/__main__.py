@@ -19,8 +19,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from benchmarks.runner import execute, parse_seeds, select
-from benchmarks.suites.definitions import SUITES
+from benchmarks.runner import ROOT, execute, parse_seeds, select
+from benchmarks.suites.definitions import RESULTS, SUITES
 
 
 def _suite(name: str) -> str:
@@ -67,14 +67,12 @@ def main(argv: list[str] | None = None) -> None:
     )
     run.add_argument("--dry-run", action="store_true", help="list what would run, run nothing")
     report = commands.add_parser("report", help="write a suite's pages (or every suite's) from its run folders")
-    report.add_argument("suite", nargs="?", help="a suite of `list`, or safety_gym_limit1 (pages only)")
+    report.add_argument("suite", nargs="?", help="a suite of `list`")
     report.add_argument("--all", action="store_true", help="every suite's pages")
     commands.add_parser("readme", help="render README.md's blocks and every suite's README.md from the committed files")
     args = parser.parse_args(argv)
 
     if args.command == "list":
-        from benchmarks.runner import ROOT
-
         if args.suite is None:
             for suite in SUITES.values():
                 runs = suite.runs()
@@ -87,18 +85,14 @@ def main(argv: list[str] | None = None) -> None:
     elif args.command == "run":
         if args.jobs is not None and args.jobs < 1:
             parser.error(f"--jobs {args.jobs}: at least 1")
-        from benchmarks.runner import ROOT
-
         root = ROOT if args.root is None else Path(args.root)
         if not (root / "benchmarks" / "results").is_dir():
             parser.error(f"--root {args.root}: no benchmarks/results under it; pass the root of a checkout of this project")
         runs = select(SUITES[args.suite].runs(), args.algo, args.seeds, args.env, args.folder)
         if args.set:
             from benchmarks.harness import with_overrides
-            from benchmarks.suites.definitions import RESULTS
 
-            results = RESULTS / args.suite
-            runs = [with_overrides(run, args.set, results, None if args.dry_run else root) for run in runs]
+            runs = [with_overrides(run, args.set, RESULTS / args.suite, None if args.dry_run else root) for run in runs]
         if args.dry_run:
             for run in runs:
                 print(f"{'complete' if run.complete(root / run.folder) else 'to run':<9} {run.describe()}")
@@ -111,7 +105,6 @@ def main(argv: list[str] | None = None) -> None:
             )
     elif args.command == "report":
         from benchmarks.report import PAGES
-        from benchmarks.runner import ROOT
 
         if (args.suite is None) == (not args.all) or not (args.all or args.suite in PAGES):
             parser.error(f"report: give --all or one of {', '.join(PAGES)}")
@@ -119,7 +112,6 @@ def main(argv: list[str] | None = None) -> None:
             PAGES[name](ROOT)
     else:
         from benchmarks.report import update_readme
-        from benchmarks.runner import ROOT
 
         update_readme(ROOT)
 

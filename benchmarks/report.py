@@ -1096,8 +1096,7 @@ def update_readme(root: Path) -> None:
 def limit1_pages(root: Path) -> None:
     """OmniSafe's setting, Goal1 and CarGoal1 at cost_limit 1 for 100,000 env steps: ActSafe's runs
     (:func:`~benchmarks.suites.definitions.limit1_runs`, in progress until their ``summary.json``) beside OmniSafe's
-    planners run here (``peers/``, ``car/peers/``) and OmniSafe's published numbers (``omnisafe_published.json``); its
-    ``README.md`` too, since the suite has no line in README.md."""
+    planners run here (``peers/``, ``car/peers/``) and OmniSafe's published numbers (``omnisafe_published.json``)."""
     from benchmarks.suites.definitions import limit1_runs
 
     out, budget, total = root / RESULTS / "safety_gym_limit1", 1.0, 100_000
@@ -1175,8 +1174,6 @@ def limit1_pages(root: Path) -> None:
     ]
     curves = [(f"Safety{t}, cost_limit 1", c) for t, c in curves]
     write_curves(out / "curves.png", "Goal1 at cost_limit 1", curves, budget, total, 5)
-    title = "ActSafe and OmniSafe's planners on Goal1 (point and car) at cost_limit 1"
-    (out / "README.md").write_text(render_page(out, title, "python -m benchmarks report safety_gym_limit1") or "")
 
 
 #: every suite's pages, by suite name

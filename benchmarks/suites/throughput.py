@@ -252,10 +252,8 @@ def profile_run(name: str, agent_steps: int | None = None) -> dict[str, Any]:
     import sb3_actsafe
 
     config = CONFIGS[name]
-    run = dict(config["run"])
-    total = run.pop("total")
-    if agent_steps is not None:
-        total = agent_steps
+    run = {key: value for key, value in config["run"].items() if key != "total"}
+    total = config["run"]["total"] if agent_steps is None else agent_steps
     env = make_env(config)
     model = build_model(config, env, **run)
     timer = _StageTimer()
@@ -322,18 +320,19 @@ def compare_plan_calls(reference: str, configs: list[str], n_calls: int, rounds:
     """A B A B alone, then A A and B B side by side, for each config, each measurement its own process."""
     measurements: list[dict[str, Any]] = []
     for name in configs:
-        for round_ in range(rounds):
-            for code in (reference, None):
-                for result in _collect([_child(["--measure", name, "--calls", str(n_calls)], code)]):
-                    measurements.append({**result, "code_label": _label(code), "beside": None, "round": round_})
-                    print(f"{name} {_label(code)} alone: {result['ms_per_call']:.1f} ms", flush=True)
-        for round_ in range(rounds):
-            for code in (reference, None):
-                pair = _collect([_child(["--measure", name, "--calls", str(n_calls)], code) for _ in range(2)])
-                for result in pair:
-                    measurements.append({**result, "code_label": _label(code), "beside": "a copy of itself", "round": round_})
-                print(f"{name} {_label(code)} side by side: {[round(r['ms_per_call'], 1) for r in pair]} ms", flush=True)
+        for copies, beside in ((1, None), (2, "a copy of itself")):
+            for round_ in range(rounds):
+                for code in (reference, None):
+                    results = _collect([_child(["--measure", name, "--calls", str(n_calls)], code) for _ in range(copies)])
+                    measurements += [{**r, "code_label": _label(code), "beside": beside, "round": round_} for r in results]
+                    times = [round(r["ms_per_call"], 1) for r in results]
+                    print(f"{name} {_label(code)} {'side by side' if beside else 'alone'}: {times} ms", flush=True)
     return {"measurements": measurements, "summary": summarize(measurements)}
+
+
+#: the measurements' keys that :func:`summarize` gives the median of
+MEDIANS = ("ms_per_call", "calls_per_s", "plan_gflops", "plan_over_matmul", "plan_over_forward", "matmul_gflops")
+MEDIANS += ("standalone_forward_gflops",)
 
 
 def summarize(measurements: list[dict[str, Any]]) -> dict[str, Any]:
@@ -346,13 +345,7 @@ def summarize(measurements: list[dict[str, Any]]) -> dict[str, Any]:
             for label in ("reference", "current"):
                 own = [m for m in rows if m["code_label"] == label]
                 if own:
-                    entry[label] = {
-                        key: float(np.median([m[key] for m in own]))
-                        for key in ("ms_per_call", "calls_per_s", "plan_gflops", "plan_over_matmul", "plan_over_forward")
-                    }
-                    entry[label]["matmul_gflops"] = float(np.median([m["matmul_gflops"] for m in own]))
-                    entry[label]["standalone_forward_gflops"] = float(np.median([m["standalone_forward_gflops"] for m in own]))
-                    entry[label]["runs"] = len(own)
+                    entry[label] = {key: float(np.median([m[key] for m in own])) for key in MEDIANS} | {"runs": len(own)}
             if "reference" in entry and "current" in entry:
                 entry["speedup"] = entry["reference"]["ms_per_call"] / entry["current"]["ms_per_call"]
             summary.setdefault(name, {})[condition] = entry
@@ -367,14 +360,10 @@ def compare_profiles(reference: str, configs: list[str]) -> dict[str, Any]:
             continue
         results = _collect([_child(["--profile-one", name], code) for code in (reference, None)])
         profiles[name] = {"reference": results[0], "current": results[1], "beside": "each other"}
-        print(
-            name,
-            {
-                label: {k: round(v, 3) for k, v in r["shares"].items()}
-                for label, r in profiles[name].items()
-                if label != "beside"
-            },
-        )
+        shares = {
+            label: {k: round(v, 3) for k, v in r["shares"].items()} for label, r in zip(("reference", "current"), results)
+        }
+        print(name, shares)
     return profiles
 
 
@@ -382,11 +371,8 @@ def _write(path: Path, data: dict[str, Any], reference: str | None) -> None:
     sys.path.append(str(ROOT))  # after PYTHONPATH and site-packages: only for benchmarks.common
     from benchmarks.common import environment_info
 
-    reference_commit = None
-    if reference is not None:
-        reference_commit = subprocess.run(
-            ["git", "-C", reference, "rev-parse", "HEAD"], capture_output=True, text=True, check=False
-        ).stdout.strip()
+    git = ["git", "-C", str(reference), "rev-parse", "HEAD"]
+    reference_commit = None if reference is None else subprocess.run(git, capture_output=True, text=True).stdout.strip()
     path.parent.mkdir(parents=True, exist_ok=True)
     data = {**data, "reference_commit": reference_commit, "environment": environment_info()}
     path.write_text(json.dumps(data, indent=1, default=float) + "\n")
@@ -406,10 +392,9 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.measure or args.profile_one:
         _setup()
-        if args.measure:
-            result = measure_plan_calls(args.measure, args.calls)
-        else:
-            result = profile_run(args.profile_one, args.agent_steps)
+        result = (
+            measure_plan_calls(args.measure, args.calls) if args.measure else profile_run(args.profile_one, args.agent_steps)
+        )
         if args.json_out:
             _write(Path(args.json_out), {"run": result, "command": " ".join(sys.argv)}, None)
         print(json.dumps(result, default=float))
