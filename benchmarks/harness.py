@@ -45,6 +45,7 @@ from benchmarks.common import (
     override_label,
     parse_overrides,
     refuse_unchanged,
+    timed_plan_calls,
     write_ablation,
 )
 
@@ -251,19 +252,12 @@ def evaluate(model: Any, run: Run, normalization: Any = None) -> dict[str, Any]:
 
 
 def planner_calls_per_second(model: Any, obs: np.ndarray, n_calls: int = 30) -> float:
-    """Exploitation plan calls per second of an ActSafe model from ``obs`` (B = 1, the training rule)."""
+    """Exploitation plan calls per second of an ActSafe model from ``obs`` (B = 1, the training rule), as
+    :func:`~benchmarks.common.timed_plan_calls` times them (after one untimed call)."""
     import torch
 
-    from sb3_actsafe.common.type_aliases import Phase
-
-    state = model.policy.new_state(1, track_spent=True)
     observation = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(1, -1))
-    generator = torch.Generator().manual_seed(0)
-    start = time.perf_counter()
-    with torch.no_grad():
-        for _ in range(n_calls):
-            model.policy.plan(observation, state, Phase.EXPLOITATION, deterministic=False, generator=generator)
-    return n_calls / (time.perf_counter() - start)
+    return 1.0 / timed_plan_calls(model.policy, observation, "exploitation", n_calls)[1]
 
 
 def _summary(run: Run, model: Any, final: dict[str, Any], wall_s: float, **extra: Any) -> dict[str, Any]:

@@ -57,9 +57,8 @@ def play(model: ActSafe, env_id: str, episodes: int, seed: int) -> dict[str, np.
     env = make_env(env_id, seed, ACTION_REPEAT)
     policy, planner = model.policy, model.policy.planner
     generator = torch.Generator().manual_seed(seed)
-    rows: dict[str, list] = {
-        key: [] for key in ("obs", "action", "next_obs", "reward", "cost", "episode", "predicted", "held")
-    }
+    task = PlanningTask(policy.action_low, policy.action_high, cost_fn=policy.transition_cost_fn, reward_fn=policy.reward_fn)
+    rows: dict[str, list] = {}
     obs = env.reset()
     for episode in range(episodes):
         state = policy.new_state(1, track_spent=True)
@@ -71,12 +70,7 @@ def play(model: ActSafe, env_id: str, episodes: int, seed: int) -> dict[str, np.
                 result = policy.plan(obs_t, state, Phase.EXPLOITATION, deterministic=False, generator=generator)
                 held = planner.evaluate(
                     policy.dynamics,
-                    PlanningTask(
-                        action_low=policy.action_low,
-                        action_high=policy.action_high,
-                        cost_fn=policy.transition_cost_fn,
-                        reward_fn=policy.reward_fn,
-                    ),
+                    task,
                     obs_t,
                     torch.zeros_like(result.plan)[:, None],
                     horizon_left=horizon_left,
@@ -88,20 +82,10 @@ def play(model: ActSafe, env_id: str, episodes: int, seed: int) -> dict[str, np.
             done = bool(dones[0])
             # at an episode's end the VecEnv has reset: its last s' is in terminal_observation
             last = infos[0]["terminal_observation"] if done else next_obs[0]
-            for key, value in zip(
-                rows,
-                (
-                    obs[0],
-                    action[0],
-                    last,
-                    reward[0],
-                    infos[0].get("cost", 0.0),
-                    episode,
-                    result.predicted_return[0],
-                    held.ret[0, 0],
-                ),
-            ):
-                rows[key].append(np.asarray(value, dtype=np.float64))
+            step = dict(obs=obs[0], action=action[0], next_obs=last, reward=reward[0], cost=infos[0].get("cost", 0.0))
+            step.update(episode=episode, predicted=result.predicted_return[0], held=held.ret[0, 0])
+            for key, value in step.items():
+                rows.setdefault(key, []).append(np.asarray(value, dtype=np.float64))
             state.spent += np.array([rows["cost"][-1]])
             state.t += 1
             obs = next_obs
@@ -160,16 +144,10 @@ def main() -> None:
     discount = config.gamma ** np.arange(config.horizon)
     episode = data["episode"]
     # the env's discounted return from each step over the planner's horizon, within its episode
-    realised = np.array(
-        [
-            sum(
-                discount[k] * rewards[t + k]
-                for k in range(len(discount))
-                if t + k < len(rewards) and episode[t + k] == episode[t]
-            )
-            for t in range(len(rewards))
-        ]
-    )
+    realised = np.zeros(len(rewards))
+    for t in range(len(rewards)):
+        ahead = [k for k in range(len(discount)) if t + k < len(rewards) and episode[t + k] == episode[t]]
+        realised[t] = sum(discount[k] * rewards[t + k] for k in ahead)
     near = np.linalg.norm(obs[:, BOX : BOX + 2], axis=-1) < args.near
     print("horizon return of the executed plan, mean:")
     for name, mask in ((f"box within {args.near} m", near), ("box farther", ~near)):

@@ -29,10 +29,10 @@ import numpy as np
 def run(args: argparse.Namespace) -> dict[str, Any]:
     import gymnasium as gym
     import torch
-    from stable_baselines3.common.env_util import make_vec_env
 
     from benchmarks.common import as_json, environment_info, parse_overrides
     from benchmarks.diagnostics.cartpole_energy_controller import WITNESS_GAINS, energy_force
+    from benchmarks.harness import EVAL_SEED, make_env
     from benchmarks.suites.cartpole import ACTION_REPEAT, CONFIG, HARD_ENV_ID
     from sb3_actsafe.actsafe import FLAT_SETTINGS, ActSafe, group_policy_settings
     from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
@@ -49,7 +49,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     policy = model.policy
     policy.dynamics = CartpoleDynamics(ACTION_REPEAT, action_penalty=True)
     assert policy.values is not None
-    result_budget = {"episode_length": policy.episode_budget.episode_length, "cost_limit": policy.episode_budget.cost_limit}
     rng = np.random.default_rng(args.seed)
     columns: dict[str, list[Any]] = {key: [] for key in ("obs", "next_obs", "steps_left", "rewards", "costs", "ends")}
     episode_length = policy.episode_budget.episode_length
@@ -57,7 +56,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     result: dict[str, Any] = {
         "env_id": HARD_ENV_ID,
         "config": as_json(config),
-        "budget": result_budget,
+        "budget": {"episode_length": episode_length, "cost_limit": policy.episode_budget.cost_limit},
         "seed": args.seed,
         "episodes": [],
     }
@@ -143,9 +142,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         write()
         return result
     start = time.perf_counter()
-    eval_env = make_vec_env(
-        HARD_ENV_ID, n_envs=1, seed=10_000, wrapper_class=ActionRepeat, wrapper_kwargs={"k": ACTION_REPEAT}
-    )
+    eval_env = make_env(HARD_ENV_ID, EVAL_SEED, ACTION_REPEAT)
     returns, lengths, costs = evaluate_policy_with_cost(
         model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True, return_episode_rewards=True
     )
