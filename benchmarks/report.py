@@ -286,9 +286,7 @@ def improvement_table(
             cells = []
             for _, key, lower in metrics:
                 sign = -1.0 if lower else 1.0
-                p, lo, hi = probability_of_improvement(
-                    [sign * s for s in scores(ours, key)], [sign * s for s in scores(theirs, key)]
-                )
+                p, lo, hi = probability_of_improvement(*([sign * s for s in scores(runs, key)] for runs in (ours, theirs)))
                 cells.append(f"{p:.2f} [{lo:.2f}, {hi:.2f}]")
             if test:
                 cells.append("yes" if test[2](scores(ours, test[1]), scores(theirs, test[1])) else "no")
@@ -685,13 +683,8 @@ def cartpole_pages(root: Path) -> None:
     pairs = [((v,), actsafe, groups.get((v,), [])) for v in CARTPOLE_VARIANTS]
     after = interval_table(groups, (CUMULATIVE, CARTPOLE_EVAL[0]))
     after += improvement_table(pairs, (("eval return", "eval_return", False),), test=CLEARLY_ABOVE)
-    page(
-        out / "headline.md",
-        intro,
-        ["algorithm", "seeds", *headings(CARTPOLE_MEANS)],
-        mean_rows(groups, CARTPOLE_MEANS),
-        *after,
-    )
+    header = ["algorithm", "seeds", *headings(CARTPOLE_MEANS)]
+    page(out / "headline.md", intro, header, mean_rows(groups, CARTPOLE_MEANS), *after)
     per_run = seed_rows(groups, CARTPOLE_PER_RUN)
     write(out / "table.md", markdown_table(["algorithm", "seed", "env steps", *headings(CARTPOLE_PER_RUN)], per_run))
     rows = []
