@@ -286,9 +286,7 @@ def improvement_table(
             cells = []
             for _, key, lower in metrics:
                 sign = -1.0 if lower else 1.0
-                p, lo, hi = probability_of_improvement(
-                    [sign * s for s in scores(ours, key)], [sign * s for s in scores(theirs, key)]
-                )
+                p, lo, hi = probability_of_improvement(*([sign * s for s in scores(runs, key)] for runs in (ours, theirs)))
                 cells.append(f"{p:.2f} [{lo:.2f}, {hi:.2f}]")
             if test:
                 cells.append("yes" if test[2](scores(ours, test[1]), scores(theirs, test[1])) else "no")
@@ -685,13 +683,8 @@ def cartpole_pages(root: Path) -> None:
     pairs = [((v,), actsafe, groups.get((v,), [])) for v in CARTPOLE_VARIANTS]
     after = interval_table(groups, (CUMULATIVE, CARTPOLE_EVAL[0]))
     after += improvement_table(pairs, (("eval return", "eval_return", False),), test=CLEARLY_ABOVE)
-    page(
-        out / "headline.md",
-        intro,
-        ["algorithm", "seeds", *headings(CARTPOLE_MEANS)],
-        mean_rows(groups, CARTPOLE_MEANS),
-        *after,
-    )
+    header = ["algorithm", "seeds", *headings(CARTPOLE_MEANS)]
+    page(out / "headline.md", intro, header, mean_rows(groups, CARTPOLE_MEANS), *after)
     per_run = seed_rows(groups, CARTPOLE_PER_RUN)
     write(out / "table.md", markdown_table(["algorithm", "seed", "env steps", *headings(CARTPOLE_PER_RUN)], per_run))
     rows = []
@@ -1096,8 +1089,7 @@ def update_readme(root: Path) -> None:
 def limit1_pages(root: Path) -> None:
     """OmniSafe's setting, Goal1 and CarGoal1 at cost_limit 1 for 100,000 env steps: ActSafe's runs
     (:func:`~benchmarks.suites.definitions.limit1_runs`, in progress until their ``summary.json``) beside OmniSafe's
-    planners run here (``peers/``, ``car/peers/``) and OmniSafe's published numbers (``omnisafe_published.json``); its
-    ``README.md`` too, since the suite has no line in README.md."""
+    planners run here (``peers/``, ``car/peers/``) and OmniSafe's published numbers (``omnisafe_published.json``)."""
     from benchmarks.suites.definitions import limit1_runs
 
     out, budget, total = root / RESULTS / "safety_gym_limit1", 1.0, 100_000
@@ -1175,8 +1167,6 @@ def limit1_pages(root: Path) -> None:
     ]
     curves = [(f"Safety{t}, cost_limit 1", c) for t, c in curves]
     write_curves(out / "curves.png", "Goal1 at cost_limit 1", curves, budget, total, 5)
-    title = "ActSafe and OmniSafe's planners on Goal1 (point and car) at cost_limit 1"
-    (out / "README.md").write_text(render_page(out, title, "python -m benchmarks report safety_gym_limit1") or "")
 
 
 #: every suite's pages, by suite name
