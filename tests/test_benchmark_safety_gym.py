@@ -35,13 +35,15 @@ def test_the_actsafe_runs_repeat_each_action_5_times_and_checkpoint_every_1000_a
 
 
 def test_the_cost_limit_1_runs_resume_the_committed_folders_as_they_are() -> None:
-    runs = limit1_runs()
+    runs = [run for run in limit1_runs() if "ablations" not in run.folder.parts]
     assert all(run.config == {**safety_gym.CONFIG, "cost_limit": 1} and run.eval_at == (50_000,) for run in runs)
+    tried = [run for run in limit1_runs() if "ablations" in run.folder.parts]
+    assert tried and all(run.config["cap_tolerance"] and run.seed in (0, 1, 2) for run in tried), "tuned on seeds 0-2 only"
     assert harness.run_config(runs[0])["eval_at_agent_steps"] == [10_000]
     # the config.json that the harness before the one harness (c6f9978) wrote for seed 3, where its runs started
     written = json.loads((ROOT / "tests" / "data" / "limit1_config_written_at_c6f9978.json").read_text())
     assert written == harness.run_config(runs[0])
-    for run in [run for run in runs if (ROOT / run.folder / "config.json").exists()]:
+    for run in [run for run in [*runs, *tried] if (ROOT / run.folder / "config.json").exists()]:
         assert json.loads((ROOT / run.folder / "config.json").read_text()) == harness.run_config(run), run.folder
 
 
