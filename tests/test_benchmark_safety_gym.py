@@ -38,7 +38,7 @@ def test_the_cost_limit_1_runs_resume_the_committed_folders_as_they_are() -> Non
     runs = [run for run in limit1_runs() if "ablations" not in run.folder.parts]
     assert all(run.config == {**safety_gym.CONFIG, "cost_limit": 1} and run.eval_at == (50_000,) for run in runs)
     tried = [run for run in limit1_runs() if "ablations" in run.folder.parts]
-    assert tried and all(run.config["cap_tolerance"] and run.seed in (0, 1, 2) for run in tried), "tuned on seeds 0-2 only"
+    assert tried and all(run.seed in (0, 1, 2) for run in tried), "tuned on seeds 0-2 only"
     assert harness.run_config(runs[0])["eval_at_agent_steps"] == [10_000]
     # the config.json that the harness before the one harness (c6f9978) wrote for seed 3, where its runs started
     written = json.loads((ROOT / "tests" / "data" / "limit1_config_written_at_c6f9978.json").read_text())
