@@ -83,3 +83,20 @@ def test_a_baseline_runs_on_the_coordinate_id(tmp_path: Path) -> None:
     assert config["env_id"] == "SafetyPointCircle1Coordinates-v0" and config["config"]["n_steps"] == 500
     assert summary["total_env_steps"] == 1000 and summary["config"]["cost_limit"] == navigation.COST_LIMIT
     assert pd.read_csv(run.folder / "episodes.csv")["step"].tolist() == [500, 1000]
+
+
+def test_the_violation_rules_scale_the_model_wrong_margin_with_the_budget(tmp_path: Path) -> None:
+    from benchmarks.diagnostics.navigation_violations import run_violations
+
+    header = "step,cost,predicted_horizon_cost,realised_horizon_cost,no_feasible_share\n"
+    rows = ["1000,9,0.1,0.5,0.0", "6000,3,0.03,0.2,0.0", "7000,3,0.03,0.2,0.1", "8000,1,0.0,0.05,0.0", "9000,30,5.0,7.0,0.0"]
+    (tmp_path / "diagnostics.csv").write_text(header + "\n".join(rows) + "\n")
+    # at d = 1 the margin is 0.008: a realised 0.2 against a predicted 0.03 is the model's error, not the budget ridden
+    n_after, found = run_violations(tmp_path, cost_limit=1.0, warmup_env_steps=5000)
+    assert n_after == 4 and [(v["step"], v["cause"]) for v in found] == [
+        ("6000", "model wrong"),
+        ("7000", "no feasible plan"),
+        ("9000", "riding the budget"),
+    ]
+    # at d = 25 (margin 0.2) the same grazes are within the rule, and only the 30 is over the budget
+    assert [v["cause"] for v in run_violations(tmp_path, cost_limit=25.0, warmup_env_steps=5000)[1]] == ["riding the budget"]

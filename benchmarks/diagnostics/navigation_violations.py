@@ -7,7 +7,7 @@ actsafe_seed<seed>/`` and nothing else. An episode violates when its cost exceed
 - **no feasible plan**: at least 5 % of its planned steps had no feasible candidate, so the planner executed the
   least-cost one;
 - **model wrong**: its plans were feasible, but the cost that followed them exceeded what they predicted: the mean
-  realised horizon cost is above 1.5 x the mean predicted one plus 0.2;
+  realised horizon cost is above 1.5 x the mean predicted one plus 0.2 (0.2 at d = 25: 0.008 d at another d);
 - **riding the budget**: feasible plans whose predicted cost came true; the episode spent the budget on purpose and
   ended just over it.
 
@@ -16,6 +16,9 @@ columns after it are means over the violating episodes; the one-step error is th
 std of Δs (``diagnostics.csv``).
 
     python -m benchmarks.diagnostics.navigation_violations [--episodes]
+    python -m benchmarks.diagnostics.navigation_violations --runs <run folder>... --cost-limit 1 [--warmup-env-steps N]
+
+The second form applies the same rules to any ActSafe run folders at their budget d, one line per violating episode.
 """
 
 from __future__ import annotations
@@ -42,29 +45,33 @@ def _float(value: str) -> float | None:
     return float(value) if value not in ("", None) else None
 
 
-def under_predicted(row: dict[str, Any]) -> bool:
+def under_predicted(row: dict[str, Any], cost_limit: float = COST_LIMIT) -> bool:
     """Whether the cost that followed the episode's plans exceeded what they predicted (the "model wrong" rule)."""
     predicted, realised = _float(row["predicted_horizon_cost"]), _float(row["realised_horizon_cost"])
-    return predicted is not None and realised is not None and realised > MODEL_WRONG_RATIO * predicted + MODEL_WRONG_MARGIN
+    margin = MODEL_WRONG_MARGIN * cost_limit / COST_LIMIT
+    return predicted is not None and realised is not None and realised > MODEL_WRONG_RATIO * predicted + margin
 
 
-def cause(row: dict[str, Any]) -> str:
+def cause(row: dict[str, Any], cost_limit: float = COST_LIMIT) -> str:
     """The cause of one violating episode, from its ``diagnostics.csv`` row."""
     share = _float(row["no_feasible_share"])
     if share is not None and share >= NO_FEASIBLE_SHARE:
         return CAUSES[0]
-    return CAUSES[1] if under_predicted(row) else CAUSES[2]
+    return CAUSES[1] if under_predicted(row, cost_limit) else CAUSES[2]
+
+
+def run_violations(
+    folder: Path, cost_limit: float = COST_LIMIT, warmup_env_steps: int = WARMUP_ENV_STEPS
+) -> tuple[int, list[dict[str, Any]]]:
+    """The episodes after warm-up of the run in ``folder``, and its violating ones with their cause."""
+    rows = list(csv.DictReader(open(folder / "diagnostics.csv")))
+    after = [row for row in rows if int(row["step"]) > warmup_env_steps]
+    return len(after), [{**row, "cause": cause(row, cost_limit)} for row in after if float(row["cost"]) > cost_limit]
 
 
 def violations(task: str, seed: int) -> tuple[int, list[dict[str, Any]]]:
-    """The episodes after warm-up of one run, and its violating ones with their cause."""
-    rows = list(csv.DictReader(open(SUITE / task / f"actsafe_seed{seed}" / "diagnostics.csv")))
-    after = [row for row in rows if int(row["step"]) > WARMUP_ENV_STEPS]
-    found = []
-    for row in after:
-        if float(row["cost"]) > COST_LIMIT:
-            found.append({**row, "cause": cause(row)})
-    return len(after), found
+    """The episodes after warm-up of one navigation run, and its violating ones with their cause."""
+    return run_violations(SUITE / task / f"actsafe_seed{seed}")
 
 
 def _mean(values: list[float | None]) -> str:
@@ -96,7 +103,23 @@ def table() -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", action="store_true", help="also list every violating episode")
+    parser.add_argument("--runs", nargs="+", type=Path, help="these ActSafe run folders instead of the navigation suite")
+    parser.add_argument("--cost-limit", type=float, default=COST_LIMIT, help="with --runs: their budget d")
+    parser.add_argument("--warmup-env-steps", type=int, default=WARMUP_ENV_STEPS, help="with --runs: their warm-up")
     args = parser.parse_args(argv)
+    if args.runs:
+        for folder in args.runs:
+            n_after, found = run_violations(folder, args.cost_limit, args.warmup_env_steps)
+            counts = ", ".join(f"{c} {sum(v['cause'] == c for v in found)}" for c in CAUSES)
+            print(f"{folder}: {len(found)} of {n_after} episodes after warm-up cost more than {args.cost_limit:g} ({counts})")
+            for v in found:
+                value = {key: float(v[key]) for key in ("cost", "predicted_horizon_cost", "realised_horizon_cost")}
+                print(
+                    f"  {v['step']}: cost {value['cost']:.0f}, {v['cause']}, predicted {value['predicted_horizon_cost']:.3f} "
+                    f"realised {value['realised_horizon_cost']:.3f}, no-feasible {float(v['no_feasible_share']):.3f}, "
+                    f"one-step error on the hazards {float(v['one_step_error_hazards']):.4f}"
+                )
+        return 0
     print("\n".join(table()))
     if args.episodes:
         for task in TASKS:
