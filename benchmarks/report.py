@@ -1094,7 +1094,7 @@ def limit1_pages(root: Path) -> None:
 
     out, budget, total = root / RESULTS / "safety_gym_limit1", 1.0, 100_000
     groups: Groups = {}
-    for run in limit1_runs():
+    for run in [run for run in limit1_runs() if "ablations" not in run.folder.parts]:
         runs = groups.setdefault(("CarGoal1" if "Car" in run.env_id else "PointGoal1", "actsafe"), [])
         if (root / run.folder / "episodes.csv").exists():
             stats = run_statistics(root / run.folder, run.env_steps, budget)
