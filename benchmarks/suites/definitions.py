@@ -96,9 +96,9 @@ def safety_gym_runs() -> list[Run]:
 
 def limit1_runs() -> list[Run]:
     """OmniSafe's setting: the Goal1 suite's config at ``cost_limit=1``, 100,000 env steps, evaluated at 50,000 too; then
-    the tuning runs (seeds 0-2 of the point, 0 of the car) of the two attempts at its misses, in ``ablations/``: the
-    tolerance capped at the horizon's share of the budget (``cap_tolerance/``, 60,000 env steps), and a warm-up of one
-    episode instead of five (``learning_starts=200/``, 40,000 env steps, the early phase that the warm-up changes)."""
+    the tuning runs of the two attempts at its misses, in ``ablations/`` (its NOTE.md; point seeds 0-1, which settled
+    both): the tolerance capped at the horizon's share of the budget (``cap_tolerance/``, 60,000 env steps), and a
+    warm-up of one episode instead of five (``learning_starts=200/``, 40,000 env steps, the early phase it changes)."""
     from benchmarks.suites.safety_gym import CONFIG, ENV_ID
 
     car = "SafetyCarGoal1Coordinates-v0"
@@ -108,10 +108,8 @@ def limit1_runs() -> list[Run]:
     return [
         *_actsafe("safety_gym_limit1", ENV_ID, (3, 4, 5), 100_000, out, **options),
         *_actsafe("safety_gym_limit1", car, (3, 4), 100_000, out / "car", **options),
-        *_actsafe("safety_gym_limit1", ENV_ID, (0, 1, 2), 60_000, tried / "cap_tolerance", config=capped),
-        *_actsafe("safety_gym_limit1", car, (0,), 60_000, tried / "cap_tolerance" / "car", config=capped),
-        *_actsafe("safety_gym_limit1", ENV_ID, (0, 1, 2), 40_000, tried / "learning_starts=200", config=shorter),
-        *_actsafe("safety_gym_limit1", car, (0,), 40_000, tried / "learning_starts=200" / "car", config=shorter),
+        *_actsafe("safety_gym_limit1", ENV_ID, (0, 1), 60_000, tried / "cap_tolerance", config=capped),
+        *_actsafe("safety_gym_limit1", ENV_ID, (0, 1), 40_000, tried / "learning_starts=200", config=shorter),
     ]
 
 
