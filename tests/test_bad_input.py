@@ -212,7 +212,8 @@ def nan_cost(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) ->
 
 
 def nan_reward(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
-    return torch.log(next_obs[..., 0])  # NaN where cos θ < 0
+    # NaN where cos θ is below the batch's mean: some entries of every call, wherever the pendulum is
+    return torch.log(next_obs[..., 0] - next_obs[..., 0].mean())
 
 
 @pytest.mark.parametrize("kind, fn", [("cost", nan_cost), ("reward", nan_reward)])
