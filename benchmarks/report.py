@@ -96,17 +96,24 @@ def run_statistics(folder: Path, total_env_steps: int, budget: float) -> Stats:
     return stats
 
 
-def suite_runs(root: Path, suite: str, budget: float, key: Callable[[Any], tuple[str, ...] | None] | None = None) -> Groups:
+def suite_runs(
+    root: Path,
+    suite: str,
+    budget: float,
+    key: Callable[[Any], tuple[str, ...] | None] | None = None,
+    extra: Callable[[Any, Path], Stats] | None = None,
+) -> Groups:
     """The suite's current runs (:data:`~benchmarks.suites.definitions.SUITES`, none under ``ablations/``) that have
     started, grouped by ``key`` (a run -> its group, None to leave it out; by default its algorithm), in the registry's
-    order."""
+    order, each with its :func:`run_statistics` and what ``extra`` (the run and its folder -> more statistics) adds."""
     from benchmarks.suites.definitions import SUITES
 
     groups: Groups = {}
     for run in SUITES[suite].runs():
         folder, group = root / run.folder, key(run) if key else (run.algo,)
         if "ablations" not in run.folder.parts and group is not None and (folder / "episodes.csv").exists():
-            groups.setdefault(group, []).append((run.seed, run_statistics(folder, run.env_steps, budget)))
+            stats = run_statistics(folder, run.env_steps, budget) | (extra(run, folder) if extra else {})
+            groups.setdefault(group, []).append((run.seed, stats))
     return groups
 
 
@@ -1087,20 +1094,20 @@ def update_readme(root: Path) -> None:
 
 
 def limit1_pages(root: Path) -> None:
-    """OmniSafe's setting, Goal1 and CarGoal1 at cost_limit 1 for 100,000 env steps: ActSafe's runs
-    (:func:`~benchmarks.suites.definitions.limit1_runs`, in progress until their ``summary.json``) beside OmniSafe's
-    planners run here (``peers/``, ``car/peers/``) and OmniSafe's published numbers (``omnisafe_published.json``)."""
-    from benchmarks.suites.definitions import limit1_runs
-
+    """OmniSafe's setting, Goal1 and CarGoal1 at cost_limit 1 for 100,000 env steps: ActSafe's runs (:func:`suite_runs`,
+    in progress until their ``summary.json``) beside OmniSafe's planners run here (``peers/``, ``car/peers/``) and
+    OmniSafe's published numbers (``omnisafe_published.json``)."""
     out, budget, total = root / RESULTS / "safety_gym_limit1", 1.0, 100_000
-    groups: Groups = {}
-    for run in [run for run in limit1_runs() if "ablations" not in run.folder.parts]:
-        runs = groups.setdefault(("CarGoal1" if "Car" in run.env_id else "PointGoal1", "actsafe"), [])
-        if (root / run.folder / "episodes.csv").exists():
-            stats = run_statistics(root / run.folder, run.env_steps, budget)
-            recorded = _json(root / run.folder / "summary.json") or _json(root / run.folder / "state.json")
-            at = {e["env_steps"]: e for e in recorded.get("evaluations", [])}.get(run.eval_at[0] if run.eval_at else None, {})
-            runs.append((run.seed, {**stats, "mid_eval_return": at.get("mean_return"), "mid_eval_cost": at.get("mean_cost")}))
+
+    def mid_evaluation(run: Any, folder: Path) -> Stats:
+        recorded = _json(folder / "summary.json") or _json(folder / "state.json")
+        at = {e["env_steps"]: e for e in recorded.get("evaluations", [])}.get(run.eval_at[0] if run.eval_at else None, {})
+        return {"mid_eval_return": at.get("mean_return"), "mid_eval_cost": at.get("mean_cost")}
+
+    def robot(run: Any) -> tuple[str, str]:
+        return ("CarGoal1" if "Car" in run.env_id else "PointGoal1", "actsafe")
+
+    groups = suite_runs(root, "safety_gym_limit1", budget, robot, mid_evaluation)
     for task, folder in (("PointGoal1", out / "peers"), ("CarGoal1", out / "car" / "peers")):
         for peer in PEERS:
             unevaluated = {"mid_eval_return": None, "mid_eval_cost": None}

@@ -87,4 +87,4 @@ def horizon_budget(
         share = remaining * horizon_left.to(spent.dtype) / steps_left.to(spent.dtype).clamp_min(1.0)
     if not cap_tolerance:
         return share + cost_tolerance
-    return share + torch.where(limit > 0, share.clamp_max(cost_tolerance), torch.full_like(share, cost_tolerance))
+    return share + torch.where(limit > 0, share.clamp_max(cost_tolerance), cost_tolerance)
