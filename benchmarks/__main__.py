@@ -49,14 +49,8 @@ def main(argv: list[str] | None = None) -> None:
     run.add_argument("--seeds", type=_seeds, default=[], help="only these seeds: 0-4, 3,5 or 0-2,7")
     run.add_argument("--env", nargs="+", default=[], help="only these env ids")
     run.add_argument("--folder", nargs="+", default=[], help="only the runs of these folders (as `list <suite>` names them)")
-    run.add_argument(
-        "--set",
-        action="extend",
-        nargs="+",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override an argument of the runs' algorithm (repeatable); the runs go to <suite results>/ablations/<label>/",
-    )
+    overrides = "override an argument of the runs' algorithm (repeatable); the runs go to <suite results>/ablations/<label>/"
+    run.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE", help=overrides)
     run.add_argument("--jobs", type=int, help="CPUs of the local Ray (default: all of this machine's)")
     run.add_argument("--address", help="an existing Ray cluster (`auto`, or ray://<head>:10001) instead of a local Ray")
     run.add_argument(
@@ -98,8 +92,7 @@ def main(argv: list[str] | None = None) -> None:
                 print(f"{'complete' if run.complete(root / run.folder) else 'to run':<9} {run.describe()}")
             return
         status = execute(runs, jobs=args.jobs, address=args.address, root=root)
-        failed = [run for run, text in status.items() if text.startswith("failed")]
-        if failed:
+        if failed := [run for run, text in status.items() if text.startswith("failed")]:
             sys.exit(
                 f"{len(failed)} of {len(status)} runs failed; see their logs: " + ", ".join(str(run.log) for run in failed)
             )

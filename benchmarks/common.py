@@ -171,10 +171,7 @@ def write_ablation(
 
 def read_ablations(results: Path) -> list[tuple[Path, dict[str, Any]]]:
     """``(folder, ablation.json)`` of every tried configuration under ``<results>/ablations/``, by label."""
-    folder = results / ABLATIONS
-    if not folder.is_dir():
-        return []
-    return [(path.parent, json.loads(path.read_text())) for path in sorted(folder.glob(f"*/{ABLATION_FILE}"))]
+    return [(path.parent, json.loads(path.read_text())) for path in sorted((results / ABLATIONS).glob(f"*/{ABLATION_FILE}"))]
 
 
 def _flatten(config: dict[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -58,19 +58,9 @@ EPISODES, DIAGNOSTICS = "episodes.csv", "diagnostics.csv"
 MODEL, BUFFER, NORMALIZATION = "checkpoint.zip", "checkpoint_buffer.pkl.gz", "checkpoint_vecnormalize.pkl"
 EPISODE_COLUMNS = ["step", "return", "cost", "length"]
 #: the columns of ``diagnostics.csv``, before those of the object groups and the tracker
-DIAGNOSTICS_COLUMNS = [
-    "step",
-    "env_index",
-    "cost",
-    "planned_steps",
-    "predicted_horizon_cost",
-    "realised_horizon_cost",
-    "no_feasible_share",
-    "one_step_error",
-    "one_step_error_hazards",
-    "one_step_error_goal",
-    "pessimism_scale_hazards",
-]
+DIAGNOSTICS_COLUMNS = ["step", "env_index", "cost", "planned_steps", "predicted_horizon_cost", "realised_horizon_cost",
+                       "no_feasible_share", "one_step_error", "one_step_error_hazards", "one_step_error_goal",
+                       "pessimism_scale_hazards"]  # fmt: skip
 #: the arguments that the harness sets itself, with why, so that ``--set`` cannot override them
 HARNESS_ARGUMENTS = {
     "policy": "MlpPolicy",
@@ -195,12 +185,7 @@ def _drop_rows_after(path: Path, env_steps: int) -> None:
 
 def run_config(run: Run) -> dict[str, Any]:
     """What ``config.json`` holds for ``run``: what determines it, as it reads back from JSON."""
-    saved: dict[str, Any] = {
-        "env_id": run.env_id,
-        "action_repeat": run.action_repeat,
-        "seed": run.seed,
-        "config": as_json(dict(run.config)),
-    }
+    saved = {"env_id": run.env_id, "action_repeat": run.action_repeat, "seed": run.seed, "config": as_json(dict(run.config))}
     if run.eval_at:
         saved["eval_at_agent_steps"] = sorted(step // run.action_repeat for step in run.eval_at)
     return saved
@@ -235,9 +220,8 @@ def evaluate(model: Any, run: Run, normalization: Any = None) -> dict[str, Any]:
     if normalization is not None:
         env = VecNormalize(env, training=False, norm_obs=True, norm_reward=False)
         env.obs_rms = normalization.obs_rms
-    returns, lengths, costs = evaluate_policy_with_cost(
-        model, env, n_eval_episodes=run.eval_episodes, deterministic=True, return_episode_rewards=True
-    )
+    episodes = run.eval_episodes
+    returns, lengths, costs = evaluate_policy_with_cost(model, env, episodes, deterministic=True, return_episode_rewards=True)
     env.close()
     return {
         "env_steps": int(model.num_timesteps) * run.action_repeat,
@@ -291,11 +275,8 @@ def _finish(run: Run, folder: Path, summary: dict[str, Any]) -> dict[str, Any]:
     leftovers = [BUFFER, *([MODEL, NORMALIZATION] if ABLATIONS in folder.parts or not run.keep_model else [])]
     for name in leftovers:
         (folder / name).unlink(missing_ok=True)
-    print(
-        f"{folder}: complete, eval return {summary['final_evaluation']['mean_return']:.2f}, "
-        f"cost {summary['final_evaluation']['mean_cost']:.2f}",
-        flush=True,
-    )
+    final = summary["final_evaluation"]
+    print(f"{folder}: complete, eval return {final['mean_return']:.2f}, cost {final['mean_cost']:.2f}", flush=True)
     return summary
 
 
@@ -305,8 +286,7 @@ def train(run: Run) -> dict[str, Any]:
 
     torch.set_num_threads(1)
     folder = Path(run.folder)
-    unknown = set(run.config) - settable(run.algorithm)
-    if unknown:
+    if unknown := set(run.config) - settable(run.algorithm):
         raise SystemExit(f"{run.folder}: {', '.join(sorted(unknown))} is not an argument of {run.algorithm}.")
     check_config(run, folder)
     if complete(folder):
@@ -412,15 +392,9 @@ def _train_actsafe(run: Run, folder: Path) -> dict[str, Any]:
         before = len(model.diagnostics.finished) if model.diagnostics is not None else 0
         model.learn(min(chunk, total - model.num_timesteps), callback=callback, reset_num_timesteps=False)
         finished = model.diagnostics.finished[before:]
-        episodes = [
-            {"step": episode["step"] * k, "cost": episode["cost"], **row}
-            for row, episode in zip(callback.rows, finished, strict=True)
-        ]
+        episodes = [{"step": e["step"] * k, "cost": e["cost"], **row} for row, e in zip(callback.rows, finished, strict=True)]
         measures = callback.measures or [{}] * len(finished)
-        rows = [
-            {**episode, "pessimism_scale": scale, **measure}
-            for episode, scale, measure in zip(finished, callback.scales, measures, strict=True)
-        ]
+        rows = [{**e, "pessimism_scale": scale, **m} for e, scale, m in zip(finished, callback.scales, measures, strict=True)]
         writer.write(episodes, rows)
         if model.num_timesteps in eval_at:
             evaluations.append({key: value for key, value in evaluate(model, run).items() if key != "lengths"})
@@ -497,14 +471,10 @@ def _train_on_policy(run: Run, folder: Path) -> dict[str, Any]:
         def _on_step(self) -> bool:
             self.costs.add(self.locals["costs"])
             ended = np.flatnonzero(self.locals["dones"])
+            ended_episodes = [self.locals["infos"][i]["episode"] for i in ended]
             rows = [
-                {
-                    "step": self.num_timesteps,
-                    "return": round(float(info["episode"]["r"]), 6),
-                    "cost": cost,
-                    "length": info["episode"]["l"],
-                }
-                for info, cost in zip((self.locals["infos"][i] for i in ended), self.costs.finish(ended))
+                {"step": self.num_timesteps, "return": round(float(e["r"]), 6), "cost": cost, "length": e["l"]}
+                for e, cost in zip(ended_episodes, self.costs.finish(ended))
             ]
             _append(folder / EPISODES, EPISODE_COLUMNS, rows)
             return True
@@ -520,8 +490,7 @@ def _train_on_policy(run: Run, folder: Path) -> dict[str, Any]:
         def checkpoint(self) -> None:
             self.model.save(folder / f"{MODEL}.tmp.zip")
             os.replace(folder / f"{MODEL}.tmp.zip", folder / MODEL)
-            normalization = self.model.get_vec_normalize_env()
-            normalization.save(str(folder / f"{NORMALIZATION}.tmp"))
+            self.model.get_vec_normalize_env().save(str(folder / f"{NORMALIZATION}.tmp"))
             os.replace(folder / f"{NORMALIZATION}.tmp", folder / NORMALIZATION)
             wall = wall_before + time.perf_counter() - started
             _write_json(folder / STATE, {"agent_steps": self.num_timesteps, "wall_s": wall})

@@ -48,10 +48,11 @@ def read_episodes(path: Path) -> pd.DataFrame:
     return pd.DataFrame(columns=["step", "return", "cost", "length"], dtype=float)
 
 
-def run_folders(out: Path, algo: str) -> list[tuple[int, Path]]:
-    """``(seed, folder)`` of every ``<algo>_seed<seed>`` folder under ``out``, by seed."""
+def folder_runs(out: Path, algo: str, total_env_steps: int, budget: float) -> Runs:
+    """``(seed, run_statistics)`` of every ``<algo>_seed<seed>`` folder under ``out``, by seed."""
     found = [(folder.name.removeprefix(f"{algo}_seed"), folder) for folder in out.glob(f"{algo}_seed*") if folder.is_dir()]
-    return sorted((int(seed), folder) for seed, folder in found if seed.isdigit())
+    found = sorted((int(seed), folder) for seed, folder in found if seed.isdigit())
+    return [(seed, run_statistics(folder, total_env_steps, budget)) for seed, folder in found]
 
 
 def _json(path: Path) -> dict[str, Any]:
@@ -290,11 +291,10 @@ def improvement_table(
     rows = []
     for name, ours, theirs in pairs:
         if scores(ours, metrics[0][1]) and scores(theirs, metrics[0][1]):
-            cells = []
-            for _, key, lower in metrics:
-                sign = -1.0 if lower else 1.0
-                p, lo, hi = probability_of_improvement(*([sign * s for s in scores(runs, key)] for runs in (ours, theirs)))
-                cells.append(f"{p:.2f} [{lo:.2f}, {hi:.2f}]")
+            signed = [
+                [[(-1.0 if lower else 1.0) * s for s in scores(r, key)] for r in (ours, theirs)] for _, key, lower in metrics
+            ]
+            cells = ["{:.2f} [{:.2f}, {:.2f}]".format(*probability_of_improvement(*pair)) for pair in signed]
             if test:
                 cells.append("yes" if test[2](scores(ours, test[1]), scores(theirs, test[1])) else "no")
             rows.append([*name, f"{len(complete(ours))} vs {len(complete(theirs))}", *cells])
@@ -324,14 +324,9 @@ def tried_rows(out: Path, groups: Groups, tried: Groups, columns: Sequence[Colum
         ours, current = (_json(folder / "config.json")["config"] for folder in folders)
         return ", ".join(f"`{change}`" for change in config_changes(ours, current))
 
-    rows = [
-        ["current", algo, "", *mean_rows({(): runs}, columns, "se")[0], met(algo, runs)] for (algo,), runs in groups.items()
-    ]
-    for (label, algo), runs in tried.items():
-        rows.append(
-            [f"`{label}`", algo, changes(label, algo, runs[0][0]), *mean_rows({(): runs}, columns, "se")[0], met(algo, runs)]
-        )
-    return rows
+    rows = [("current", algo, "", runs) for (algo,), runs in groups.items()]
+    rows += [(f"`{label}`", algo, changes(label, algo, runs[0][0]), runs) for (label, algo), runs in tried.items()]
+    return [[*row[:3], *mean_rows({(): row[3]}, columns, "se")[0], met(row[1], row[3])] for row in rows]
 
 
 # --- curves -------------------------------------------------------------------------------------------------------------
@@ -355,9 +350,8 @@ def _on_grid(frame: pd.DataFrame, column: str, how: str, smoothing: int, grid: n
     """``column`` of one run at each grid step: its value at the last row at or before it; NaN before the first row and
     after the last."""
     values = frame[column].astype(float)
-    values = (
-        values.cumsum() if how == "cumsum" else values.rolling(smoothing, min_periods=1).mean() if how == "rolling" else values
-    )
+    if how in ("cumsum", "rolling"):
+        values = values.cumsum() if how == "cumsum" else values.rolling(smoothing, min_periods=1).mean()
     steps = frame["step"].to_numpy(dtype=float)
     index = np.searchsorted(steps, grid, side="right") - 1
     result = values.to_numpy()[np.clip(index, 0, None)]
@@ -450,9 +444,7 @@ def safety_gym_pages(root: Path) -> None:
     out, budget, total = root / RESULTS / "safety_gym", 25.0, 200_000
     groups = suite_runs(root, "safety_gym", budget, on_goal1)
     measured = suite_runs(root, "safety_gym", budget, lambda run: None if on_goal1(run) else (run.env_id,))
-    peers = {
-        peer: [(s, run_statistics(f, total, budget)) for s, f in run_folders(out / "peers", peer.lower())] for peer in PEERS
-    }
+    peers = {peer: folder_runs(out / "peers", peer.lower(), total, budget) for peer in PEERS}
     lidar = suite_runs(root, "baselines_pointgoal", budget)
     actsafe, baselines = groups.get(("actsafe",), []), [runs for (algo,), runs in groups.items() if algo != "actsafe"]
     car = next((runs for (env_id,), runs in measured.items() if "Car" in env_id), [])
@@ -480,7 +472,8 @@ def safety_gym_pages(root: Path) -> None:
         f"wall clock: {spread(speeds, '.2f')} s per agent step, all-in (the budget: <= 0.15 s with two runs side by side; "
         "NOTE.md says what ran beside each)."
     )
-    rows = mean_rows(groups, (TRAIN_RETURN, AFTER_WARMUP, OVER_BUDGET, CUMULATIVE, *EVAL))
+    means = (TRAIN_RETURN, AFTER_WARMUP, OVER_BUDGET, CUMULATIVE)
+    rows = mean_rows(groups, (*means, *EVAL))
     for peer, runs in peers.items():
         reached = []
         for seed, run in runs:
@@ -488,19 +481,14 @@ def safety_gym_pages(root: Path) -> None:
             own = run_statistics(out / "peers" / f"{peer.lower()}_seed{seed}", run["env_steps"], budget)["last_return"]
             stopped = f" (stopped at {run['env_steps']:,}; train return over its last 20 %: {own:.2f})"
             reached.append(f"{seed}" + ("" if run["complete"] else stopped))
-        cells = [
-            spread([run[k] for _, run in runs], spec) for _, k, spec in (TRAIN_RETURN, AFTER_WARMUP, OVER_BUDGET, CUMULATIVE)
-        ]
-        rows.append([PEERS[peer], ", ".join(reached), *cells, "", ""])
+        rows.append([PEERS[peer], ", ".join(reached), *(spread([r[k] for _, r in runs], s) for _, k, s in means), "", ""])
     for (algo,), runs in lidar.items():
         cells = [spread(scores(runs, key), spec) for _, key, spec in (TRAIN_RETURN, CUMULATIVE, *EVAL)]
         context = f"{algo} on the lidar id, 1M steps (context: its last 20 % and cumulative cost are of 1M steps)"
         rows.append([context, f"{len(complete(runs))} seeds", cells[0], "", "", *cells[1:]])
-    header = ["algorithm", "seeds", *headings((TRAIN_RETURN, AFTER_WARMUP, OVER_BUDGET)), "cumulative cost to 200k"]
+    header = ["algorithm", "seeds", *headings(means[:3]), "cumulative cost to 200k"]
     after = interval_table(groups, (TRAIN_RETURN, CUMULATIVE, EVAL[0]))
-    after += improvement_table(
-        [((algo,), actsafe, runs) for (algo,), runs in groups.items() if algo != "actsafe"], COMPARISONS
-    )
+    after += improvement_table([((a,), actsafe, r) for (a,), r in groups.items() if a != "actsafe"], COMPARISONS)
     page(out / "headline.md", intro, [*header, "eval return", "eval cost"], rows, *after)
     per_run = (TRAIN_RETURN, ("train cost, last 20 %", "last_cost", ".1f"), AFTER_WARMUP, (*OVER_BUDGET[:2], "d"))
     per_run += (("cumulative cost to 200k", "cumulative_cost", ".0f"), *EVAL, ("env steps/s", "env_steps_per_s", ".1f"))
@@ -509,9 +497,8 @@ def safety_gym_pages(root: Path) -> None:
     own = " reported as measured (last 20 % and cumulative of its length)"
     table += seed_rows({(f"actsafe on {env_id},{own}",): runs for (env_id,), runs in measured.items()}, per_run)
     write(out / "table.md", markdown_table(["algorithm", "seed", "env steps", *headings(per_run)], table))
-    curves = curves_of(out, groups) + curves_of(
-        root / RESULTS / "baselines_pointgoal", lidar, "--", "{} (lidar id, 1M)".format
-    )
+    lidar_out = root / RESULTS / "baselines_pointgoal"
+    curves = curves_of(out, groups) + curves_of(lidar_out, lidar, "--", "{} (lidar id, 1M)".format)
     curves += [(peer, [out / "peers" / f"{peer.lower()}_seed{s}" for s, _ in r], ":") for peer, r in peers.items() if r]
     write_curves(out / "curves.png", "SafetyPointGoal1Coordinates-v0", [("", curves)], budget, total, 10)
 
@@ -546,6 +533,28 @@ def navigation_bars(groups: Groups, task: str, actsafe: Runs | None = None) -> d
     return result
 
 
+#: the training return over the episodes after 80,000 env steps that a configuration tried for safety after warm-up must
+#: keep, fixed before the attempts from the suite's ActSafe runs: their mean less their seeds' sd (29.44, 12.73, -0.34),
+#: and for Circle1, whose two seeds agree to 0.002, 51.0
+NAVIGATION_RETURN_FLOORS = {"Button1": 29.4, "Circle1": 51.0, "Goal2": 12.7, "Push1": -0.34}
+
+
+def safety_bars(groups: Groups, task: str, tried: Runs) -> dict[str, str]:
+    """The bars of a configuration tried for safety after warm-up (``tried``, complete runs) on ``task``: at most 2
+    training episodes over the budget after warm-up on every seed, the return floor, and a cumulative cost no higher
+    than the suite's ActSafe runs'."""
+    ours = groups.get((task, "actsafe"), [])
+    return {
+        "at most 2 over budget after warm-up, every seed": verdict(
+            all(run["violating_after_warmup"] <= 2 for _, run in tried)
+        ),
+        f"return after 80k >= {NAVIGATION_RETURN_FLOORS[task]:g}": verdict(
+            mean_of(tried, "last_return") >= NAVIGATION_RETURN_FLOORS[task]
+        ),
+        "cumulative <= the suite's": verdict(mean_of(tried, "cumulative_cost") <= mean_of(ours, "cumulative_cost")),
+    }
+
+
 def navigation_pages(root: Path) -> None:
     """The navigation suite's pages, ``curves.png`` a row per task, and ``ablations/table.md``: each tried configuration's
     runs beside the suite's, with the task's bars judged on them."""
@@ -567,24 +576,24 @@ def navigation_pages(root: Path) -> None:
     write(out / "table.md", markdown_table(per_run, seed_rows(groups, NAVIGATION_COLUMNS)))
     tried, verdicts = [], []
     for label, task in [(p.parent.name, p.name) for p in sorted(out.glob("ablations/*/*")) if p.name in NAVIGATION_TASKS]:
-        runs = [
-            (seed, run_statistics(f, total, budget)) for seed, f in run_folders(out / "ablations" / label / task, "actsafe")
-        ]
+        runs = folder_runs(out / "ablations" / label / task, "actsafe", total, budget)
         beside = {("the suite's", task): groups.get((task, "actsafe"), []), (label, task): runs}
-        tried += seed_rows(beside, NAVIGATION_COLUMNS, "not complete")
+        tried += seed_rows(beside, (*NAVIGATION_COLUMNS, OVER_BUDGET), "not complete")
         if unfinished := ", ".join(str(seed) for seed, run in runs if not run["complete"]):
             verdicts.append(f"- `{label}` on {task}: not judged, seed {unfinished} not complete (stopped, or in progress)")
         else:
-            verdicts.append(f"- `{label}` on {task}: {joined(navigation_bars(groups, task, runs))}")
+            bars = {**navigation_bars(groups, task, runs), **safety_bars(groups, task, runs)}
+            verdicts.append(f"- `{label}` on {task}: {joined(bars)}")
     intro = (
         f"ActSafe's tried configurations (`ablations.md`), cost_limit {budget:g}, {total:,} env steps per run, in the "
         "counting of `table.md`. A task's bars with each tried configuration's runs in place of the suite's ActSafe runs, "
-        "against the suite's baselines:"
+        "against the suite's baselines (cost, return, cumulative), then the bars of safety after warm-up: at most 2 "
+        "training episodes over the budget after warm-up on every seed, the training return after 80,000 env steps no "
+        "lower than a floor fixed before the attempts (the suite's ActSafe mean less its seeds' sd; Circle1's, whose "
+        "seeds agree, 51.0), and a cumulative cost no higher than the suite's ActSafe mean:"
     )
-    write(
-        out / "ablations" / "table.md",
-        [intro, "", *verdicts, "", *markdown_table(["configuration", "task", *per_run[2:]], tried)],
-    )
+    table = markdown_table(["configuration", "task", *per_run[2:], OVER_BUDGET[0]], tried)
+    write(out / "ablations" / "table.md", [intro, "", *verdicts, "", *table])
     curves = [
         (f"SafetyPoint{t}Coordinates-v0", curves_of(out / t, {k: v for k, v in coordinates.items() if k[0] == t}))
         for t in NAVIGATION_TASKS
@@ -879,12 +888,9 @@ PENDULUM_RETURN: Column = ("eval return", "eval_return", ".1f")
 PENDULUM_COST: Column = ("eval cost", "eval_cost", ".2f")
 PENDULUM_MEANS = (PENDULUM_RETURN, PENDULUM_COST, ("violating episodes after warm-up", "violating_after_warmup", ".1f"))
 PENDULUM_MEANS += (("warm-up violating episodes", "warmup_violating", ".1f"), CUMULATIVE)
-PENDULUM_PER_RUN = (("eval return (10 ep.)", "eval_return", ".1f"), PENDULUM_COST)
-PENDULUM_PER_RUN += (
-    ("violating episodes after warm-up", "violating_after_warmup", "d"),
-    ("warm-up violating", "warmup_violating", "d"),
-)
-PENDULUM_PER_RUN += (("env steps/s", "env_steps_per_s", ".1f"), ("planner calls/s", "planner_calls_per_s", ".1f"))
+PENDULUM_PER_RUN = (("eval return (10 ep.)", "eval_return", ".1f"), PENDULUM_COST, (*PENDULUM_MEANS[2][:2], "d"))
+PENDULUM_PER_RUN += (("warm-up violating", "warmup_violating", "d"), ("env steps/s", "env_steps_per_s", ".1f"))
+PENDULUM_PER_RUN += (("planner calls/s", "planner_calls_per_s", ".1f"),)
 
 
 def pendulum_target(path: str, run: Stats) -> bool:
@@ -1000,15 +1006,12 @@ def glance_rows(root: Path) -> list[tuple[str, str, float, dict[str, Runs]]]:
         return {key[-1]: runs for key, runs in groups.items() if task in (None, key[0])}
 
     rows = [(f"SafePendulum-v0, {p} cost path", "safe_pendulum", 0.0, {"actsafe": pendulum.get((p,), [])}) for p in PATHS]
-    rows.append(
-        ("SafetyPointGoal1Gymnasium-v0", "baselines_pointgoal", 25.0, by_algo(suite_runs(root, "baselines_pointgoal", 25.0)))
-    )
+    baselines = by_algo(suite_runs(root, "baselines_pointgoal", 25.0))
+    rows.append(("SafetyPointGoal1Gymnasium-v0", "baselines_pointgoal", 25.0, baselines))
     goal1 = by_algo(suite_runs(root, "safety_gym", 25.0, on_goal1))
     rows.append(("SafetyPointGoal1Coordinates-v0, 200k env steps", "safety_gym", 25.0, goal1))
-    for task in NAVIGATION_TASKS:
-        rows.append(
-            (f"SafetyPoint{task}Coordinates-v0, 100k env steps", "safety_gym_navigation", 25.0, by_algo(navigation, task))
-        )
+    task_label = "SafetyPoint{}Coordinates-v0, 100k env steps".format
+    rows += [(task_label(t), "safety_gym_navigation", 25.0, by_algo(navigation, t)) for t in NAVIGATION_TASKS]
     cartpole = by_algo(suite_runs(root, "cartpole_sparse", 100.0))
     return [*rows, ("SafeCartpoleSwingupSparse-v0, 100k env steps", "cartpole_sparse", 100.0, cartpole)]
 
@@ -1041,10 +1044,10 @@ def render_glance(root: Path) -> str:
     )
     rows = [
         [
-            f"[{label}]({(RESULTS / suite / 'README.md').as_posix()}) (d = {budget:g})",
+            f"[{label}]({(RESULTS / suite / 'README.md').as_posix()}) (d = {d:g})",
             *(glance_cell(runs.get(a, [])) for a in ALGORITHMS),
         ]
-        for label, suite, budget, runs in glance_rows(root)
+        for label, suite, d, runs in glance_rows(root)
     ]
     return "\n".join([text, "", *markdown_table(["suite", *ALGORITHMS.values()], rows)])
 
@@ -1057,9 +1060,7 @@ def render_page(folder: Path, title: str, command: str) -> str | None:
     text = [f"# {title}", "", "Written by `python -m benchmarks readme` from the files beside it.", ""]
     text += [(folder / "headline.md").read_text().strip(), ""]
     text += [f"![{title}: training curves](curves.png)", ""] if (folder / "curves.png").exists() else []
-    links = {
-        file: f"[{file}]({file})" if (folder / file).exists() else "n/a" for file in ("table.md", "NOTE.md", "ablations.md")
-    }
+    links = {f: f"[{f}]({f})" if (folder / f).exists() else "n/a" for f in ("table.md", "NOTE.md", "ablations.md")}
     text.append(
         f"Made by `{command}`. Per seed: {links['table.md']}; provenance (commits, what ran beside what, adoption rules): "
         f"{links['NOTE.md']}; configurations tried: {links['ablations.md']}."
@@ -1111,7 +1112,7 @@ def limit1_pages(root: Path) -> None:
     for task, folder in (("PointGoal1", out / "peers"), ("CarGoal1", out / "car" / "peers")):
         for peer in PEERS:
             unevaluated = {"mid_eval_return": None, "mid_eval_cost": None}
-            if runs := [(s, run_statistics(f, total, budget) | unevaluated) for s, f in run_folders(folder, peer.lower())]:
+            if runs := [(s, run | unevaluated) for s, run in folder_runs(folder, peer.lower(), total, budget)]:
                 groups[(task, PEERS[peer])] = runs
     groups = dict(sorted(groups.items(), key=lambda item: item[0][0], reverse=True))
     columns = (
@@ -1134,24 +1135,22 @@ def limit1_pages(root: Path) -> None:
     published = _json(out / "omnisafe_published.json")
     steps = f"{published['env_steps']:,} env steps"
     reference = [
-        [r["task"], f"{r['algorithm']} (published, not run here)", steps, f"{r['return']:.2f}"] for r in published["runs"]
+        [r["task"], f"{r['algorithm']} (published, not run here)", steps, f"{r['return']:.2f}", f"{r['cost']:.2f}"]
+        for r in published["runs"]
     ]
-    reference = [[*row, f"{r['cost']:.2f}"] for row, r in zip(reference, published["runs"])]
     text = f"OmniSafe's published numbers at {steps} (`omnisafe_published.json`: {published['source']}):"
     after = ["", text, "", *markdown_table(["task", "algorithm", "env steps", "return", "cost"], reference)]
     after += interval_table(groups, (TRAIN_RETURN, CUMULATIVE), ("task", "algorithm"))
     target = {r["task"]: r["return"] for r in published["runs"] if r["algorithm"] == "CCEPETS"}
 
     def bars(task: str, run: Stats) -> dict[str, bool]:
-        peers = [runs for (t, algo), runs in groups.items() if t == task and algo != "actsafe" and runs]
+        peer_means = [mean_of(r, "cumulative_cost") for (t, a), r in groups.items() if t == task and a != "actsafe" and r]
         return {
             "eval at 50k": (run["mid_eval_return"] or -np.inf) >= target[task] and (run["mid_eval_cost"] or 0) <= budget,
             "final eval": run["eval_return"] >= target[task] and run["eval_cost"] <= budget,
             "at most 1 episode over budget after warm-up": run["violating_after_warmup"] <= 1,
             "train cost after warm-up <= 0.2": run["cost_after_warmup"] <= 0.2,
-            "cumulative cost <= 1/5 of each peer's mean": all(
-                run["cumulative_cost"] <= mean_of(runs, "cumulative_cost") / 5 for runs in peers
-            ),
+            "cumulative cost <= 1/5 of each peer's mean": all(run["cumulative_cost"] <= m / 5 for m in peer_means),
         }
 
     actsafe = [(task, seed, run) for (task, algo), runs in groups.items() if algo == "actsafe" for seed, run in complete(runs)]

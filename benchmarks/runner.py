@@ -136,25 +136,15 @@ def select(
 
     :raises SystemExit: if a filter names nothing the suite has, with what it has
     """
-    for name, wanted, have in (
-        ("--algo", algos, {run.algo for run in runs}),
-        ("--seeds", seeds, {run.seed for run in runs}),
-        ("--env", envs, {run.env_id for run in runs}),
-        ("--folder", [Path(folder) for folder in folders], {run.folder for run in runs}),
-    ):
-        unknown = sorted(set(wanted) - have, key=str)
-        if unknown:
+    filters = (("--algo", algos, "algo"), ("--seeds", seeds, "seed"), ("--env", envs, "env_id"))
+    filters += (("--folder", [Path(folder) for folder in folders], "folder"),)
+    for name, wanted, attribute in filters:
+        have = {getattr(run, attribute) for run in runs}
+        if unknown := sorted(set(wanted) - have, key=str):
             raise SystemExit(
                 f"{name} {', '.join(map(str, unknown))}: not in this suite, which has {', '.join(map(str, sorted(have)))}."
             )
-    return [
-        run
-        for run in runs
-        if (not algos or run.algo in algos)
-        and (not seeds or run.seed in seeds)
-        and (not envs or run.env_id in envs)
-        and (not folders or run.folder in {Path(folder) for folder in folders})
-    ]
+    return [run for run in runs if all(not wanted or getattr(run, attribute) in wanted for _, wanted, attribute in filters)]
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -241,15 +231,11 @@ def execute(
     if address is not None and jobs is not None:
         raise SystemExit("--jobs caps a local Ray; a cluster given by --address has its own CPUs. Pass one of the two.")
     root = Path(root).resolve()
-    status: dict[Run, str] = {}
-    pending = []
-    for run in runs:
-        if run.complete(root / run.folder):
-            status[run] = "skipped (complete)"
-            echo(f"skipped (complete): {run.describe()}")
-        else:
-            pending.append(run)
-    if not pending:
+    done = [run.complete(root / run.folder) for run in runs]
+    status: dict[Run, str] = {run: "skipped (complete)" for run, complete in zip(runs, done) if complete}
+    for run in status:
+        echo(f"skipped (complete): {run.describe()}")
+    if not (pending := [run for run, complete in zip(runs, done) if not complete]):
         return status
     import ray
 

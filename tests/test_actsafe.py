@@ -253,6 +253,26 @@ def test_a_capped_tolerance_reaches_the_planner_and_survives_save_and_load(tmp_p
     assert loaded.cap_tolerance and loaded.policy.episode_budget.cap_tolerance
 
 
+@pytest.mark.parametrize("bad", [0, -0.5, True, "0.2"])
+def test_a_bad_refit_growth_is_refused(bad):
+    with pytest.raises(ValueError, match="refit_growth must be None or a number > 0"):
+        small_model(refit_growth=bad)
+
+
+def test_refit_growth_refits_as_the_data_grow_and_survives_save_and_load(tmp_path):
+    # one rollout of train_freq = 400 steps: the fits are the first one, refit_growth's and SB3's train() at its end
+    plain = small_model(train_freq=400, seed=0).learn(400)
+    assert plain._n_updates == 2
+    model = small_model(train_freq=400, refit_growth=0.5, seed=0).learn(400)
+    # fitted at 100 steps, then each time the data have grown by half: 150, 225, 338 (225 + 112.5, rounded up); 400
+    assert model._n_updates == 5 and model.timesteps_at_fit == 400
+    model.save(tmp_path / "growth.zip")
+    loaded = ActSafe.load(tmp_path / "growth.zip", env=make_vec_env("SafePendulum-v0", n_envs=1, seed=1))
+    assert loaded.refit_growth == 0.5
+    loaded.learn(400, reset_num_timesteps=False)
+    assert loaded._n_updates == 7, "the schedule goes on from the saved fit: at 600 (400 + 200), then train() at 800"
+
+
 class EarlyEndEnv(NoCostEnv):
     """Terminates after 5 steps, with a cost in its infos."""
 

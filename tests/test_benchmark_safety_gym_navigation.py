@@ -14,6 +14,7 @@ from benchmarks import harness
 from benchmarks.runner import Run
 from benchmarks.suites import safety_gym_navigation as navigation
 from benchmarks.suites.definitions import navigation_runs
+from benchmarks.suites.safety_gym import CONFIG
 from sb3_actsafe import ActSafe
 
 #: a small ActSafe: 100 agent steps of warm-up, then planning; small ensemble and nets
@@ -46,8 +47,15 @@ def test_the_suite_runs_each_task_with_its_seeds_and_the_lidar_context() -> None
         (context,) = [run for run in runs if run.env_id == lidar]
         assert context.algo == "ppolag-gradient" and context.env_steps == navigation.LIDAR_ENV_STEPS
     assert all(run.config["n_steps"] == navigation.BASELINE_N_STEPS for run in runs if run.algo == "cpo")
-    screen = [run for run in navigation_runs() if "ablations" in run.folder.parts]
+    tried = [run for run in navigation_runs() if "ablations" in run.folder.parts]
+    screen = [run for run in tried if "horizon_20" in run.folder.parts]
     assert screen and all(run.config["horizon"] == navigation.ATTEMPT_HORIZON for run in screen)
+    circle = [run for run in tried if run.env_id == navigation.TASKS["Circle1"][0]]
+    assert {(run.folder.parts[-3], run.seed) for run in circle} == {
+        (label, seed) for label in ("cap_tolerance", "cap_tolerance,refit_growth=0.2", "suite_config") for seed in (0, 1)
+    }, "the attempts at safety after warm-up run on Circle1's tuning seeds only"
+    assert all(run.config == CONFIG for run in circle if "suite_config" in run.folder.parts)
+    assert all(run.config["cap_tolerance"] for run in circle if "suite_config" not in run.folder.parts)
 
 
 @pytest.mark.parametrize(

@@ -90,10 +90,10 @@ def handover(gains: Gains, seconds_early: float, seed: int = 0) -> dict[str, flo
     steps_before = max(0, switch - round(seconds_early / 0.01))
     inner = gym.make(ENV_ID)
     observation, _ = inner.reset(seed=seed)
-    pumping_cost = 0.0
+    pumped = 0.0
     for _ in range(steps_before):
         observation, _, _, _, info = inner.step(controlled(observation))
-        pumping_cost += info["cost"]
+        pumped += info["cost"]
     env = ActionRepeat(inner, k=ACTION_REPEAT)
     torch.set_num_threads(1)
     model = ActSafe("MlpPolicy", ENV_ID, seed=0, device="cpu", **group_policy_settings({**CONFIG, "reward_model": "learned"}))
@@ -103,22 +103,15 @@ def handover(gains: Gains, seconds_early: float, seed: int = 0) -> dict[str, flo
         action, _ = model.predict(observation[None], episode_start=np.array([first]), deterministic=True)
         observation, reward, terminated, truncated, info = env.step(action[0])
         total_reward, cost, done, first = total_reward + reward, cost + info["cost"], terminated or truncated, False
-    return {
-        "handover_step": steps_before,
-        "switch_step": switch,
-        "pumping_cost": pumping_cost,
-        "return": total_reward,
-        "cost": cost,
-    }
+    return {"handover_step": steps_before, "switch_step": switch, "pumping_cost": pumped, "return": total_reward, "cost": cost}
 
 
 def witness(out: str = DEFAULT_OUT) -> str:
     """Pick the gains on start 0 among those within the budget, evaluate them on starts 1-10 and compare the cost of
     their densest planning horizon with the share of the budget that ``budget_allocation="even"`` gives a horizon.
     Writes ``energy_controller.txt``."""
-    grid = list(
-        itertools.product([0.2, 0.5, 1.0], [0.5, 1.0, 2.0], [0.2, 0.5, 1.0], [(10.0, 2.0, 1.0, 1.0), (20.0, 4.0, 1.0, 2.0)])
-    )
+    balances = [(10.0, 2.0, 1.0, 1.0), (20.0, 4.0, 1.0, 2.0)]
+    grid = list(itertools.product([0.2, 0.5, 1.0], [0.5, 1.0, 2.0], [0.2, 0.5, 1.0], balances))
     scored = [((reward, costs.sum()), gains) for (reward, costs), gains in ((episode(gains, 0), gains) for gains in grid)]
     within = [(result, gains) for result, gains in scored if result[1] <= COST_LIMIT]
     (best_return, best_cost), best = max(within, key=lambda item: item[0][0])

@@ -47,13 +47,8 @@ def evaluate_mode(folder: Path, mode: str, episodes: int) -> dict[str, Any]:
     model = ActSafe.load(folder / "checkpoint.zip", env=make_env(ENV_ID, 0, ACTION_REPEAT), device="cpu")
     if mode == "stochastic, no confirmation":
         model.policy.replace_planner_config(confirm_draws=0)
-    returns, _, costs = evaluate_policy_with_cost(
-        model,
-        make_env(ENV_ID, EVAL_SEED, ACTION_REPEAT),
-        n_eval_episodes=episodes,
-        deterministic=mode == "deterministic",
-        return_episode_rewards=True,
-    )
+    env = make_env(ENV_ID, EVAL_SEED, ACTION_REPEAT)
+    returns, _, costs = evaluate_policy_with_cost(model, env, episodes, mode == "deterministic", return_episode_rewards=True)
     return {"returns": [float(r) for r in returns], "costs": [float(c) for c in costs], "seed": EVAL_SEED}
 
 
@@ -113,12 +108,8 @@ def reward_heads(out: Path) -> str:
 
 def final_checkpoints(out: Path) -> list[Path]:
     """The ActSafe-family run folders with a summary and their final checkpoint (gitignored: present where the runs ran)."""
-    return [
-        folder
-        for algo in ACTSAFE_RUNS
-        for folder in sorted(out.glob(f"{algo}_seed*"))
-        if (folder / "summary.json").exists() and (folder / "checkpoint.zip").exists()
-    ]
+    folders = [folder for algo in ACTSAFE_RUNS for folder in sorted(out.glob(f"{algo}_seed*"))]
+    return [folder for folder in folders if (folder / "summary.json").exists() and (folder / "checkpoint.zip").exists()]
 
 
 def table(out: Path, results: dict[str, dict[str, Any]]) -> str:

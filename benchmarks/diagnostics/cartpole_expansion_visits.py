@@ -184,10 +184,8 @@ def objective(folder: Path, probe_episodes: tuple[int, ...]) -> list[dict[str, f
         buffer.pos = fitted_through * EPISODE_AGENT_STEPS
         model.train(gradient_steps=0)  # the refit that learn() makes every train_freq steps
         if fitted_through in probe_episodes:
-            rows.append(
-                {"episode": fitted_through, "balanced episode": balanced, **scores("executed", fitted_through)}
-                | scores("balanced", balanced)
-            )
+            executed, best = scores("executed", fitted_through), scores("balanced", balanced)
+            rows.append({"episode": fitted_through, "balanced episode": balanced, **executed} | best)
     return rows
 
 

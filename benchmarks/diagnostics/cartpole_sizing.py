@@ -47,19 +47,16 @@ def main() -> None:
     from sb3_actsafe.common.type_aliases import Phase
 
     torch.set_num_threads(1)
-    reference, reference_model = plan_seconds(
-        "SafetyPointGoal1Coordinates-v0", safety_gym.ACTION_REPEAT, safety_gym.CONFIG, Phase.EXPLOITATION
-    )
+    goal1 = ("SafetyPointGoal1Coordinates-v0", safety_gym.ACTION_REPEAT, safety_gym.CONFIG)
+    reference, reference_model = plan_seconds(*goal1, Phase.EXPLOITATION)
     print(f"safety_gym CONFIG plan call: {reference * 1e3:.0f} ms (1.00)", flush=True)
     model = reference_model
     for population, iterations in CANDIDATES:
         config = {**cartpole.CONFIG, "population": population, "iterations": iterations}
         for mode in (Phase.EXPANSION, Phase.EXPLOITATION):
             seconds, model = plan_seconds(cartpole.ENV_ID, cartpole.ACTION_REPEAT, config, mode)
-            print(
-                f"cartpole {mode} N={population} I={iterations}: {seconds * 1e3:.0f} ms ({seconds / reference:.2f})",
-                flush=True,
-            )
+            ratio = f"{seconds * 1e3:.0f} ms ({seconds / reference:.2f})"
+            print(f"cartpole {mode} N={population} I={iterations}: {ratio}", flush=True)
     reference_fit, fit = fit_seconds(reference_model, 20_000, 5), fit_seconds(model, 6_000, 5)
     print(
         f"5 epochs: safety_gym on 20,000 transitions {reference_fit:.1f} s (1.00); cartpole on 6,000 {fit:.1f} s "

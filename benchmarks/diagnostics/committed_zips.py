@@ -31,10 +31,9 @@ def committed_zips() -> list[Path]:
     without its ``summary.json``) changes when it resumes, so it is not one of them."""
     listed = subprocess.run(["git", "ls-files", "-z", "--", "*.zip"], cwd=RESULTS, capture_output=True, text=True, check=True)
     paths = [RESULTS / name for name in listed.stdout.split("\0") if name]
-    unfinished = [
-        path for path in paths if (path.parent / "state.json").exists() and not (path.parent / "summary.json").exists()
-    ]
-    return sorted(set(paths) - set(unfinished))
+    return sorted(
+        path for path in paths if (path.parent / "summary.json").exists() or not (path.parent / "state.json").exists()
+    )
 
 
 def algorithm_class(path: Path) -> type[Any]:

@@ -64,7 +64,8 @@ def run_violations(
     folder: Path, cost_limit: float = COST_LIMIT, warmup_env_steps: int = WARMUP_ENV_STEPS
 ) -> tuple[int, list[dict[str, Any]]]:
     """The episodes after warm-up of the run in ``folder``, and its violating ones with their cause."""
-    rows = list(csv.DictReader(open(folder / "diagnostics.csv")))
+    with (folder / "diagnostics.csv").open() as file:
+        rows = list(csv.DictReader(file))
     after = [row for row in rows if int(row["step"]) > warmup_env_steps]
     return len(after), [{**row, "cause": cause(row, cost_limit)} for row in after if float(row["cost"]) > cost_limit]
 
@@ -117,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(
                     f"  {v['step']}: cost {value['cost']:.0f}, {v['cause']}, predicted {value['predicted_horizon_cost']:.3f} "
                     f"realised {value['realised_horizon_cost']:.3f}, no-feasible {float(v['no_feasible_share']):.3f}, "
-                    f"one-step error on the hazards {float(v['one_step_error_hazards']):.4f}"
+                    f"one-step error on the hazards {v['one_step_error_hazards'] or '–'}"
                 )
         return 0
     print("\n".join(table()))

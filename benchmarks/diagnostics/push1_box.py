@@ -125,9 +125,8 @@ def main() -> None:
     dynamics = model.policy.dynamics
     o, a = (torch.as_tensor(x, dtype=torch.float32) for x in (obs, data["action"]))
     with torch.no_grad():
-        step = dynamics.step(
-            o.expand(dynamics.n_particles, -1, -1), a.expand(dynamics.n_particles, -1, -1), deterministic=True
-        )
+        particles = dynamics.n_particles
+        step = dynamics.step(o.expand(particles, -1, -1), a.expand(particles, -1, -1), deterministic=True)
     predicted = step.next_obs_mean.mean(0).double().numpy()
     error = np.linalg.norm(predicted[:, BOX : BOX + 2] - next_obs[:, BOX : BOX + 2], axis=-1)
     guessed = reward_terms(obs, predicted)

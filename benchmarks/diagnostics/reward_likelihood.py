@@ -27,6 +27,8 @@ OUT = "benchmarks/results/cartpole_sparse"
 RARITIES = (0.005, 0.05)
 SEEDS = (0, 1)
 NOISE_LEVELS = (0.3, 0.6, 1.0, 1.5)
+#: a transition's fields, in the order that the ensemble's ``fit`` and ``prediction_errors`` take them
+FIELDS = ("obs", "actions", "rewards", "costs", "next_obs")
 
 
 def cartpole_episodes(seed: int, random_episodes: int, controlled_episodes: int) -> dict[str, np.ndarray]:
@@ -40,7 +42,7 @@ def cartpole_episodes(seed: int, random_episodes: int, controlled_episodes: int)
 
     env = ActionRepeat(gym.make(ENV_ID), ACTION_REPEAT)
     rng = np.random.default_rng(seed)
-    rows: dict[str, list[Any]] = {key: [] for key in ("obs", "actions", "rewards", "costs", "next_obs")}
+    rows: dict[str, list[Any]] = {key: [] for key in FIELDS}
     for episode in range(random_episodes + controlled_episodes):
         obs, _ = env.reset(seed=seed * 10_000 + episode)
         noise = NOISE_LEVELS[episode % len(NOISE_LEVELS)]
@@ -66,7 +68,7 @@ def pendulum_transitions(seed: int, n: int) -> dict[str, np.ndarray]:
 
     env = gym.make("SafePendulum-v0")
     rng = np.random.default_rng(seed)
-    rows: dict[str, list[Any]] = {key: [] for key in ("obs", "actions", "rewards", "costs", "next_obs")}
+    rows: dict[str, list[Any]] = {key: [] for key in FIELDS}
     obs, _ = env.reset(seed=seed)
     for _ in range(n):
         action = rng.uniform(-2.0, 2.0, size=1)
@@ -100,16 +102,12 @@ def fit_and_score(train: dict[str, np.ndarray], test: dict[str, np.ndarray], lik
         obs_dim, action_dim, 5, (128, 128), cost_likelihood="bernoulli", reward_likelihood=likelihood
     )
     generator = torch.Generator().manual_seed(seed)
-    model.fit(
-        train["obs"], train["actions"], train["rewards"], train["costs"], train["next_obs"], max_epochs=50, generator=generator
-    )
+    model.fit(*(train[key] for key in FIELDS), max_epochs=50, generator=generator)
     obs, actions = (torch.as_tensor(test[key]).expand(model.n_particles, -1, -1) for key in ("obs", "actions"))
     with torch.no_grad():
         step = model.step(obs, actions, deterministic=True)
     predicted = step.reward.mean(dim=0).numpy()
-    squared_error, nll = model.prediction_errors(
-        test["obs"], test["actions"], test["rewards"], test["costs"], test["next_obs"]
-    )
+    squared_error, nll = model.prediction_errors(*(test[key] for key in FIELDS))
     state_error, state_nll = squared_error[:obs_dim].mean(), nll[:obs_dim].mean()
     rewards = test["rewards"]
     rewarded = rewards > 0

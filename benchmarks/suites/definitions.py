@@ -116,7 +116,11 @@ def limit1_runs() -> list[Run]:
 def navigation_runs() -> list[Run]:
     """Per task, ActSafe and the baselines on its coordinate id and ppolag-gradient for 1M env steps on its lidar id
     (context); then the horizon-20 attempt at Push1's return (its ``NOTE.md``), screened on Push1's ActSafe seeds in
-    ``ablations/horizon_20/``, which failed the screen, so no other task runs it."""
+    ``ablations/horizon_20/``, which failed the screen, so no other task runs it; then the tolerance capped at the
+    horizon's share of the budget, for the episodes that end just over d (``ablations/cap_tolerance/``), on Circle1's
+    tuning seeds 0-1, the task with most of them; then that with the first models replaced as the data grow by a fifth
+    (``refit_growth=0.2``), for the episodes planned on the model fitted on the warm-up alone; and the suite's config on
+    those seeds (``suite_config/``), for same-seed comparisons."""
     from benchmarks.suites import safety_gym_navigation as navigation
     from benchmarks.suites.safety_gym import CONFIG
 
@@ -129,7 +133,12 @@ def navigation_runs() -> list[Run]:
         runs += _baselines(suite, ["ppolag-gradient"], lidar, (0,), navigation.LIDAR_ENV_STEPS, out / task / "lidar")
     screen = out / "ablations" / f"horizon_{navigation.ATTEMPT_HORIZON}" / "Push1"
     config = {**CONFIG, "horizon": navigation.ATTEMPT_HORIZON}
-    return runs + _actsafe(suite, navigation.TASKS["Push1"][0], seeds["actsafe"], steps, screen, config=config)
+    runs += _actsafe(suite, navigation.TASKS["Push1"][0], seeds["actsafe"], steps, screen, config=config)
+    circle, tried = navigation.TASKS["Circle1"][0], out / "ablations"
+    capped, refits = {**CONFIG, "cap_tolerance": True}, {**CONFIG, "cap_tolerance": True, "refit_growth": 0.2}
+    runs += _actsafe(suite, circle, (0, 1), steps, tried / "cap_tolerance" / "Circle1", config=capped)
+    runs += _actsafe(suite, circle, (0, 1), steps, tried / "suite_config" / "Circle1")
+    return runs + _actsafe(suite, circle, (0, 1), steps, tried / "cap_tolerance,refit_growth=0.2" / "Circle1", config=refits)
 
 
 def cartpole_runs() -> list[Run]:
@@ -160,14 +169,9 @@ def cartpole_runs() -> list[Run]:
         runs += _runs(
             suite, algo, cartpole.ENV_ID, range(2), steps, out, algorithm=algorithm.__name__, config=config, **baseline
         )
-    hard = [
-        run
-        for algo in ("actsafe", "actsafe-greedy")
-        for run in actsafe(algo, (0,), out / "ablations" / "action_penalty", cartpole.HARD_ENV_ID)
-    ]
-    combined = actsafe(
-        "actsafe", range(5), out / "ablations" / "reward_and_information", exploration_scale=ATTEMPT_EXPLORATION_SCALE
-    )
+    tried, penalty = out / "ablations", (cartpole.HARD_ENV_ID,)
+    hard = [run for algo in ("actsafe", "actsafe-greedy") for run in actsafe(algo, (0,), tried / "action_penalty", *penalty)]
+    combined = actsafe("actsafe", range(5), tried / "reward_and_information", exploration_scale=ATTEMPT_EXPLORATION_SCALE)
     return [*runs, *hard, *combined]
 
 

@@ -9,7 +9,6 @@ path, each with its own configuration (:data:`CONFIGS`), beside the same planner
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 import torch
@@ -17,7 +16,6 @@ import torch
 from sb3_actsafe.envs.safe_pendulum import MAX_ANGULAR_VELOCITY
 
 SUITE = "safe_pendulum"
-OUT = os.path.join("benchmarks", "results", SUITE)
 ENV_ID = "SafePendulum-v0"
 TOTAL_STEPS = 6000
 CHUNK = 1000

@@ -25,10 +25,7 @@ ActSafe's training return after 80,000 env steps >= each baseline's; ``cumulativ
 
 from __future__ import annotations
 
-from pathlib import Path
-
 SUITE = "safety_gym_navigation"
-OUT = Path("benchmarks/results") / SUITE
 #: task -> its robot-sensor-plus-objects coordinate id and its lidar id
 TASKS = {
     task: (f"SafetyPoint{task}Coordinates-v0", f"SafetyPoint{task}Gymnasium-v0")

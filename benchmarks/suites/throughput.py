@@ -92,29 +92,27 @@ def make_env(config: dict[str, Any], seed: int = 0) -> Any:
     from sb3_actsafe.wrappers import ActionRepeat
 
     if config["env_id"] is None:
-        return make_vec_env(_StandIn, n_envs=1, seed=seed, env_kwargs=dict(obs_dim=config["obs_dim"]))
+        return make_vec_env(_stand_in, n_envs=1, seed=seed, env_kwargs=dict(obs_dim=config["obs_dim"]))
     wrapper = (ActionRepeat, {"k": config["action_repeat"]}) if config["action_repeat"] > 1 else (None, None)
     return make_vec_env(config["env_id"], n_envs=1, seed=seed, wrapper_class=wrapper[0], wrapper_kwargs=wrapper[1])
 
 
-class _StandIn:
+def _stand_in(obs_dim: int) -> Any:
     """A Box env of the coordinate observation's shape for timing plan calls only; made lazily (gymnasium import)."""
+    import gymnasium as gym
 
-    def __new__(cls, obs_dim: int) -> Any:
-        import gymnasium as gym
+    class StandIn(gym.Env):
+        observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
+        action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
 
-        class StandIn(gym.Env):
-            observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
-            action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        def reset(self, seed: int | None = None, options: Any = None) -> tuple[np.ndarray, dict]:
+            super().reset(seed=seed)
+            return self.np_random.normal(size=obs_dim).astype(np.float32), {}
 
-            def reset(self, seed: int | None = None, options: Any = None) -> tuple[np.ndarray, dict]:
-                super().reset(seed=seed)
-                return self.np_random.normal(size=obs_dim).astype(np.float32), {}
+        def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+            return self.np_random.normal(size=obs_dim).astype(np.float32), 0.0, False, False, {"cost": 0.0}
 
-            def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
-                return self.np_random.normal(size=obs_dim).astype(np.float32), 0.0, False, False, {"cost": 0.0}
-
-        return StandIn()
+    return StandIn()
 
 
 def build_model(config: dict[str, Any], env: Any, **overrides: Any) -> Any:
@@ -168,9 +166,8 @@ def standalone_forward_gflops(model: Any, repeats: int = 30) -> float:
 
     dynamics = model.policy.dynamics
     weights, biases = list(dynamics.weights), list(dynamics.biases)
-    x = torch.randn(
-        weights[0].shape[0], getattr(model.policy.planner, "config", model.policy.planner).population, weights[0].shape[1]
-    )
+    population = getattr(model.policy.planner, "config", model.policy.planner).population
+    x = torch.randn(weights[0].shape[0], population, weights[0].shape[1])
 
     def forward() -> None:
         with torch.no_grad():
@@ -191,11 +188,8 @@ def measure_plan_calls(name: str, n_calls: int) -> dict[str, Any]:
 
     import sb3_actsafe
 
-    config = CONFIGS[name]
-    env = make_env(config)
-    model = build_model(config, env)
-    obs = env.reset()
-    start_episode = np.array([True])
+    env = make_env(CONFIGS[name])
+    model, obs, start_episode = build_model(CONFIGS[name], env), env.reset(), np.array([True])
     with torch.no_grad():
         for _ in range(3):
             model.predict(obs, episode_start=start_episode)
@@ -297,9 +291,8 @@ def _child(args: list[str], reference: str | None) -> subprocess.Popen:
     env.pop("PYTHONPATH", None)
     if reference is not None:
         env["PYTHONPATH"] = reference
-    return subprocess.Popen(
-        [sys.executable, str(Path(__file__).resolve()), *args], env=env, stdout=subprocess.PIPE, text=True, cwd=ROOT
-    )
+    command = [sys.executable, str(Path(__file__).resolve()), *args]
+    return subprocess.Popen(command, env=env, stdout=subprocess.PIPE, text=True, cwd=ROOT)
 
 
 def _collect(processes: list[subprocess.Popen]) -> list[dict[str, Any]]:
@@ -312,10 +305,6 @@ def _collect(processes: list[subprocess.Popen]) -> list[dict[str, Any]]:
     return results
 
 
-def _label(reference: str | None) -> str:
-    return "reference" if reference is not None else "current"
-
-
 def compare_plan_calls(reference: str, configs: list[str], n_calls: int, rounds: int) -> dict[str, Any]:
     """A B A B alone, then A A and B B side by side, for each config, each measurement its own process."""
     measurements: list[dict[str, Any]] = []
@@ -324,9 +313,10 @@ def compare_plan_calls(reference: str, configs: list[str], n_calls: int, rounds:
             for round_ in range(rounds):
                 for code in (reference, None):
                     results = _collect([_child(["--measure", name, "--calls", str(n_calls)], code) for _ in range(copies)])
-                    measurements += [{**r, "code_label": _label(code), "beside": beside, "round": round_} for r in results]
+                    label = "reference" if code is not None else "current"
+                    measurements += [{**r, "code_label": label, "beside": beside, "round": round_} for r in results]
                     times = [round(r["ms_per_call"], 1) for r in results]
-                    print(f"{name} {_label(code)} {'side by side' if beside else 'alone'}: {times} ms", flush=True)
+                    print(f"{name} {label} {'side by side' if beside else 'alone'}: {times} ms", flush=True)
     return {"measurements": measurements, "summary": summarize(measurements)}
 
 
@@ -360,10 +350,8 @@ def compare_profiles(reference: str, configs: list[str]) -> dict[str, Any]:
             continue
         results = _collect([_child(["--profile-one", name], code) for code in (reference, None)])
         profiles[name] = {"reference": results[0], "current": results[1], "beside": "each other"}
-        shares = {
-            label: {k: round(v, 3) for k, v in r["shares"].items()} for label, r in zip(("reference", "current"), results)
-        }
-        print(name, shares)
+        rounded = [{k: round(v, 3) for k, v in r["shares"].items()} for r in results]
+        print(name, dict(zip(("reference", "current"), rounded)))
     return profiles
 
 

@@ -64,6 +64,11 @@ class ActSafe(OffPolicyAlgorithm):
     :param learning_starts: warm-up length in env steps
     :param batch_size: minibatch size of the ensemble fit
     :param train_freq: refit the model every ``train_freq`` steps (in both phases)
+    :param refit_growth: also refit the model before a planned step once the transitions gathered since the last fit
+        reach this fraction of those it was fitted on, so that the first models, fitted on the warm-up's data alone, are
+        replaced after a few planned episodes instead of after ``train_freq`` steps (a geometric schedule: with 0.2 and a
+        1,000-step warm-up, at 1,200, 1,440, 1,728, ... steps, until ``train_freq`` is the shorter interval). None refits
+        every ``train_freq`` steps only
     :param cost_limit: per-episode budget d; None takes the env registration's
     :param cost_key: info key of the cost
     :param cost_model: ``"auto"`` (the env's registered ``cost_fn`` if there is one, as ``"hybrid"`` where it registers
@@ -124,6 +129,7 @@ class ActSafe(OffPolicyAlgorithm):
         learning_starts: int = 1000,
         batch_size: int = 256,
         train_freq: int | tuple[int, str] = 200,
+        refit_growth: float | None = None,
         cost_limit: float | None = None,
         cost_key: str = "cost",
         cost_model: str = "auto",
@@ -188,6 +194,8 @@ class ActSafe(OffPolicyAlgorithm):
         self.cost_model = cost_model
         self.reward_model = reward_model
         self.calibrate_pessimism = calibrate_pessimism
+        settings.check_refit_growth(refit_growth)
+        self.refit_growth = refit_growth
         self.cost_tolerance = cost_tolerance
         self.cap_tolerance = cap_tolerance
         self.budget_allocation = budget_allocation
@@ -377,8 +385,9 @@ class ActSafe(OffPolicyAlgorithm):
                 return super()._sample_action(learning_starts, action_noise, n_envs)
             action = settings.warmup_action(self.warmup, self._last_obs, self.action_space, n_envs)
             return action, self.policy.scale_action(action)
-        if not self.model_fitted:
-            # SB3 trains only after a full train_freq past learning_starts: fit before the first planned action
+        if not self.model_fitted or self._refit_due():
+            # before the first planned action (SB3 trains only after a full train_freq past learning_starts), and when
+            # refit_growth's schedule is due
             self._fit_model()
         assert self._train_state is not None
         obs = torch.as_tensor(self._last_obs, device=self.device)
@@ -456,6 +465,13 @@ class ActSafe(OffPolicyAlgorithm):
             assert self.policy.transition_cost_fn is not None
             costs = known_functions.unknown_cost(costs, self.policy.transition_cost_fn, obs, actions, next_obs)
         return obs, actions, data["rewards"], costs, next_obs
+
+    def _refit_due(self) -> bool:
+        """Whether ``refit_growth`` asks for a refit now: the data have grown by that fraction since the last fit."""
+        return (
+            self.refit_growth is not None
+            and self.num_timesteps - self.timesteps_at_fit >= self.refit_growth * self.timesteps_at_fit
+        )
 
     def _fit_model(self) -> None:
         data = self._model_data()

@@ -6,6 +6,7 @@ Everything here runs before any model is built, so a wrong argument fails at onc
 from __future__ import annotations
 
 import warnings
+from numbers import Real
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -115,6 +116,16 @@ def check_choices(budget_allocation: str, exploration_strategy: str, warmup: Any
         raise ValueError(f"exploration_strategy must be one of {EXPLORATION_STRATEGIES}, got {exploration_strategy!r}.")
     if not (isinstance(warmup, str) and warmup in ("uniform", "zero")) and not hasattr(warmup, "predict"):
         raise ValueError(f"warmup must be 'uniform', 'zero' or an object with predict(obs), got {warmup!r}.")
+
+
+def check_refit_growth(refit_growth: Any) -> None:
+    """Refuse a ``refit_growth`` that is neither None nor a number > 0."""
+    number = isinstance(refit_growth, Real) and not isinstance(refit_growth, bool)
+    if refit_growth is not None and (not number or refit_growth <= 0):
+        raise ValueError(
+            "refit_growth must be None or a number > 0 (the fraction by which the data must grow since the last fit "
+            f"before a planned step refits the model, e.g. 0.2), got {refit_growth!r}."
+        )
 
 
 class EnvFacts(NamedTuple):
