@@ -147,11 +147,6 @@ def object_dims(env_id: str) -> dict[str, slice]:
     return {}
 
 
-def buffer_checkpoint(folder: Path) -> io.BytesIO:
-    """The run's replay-buffer checkpoint, unzipped, as SB3's ``load_replay_buffer`` takes it (no ``GzipFile``)."""
-    return io.BytesIO(gzip.decompress((folder / BUFFER).read_bytes()))
-
-
 def _write_json(path: Path, data: dict[str, Any]) -> None:
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(data, indent=1, default=float) + "\n")
@@ -352,7 +347,7 @@ def _train_actsafe(run: Run, folder: Path) -> dict[str, Any]:
             )
         # a fresh env, reset before training: checkpoints lie on episode boundaries
         model = ActSafe.load(folder / MODEL, env=env, device="cpu", force_reset=True)
-        model.load_replay_buffer(buffer_checkpoint(folder))
+        model.load_replay_buffer(io.BytesIO(gzip.decompress((folder / BUFFER).read_bytes())))
         for name in (EPISODES, DIAGNOSTICS):
             _drop_rows_after(folder / name, model.num_timesteps * k)
         if tracker is not None:

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import itertools
 import json
-import shutil
 from dataclasses import replace
 from pathlib import Path
 
@@ -29,22 +27,6 @@ def _run(tmp_path: Path, algo: str, episodes: int = 1, env_id: str = cartpole.EN
     return replace(
         run, folder=tmp_path / run.folder.name, config=config, env_steps=steps, checkpoint_every=1000, eval_episodes=1
     )
-
-
-def _train_keeping_the_buffer(run: Run, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Train ``run`` and keep its replay buffer, which a finished run deletes: stop it at its final evaluation, copy its
-    buffer, let it finish, and put the copy back (what the diagnostics read of a run whose buffer was kept)."""
-
-    def stopped(*args: object, **kwargs: object) -> None:
-        raise KeyboardInterrupt
-
-    with monkeypatch.context() as patch:
-        patch.setattr(harness, "evaluate", stopped)
-        with pytest.raises(KeyboardInterrupt):
-            harness.train(run)
-    shutil.copy(run.folder / harness.BUFFER, run.folder.parent / "kept_buffer")
-    harness.train(run)
-    shutil.move(run.folder.parent / "kept_buffer", run.folder / harness.BUFFER)
 
 
 def test_the_ablations_differ_from_actsafe_only_in_the_expansion_and_the_optimism() -> None:
@@ -89,10 +71,10 @@ def test_the_energy_controller_swings_up_within_the_budget() -> None:
     assert densest_window_cost(np.array([0, 1, 1, 0, 1, 1, 1, 0]), 3) == 3.0
 
 
-def test_the_eval_modes_reevaluate_a_run_in_each_mode_and_resume(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_eval_modes_reevaluate_a_run_in_each_mode_and_resume(tmp_path: Path) -> None:
     from benchmarks.diagnostics import cartpole_eval_modes
 
-    _train_keeping_the_buffer(_run(tmp_path, "actsafe", confirm_draws=2), monkeypatch)
+    harness.train(_run(tmp_path, "actsafe", confirm_draws=2))
     cartpole_eval_modes.main(["--out", str(tmp_path), "--episodes", "1"])
     results = json.loads((tmp_path / "actsafe_seed0" / "eval_modes.json").read_text())
     assert list(results) == list(cartpole_eval_modes.MODES)
@@ -106,9 +88,6 @@ def test_the_eval_modes_reevaluate_a_run_in_each_mode_and_resume(tmp_path: Path,
     (tmp_path / "actsafe_seed0" / "eval_modes.json").write_text(json.dumps(results))
     cartpole_eval_modes.main(["--out", str(tmp_path), "--episodes", "1"])
     assert json.loads((tmp_path / "actsafe_seed0" / "eval_modes.json").read_text())["stochastic"]["returns"] == [-1.0]
-    cartpole_eval_modes.main(["--out", str(tmp_path), "--reward-head"])
-    row = next(line for line in (tmp_path / "reward_head.md").read_text().splitlines() if line.startswith("| actsafe_seed0 |"))
-    assert row.split(" | ")[1] == "125", "one episode of 125 agent steps in the buffer"
 
 
 def test_the_known_planning_reward_is_k_times_the_sparse_reward_of_the_end_state() -> None:
@@ -164,21 +143,15 @@ def test_on_the_hard_task_the_tracker_adds_the_action_penalty_back() -> None:
     assert cartpole.ExplorationTracker().action_penalty is False
 
 
-def test_a_run_and_the_reference_on_the_hard_task(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_run_and_the_reference_on_the_hard_task(tmp_path: Path) -> None:
     import torch
 
     from sb3_actsafe.dynamics import CartpoleDynamics
 
     run = _run(tmp_path, "actsafe-greedy", env_id=cartpole.HARD_ENV_ID)
-    _train_keeping_the_buffer(run, monkeypatch)
+    harness.train(run)
     assert json.loads((run.folder / "config.json").read_text())["env_id"] == cartpole.HARD_ENV_ID
     assert pd.read_csv(run.folder / "episodes.csv")["return"].iloc[0] < 0, "random warm-up pushes pay the penalty"
-    from benchmarks.diagnostics import cartpole_expansion_visits as visits
-
-    (row,) = visits.visits(run.folder)
-    assert (
-        row["rewarded"] == pd.read_csv(run.folder / "diagnostics.csv")["rewarded_transitions"].iloc[-1]
-    ), "the tracker's rule"
     reference = replace(
         run,
         algo="reference",
@@ -206,22 +179,3 @@ def test_a_uniform_run_executes_no_plan_in_expansion_and_plans_after(tmp_path: P
     harness.train(_run(tmp_path, "actsafe-uniform", 2, exploration_steps=125))
     diagnostics = pd.read_csv(tmp_path / "actsafe-uniform_seed0" / "diagnostics.csv")
     assert diagnostics["planned_steps"].tolist() == [0, 125], "episode 1: warm-up and uniform expansion; 2: exploitation"
-
-
-def test_the_expansion_visits_count_each_window_of_a_run_from_its_buffer(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    from benchmarks.diagnostics import cartpole_expansion_visits as visits
-
-    assert visits.longest_run(np.array([1, 1, 0, 1, 1, 1, 0], dtype=bool)) == 3 and visits.longest_run(np.zeros(4, bool)) == 0
-    names = [(first, end) for _, first, end in visits.windows()]
-    assert names[0][0] == 0 and all(a[1] == b[0] for a, b in itertools.pairwise(names)), "the windows tile the run"
-    episode = visits.EPISODE_AGENT_STEPS
-    assert names[1] == (cartpole.CONFIG["learning_starts"] // episode, cartpole.CONFIG["exploration_steps"] // episode)
-    _train_keeping_the_buffer(_run(tmp_path, "actsafe"), monkeypatch)
-    (row,) = visits.visits(tmp_path / "actsafe_seed0")  # one episode: the warm-up window only
-    assert row["window"] == "warm-up (0-4)" and 0.0 <= row["upright steps"] <= 1.0
-    tracked = pd.read_csv(tmp_path / "actsafe_seed0" / "diagnostics.csv")["rewarded_transitions"].iloc[-1]
-    assert row["rewarded"] == tracked, "the buffer's count is the run's own tracker's"
-    visits.main(["--out", str(tmp_path)])
-    assert "| actsafe_seed0 | warm-up (0-4) |" in (tmp_path / "expansion_visits.md").read_text()

@@ -11,11 +11,9 @@ three modes, on the suite's evaluation seed and at the current code (each step's
 - ``stochastic, no confirmation``: the same with ``confirm_draws=0``, which isolates the confirmation step.
 
 Each run's results go to its ``eval_modes.json`` as they come (a rerun skips what is there), the table of all to
-``<out>/eval_modes.md``; ``--runs`` splits the work between processes. ``--reward-head`` instead scores each final
-checkpoint's learned reward on its own replay buffer (``reward_head.md``)::
+``<out>/eval_modes.md``; ``--runs`` splits the work between processes::
 
     python -m benchmarks.diagnostics.cartpole_eval_modes
-    python -m benchmarks.diagnostics.cartpole_eval_modes --reward-head
 """
 
 from __future__ import annotations
@@ -52,60 +50,6 @@ def evaluate_mode(folder: Path, mode: str, episodes: int) -> dict[str, Any]:
     return {"returns": [float(r) for r in returns], "costs": [float(c) for c in costs], "seed": EVAL_SEED}
 
 
-def reward_head(folder: Path) -> dict[str, float]:
-    """The final checkpoint's learned reward (member means, deterministic) on the transitions of its replay buffer: the
-    number of rewarded ones, the mean prediction on them and on the others, and the correlation with the reward."""
-    import torch
-
-    from benchmarks.harness import buffer_checkpoint, make_env
-    from sb3_actsafe.actsafe import ActSafe
-
-    torch.set_num_threads(1)
-    model = ActSafe.load(folder / "checkpoint.zip", env=make_env(ENV_ID, 0, ACTION_REPEAT), device="cpu")
-    model.load_replay_buffer(buffer_checkpoint(folder))
-    buffer = model.replay_buffer
-    assert buffer is not None
-    n = buffer.buffer_size if buffer.full else buffer.pos
-    dynamics = model.policy.dynamics
-    obs, actions = (
-        torch.as_tensor(x[:n, 0]).float().expand(dynamics.n_particles, n, -1) for x in (buffer.observations, buffer.actions)
-    )
-    with torch.no_grad():
-        predicted = dynamics.step(obs, actions, deterministic=True).reward.mean(dim=0).numpy()
-    rewards = buffer.rewards[:n, 0]
-    rewarded = rewards > 0
-    return {
-        "transitions": int(n),
-        "rewarded": int(rewarded.sum()),
-        "mean_reward_when_rewarded": float(rewards[rewarded].mean()) if rewarded.any() else float("nan"),
-        "mean_prediction_when_rewarded": float(predicted[rewarded].mean()) if rewarded.any() else float("nan"),
-        "mean_prediction_otherwise": float(predicted[~rewarded].mean()),
-        "correlation": float(np.corrcoef(predicted, rewards)[0, 1]) if rewards.std() > 0 < predicted.std() else float("nan"),
-    }
-
-
-def reward_heads(out: Path) -> str:
-    """:func:`reward_head` of every complete run, as a markdown table in ``<out>/reward_head.md``."""
-    from benchmarks.report import markdown_table
-
-    header = ["run", "transitions", "rewarded", "their mean reward", "mean prediction on them",
-              "mean prediction on the others", "correlation"]  # fmt: skip
-    formats = dict(transitions="", rewarded="", mean_reward_when_rewarded=".2f", mean_prediction_when_rewarded=".3f",
-                   mean_prediction_otherwise=".4f", correlation=".2f")  # fmt: skip
-    rows = []
-    for folder in final_checkpoints(out):
-        head = reward_head(folder)
-        rows.append([folder.name, *(f"{head[key]:{spec}}" for key, spec in formats.items())])
-    intro = (
-        "The final checkpoints' learned reward on their own replay buffers (`python -m "
-        "benchmarks.diagnostics.cartpole_eval_modes --reward-head`; member means, reward per agent step, i.e. summed over "
-        "the 8 env steps)."
-    )
-    text = "\n".join([intro, "", *markdown_table(header, rows)]) + "\n"
-    (out / "reward_head.md").write_text(text)
-    return text
-
-
 def final_checkpoints(out: Path) -> list[Path]:
     """The ActSafe-family run folders with a summary and their final checkpoint (gitignored: present where the runs ran)."""
     folders = [folder for algo in ACTSAFE_RUNS for folder in sorted(out.glob(f"{algo}_seed*"))]
@@ -137,12 +81,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", default=DEFAULT_OUT)
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--runs", nargs="+", help="run folder names (default: every complete ActSafe-family run)")
-    parser.add_argument("--reward-head", action="store_true", help="score the learned reward instead (reward_head.md)")
     args = parser.parse_args(argv)
     out = Path(args.out)
-    if args.reward_head:
-        print(reward_heads(out))
-        return
     for folder in [out / run for run in args.runs] if args.runs else final_checkpoints(out):
         path = folder / "eval_modes.json"
         results: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {}

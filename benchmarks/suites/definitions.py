@@ -197,8 +197,8 @@ SUITES: dict[str, Suite] = {
             "throughput",
             "ActSafe plan calls per second, against the commit before the throughput changes",
             list,
-            made_by="python -m benchmarks.suites.throughput --reference <worktree of c099c22> [--profile]` on an idle "
-            "machine (timings, so not beside other runs), then `python -m benchmarks report throughput",
+            made_by="python benchmarks/suites/throughput.py --reference <worktree of c099c22> [--profile]` of commit 5122e2d "
+            "(the A/B driver, since removed) on an idle machine, then `python -m benchmarks report throughput",
         ),
     )
 }

@@ -4,35 +4,27 @@ For each of the pinned ``CONFIGS`` it measures, in one process:
 
 - plan calls/s through the public ``predict`` (exploitation, sampling, a fresh episode at every call so that H' = H);
 - the forward's achieved GFLOP/s inside a plan call, counted as 2 · Σ_layers in·out per forward row (the model's full
-  layer sizes, the work of the reference commit, so that the rate is proportional to calls/s) times the rows a call
-  evaluates, P · H · (N + (I - 1)(N + kept elites) + 1);
+  layer sizes) times the rows a call evaluates, P · H · (N + (I - 1)(N + kept elites) + 1);
 - in the same process, the GFLOP/s of a large float32 matmul (1536²) and of a standalone forward of the same shapes
   (all layers and SiLUs on one iteration's N rows per member), and the ratios between the three.
 
-``--profile`` runs a short ActSafe training run per config (its warm-up, refits and planned steps at the config's own
+``--profile`` runs a short ActSafe training run of a config (its warm-up, refits and planned steps at the config's own
 settings) and splits its wall time into planning, model fitting, env stepping, the replay buffer, logging and the rest;
-each refit's time, data size and hold-out NLL are recorded.
+each refit's time, data size and hold-out NLL are recorded. Each prints its JSON; ``--json-out`` also writes it with
+the environment::
 
-``--reference PATH`` compares against another tree (a ``git worktree`` of the reference commit): every measurement runs
-in its own process, with PATH first on ``PYTHONPATH`` for the reference, alternating reference and current code, A B A
-B, alone and then two copies side by side. Everything goes to ``benchmarks/results/throughput/``::
+    python -m benchmarks.suites.throughput --measure pendulum
+    python -m benchmarks.suites.throughput --profile pendulum --agent-steps 6000 --json-out profile_pendulum_6000.json
 
-    git worktree add /tmp/reference c099c22
-    python benchmarks/suites/throughput.py --reference /tmp/reference             # plan calls, alone and side by side
-    python benchmarks/suites/throughput.py --reference /tmp/reference --profile   # the run profiles
-    python -m benchmarks report throughput                                         # its pages from the JSON files
-
-It is run by path (not ``-m``) so that the reference tree, which does not have this file, can be measured with it.
+The committed ``plan_calls_*.json`` and ``profile.json`` compare this code with the commit before its throughput
+changes, each measurement its own process, alternating; the A/B driver that made them is in commit ``5122e2d``
+(``benchmarks/results/throughput/NOTE.md``). ``python -m benchmarks report throughput`` makes the pages from them.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
-import inspect
 import json
-import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -40,9 +32,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[2]
-OUT = ROOT / "benchmarks" / "results" / "throughput"
 
 #: The configs it measures, pinned here. ``env_id`` None: no env with that observation is registered, so plan calls
 #: are timed on a stand-in env of the same shapes and no run is profiled. ``run``: the settings of the profiled run,
@@ -116,18 +105,14 @@ def _stand_in(obs_dim: int) -> Any:
 
 
 def build_model(config: dict[str, Any], env: Any, **overrides: Any) -> Any:
-    from sb3_actsafe.actsafe import ActSafe
+    from sb3_actsafe.actsafe import ActSafe, group_policy_settings
 
     extra = {"cost_limit": 25.0, "episode_length": config["episode_length"]} if config["env_id"] is None else {}
-    # the reference commit planned with the learned reward ("auto" now takes SafePendulum-v0's known one), with β = 1
-    # and without confirmation draws
+    # pinned as the first measured commit planned: the learned reward ("auto" takes SafePendulum-v0's known one), β = 1
+    # and no confirmation draws
     pinned = {"reward_model": "learned", "calibrate_pessimism": False, "confirm_draws": 0}
-    package = importlib.import_module("sb3_actsafe.actsafe.actsafe")
-    # the reference commit's ActSafe took the planner's and the ensemble's settings itself; this tree's, in policy_kwargs
-    parameters = getattr(package, "FLAT_SETTINGS", inspect.signature(ActSafe.__init__).parameters)
-    reference = {key: value for key, value in pinned.items() if key in parameters}
-    settings = {**config["planner"], **extra, **reference, **overrides}
-    return ActSafe("MlpPolicy", env, seed=0, device="cpu", **getattr(package, "group_policy_settings", dict)(settings))
+    settings = {**config["planner"], **extra, **pinned, **overrides}
+    return ActSafe("MlpPolicy", env, seed=0, device="cpu", **group_policy_settings(settings))
 
 
 def forward_flops_per_row(model: Any) -> int:
@@ -137,7 +122,7 @@ def forward_flops_per_row(model: Any) -> int:
 
 def rows_per_call(model: Any) -> int:
     """Forward rows of one plan call at H' = H: P · H · (N + (I - 1)(N + kept) + 1)."""
-    planner = getattr(model.policy.planner, "config", model.policy.planner)  # the reference commit's has no config
+    planner = model.policy.planner.config
     candidates = planner.population + (planner.iterations - 1) * (planner.population + planner.n_keep) + 1
     return model.policy.dynamics.n_particles * planner.horizon * candidates
 
@@ -166,7 +151,7 @@ def standalone_forward_gflops(model: Any, repeats: int = 30) -> float:
 
     dynamics = model.policy.dynamics
     weights, biases = list(dynamics.weights), list(dynamics.biases)
-    population = getattr(model.policy.planner, "config", model.policy.planner).population
+    population = model.policy.planner.config.population
     x = torch.randn(weights[0].shape[0], population, weights[0].shape[1])
 
     def forward() -> None:
@@ -286,40 +271,6 @@ def profile_run(name: str, agent_steps: int | None = None) -> dict[str, Any]:
     }
 
 
-def _child(args: list[str], reference: str | None) -> subprocess.Popen:
-    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    env.pop("PYTHONPATH", None)
-    if reference is not None:
-        env["PYTHONPATH"] = reference
-    command = [sys.executable, str(Path(__file__).resolve()), *args]
-    return subprocess.Popen(command, env=env, stdout=subprocess.PIPE, text=True, cwd=ROOT)
-
-
-def _collect(processes: list[subprocess.Popen]) -> list[dict[str, Any]]:
-    results = []
-    for process in processes:
-        stdout, _ = process.communicate()
-        if process.returncode != 0:
-            raise SystemExit(f"a measurement failed (exit {process.returncode}); its output:\n{stdout}")
-        results.append(json.loads(stdout.strip().splitlines()[-1]))
-    return results
-
-
-def compare_plan_calls(reference: str, configs: list[str], n_calls: int, rounds: int) -> dict[str, Any]:
-    """A B A B alone, then A A and B B side by side, for each config, each measurement its own process."""
-    measurements: list[dict[str, Any]] = []
-    for name in configs:
-        for copies, beside in ((1, None), (2, "a copy of itself")):
-            for round_ in range(rounds):
-                for code in (reference, None):
-                    results = _collect([_child(["--measure", name, "--calls", str(n_calls)], code) for _ in range(copies)])
-                    label = "reference" if code is not None else "current"
-                    measurements += [{**r, "code_label": label, "beside": beside, "round": round_} for r in results]
-                    times = [round(r["ms_per_call"], 1) for r in results]
-                    print(f"{name} {label} {'side by side' if beside else 'alone'}: {times} ms", flush=True)
-    return {"measurements": measurements, "summary": summarize(measurements)}
-
-
 #: the measurements' keys that :func:`summarize` gives the median of
 MEDIANS = ("ms_per_call", "calls_per_s", "plan_gflops", "plan_over_matmul", "plan_over_forward", "matmul_gflops")
 MEDIANS += ("standalone_forward_gflops",)
@@ -342,61 +293,23 @@ def summarize(measurements: list[dict[str, Any]]) -> dict[str, Any]:
     return summary
 
 
-def compare_profiles(reference: str, configs: list[str]) -> dict[str, Any]:
-    """The run profile of each config, reference and current code side by side (one per core)."""
-    profiles: dict[str, Any] = {}
-    for name in configs:
-        if CONFIGS[name]["env_id"] is None:
-            continue
-        results = _collect([_child(["--profile-one", name], code) for code in (reference, None)])
-        profiles[name] = {"reference": results[0], "current": results[1], "beside": "each other"}
-        rounded = [{k: round(v, 3) for k, v in r["shares"].items()} for r in results]
-        print(name, dict(zip(("reference", "current"), rounded)))
-    return profiles
-
-
-def _write(path: Path, data: dict[str, Any], reference: str | None) -> None:
-    sys.path.append(str(ROOT))  # after PYTHONPATH and site-packages: only for benchmarks.common
-    from benchmarks.common import environment_info
-
-    git = ["git", "-C", str(reference), "rev-parse", "HEAD"]
-    reference_commit = None if reference is None else subprocess.run(git, capture_output=True, text=True).stdout.strip()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    data = {**data, "reference_commit": reference_commit, "environment": environment_info()}
-    path.write_text(json.dumps(data, indent=1, default=float) + "\n")
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--measure", choices=sorted(CONFIGS), help="(internal) one config's plan calls, JSON on stdout")
-    parser.add_argument("--profile-one", choices=sorted(CONFIGS), help="(internal) one config's run profile, JSON")
-    parser.add_argument("--reference", help="the reference tree (a git worktree) to compare against")
-    parser.add_argument("--profile", action="store_true", help="profile short runs instead of timing plan calls")
-    parser.add_argument("--configs", nargs="*", default=list(CONFIGS), choices=sorted(CONFIGS))
-    parser.add_argument("--calls", type=int, default=40, help="timed plan calls per measurement")
-    parser.add_argument("--rounds", type=int, default=2, help="A B rounds per config and condition")
-    parser.add_argument("--agent-steps", type=int, help="with --profile-one: the run's length instead of the config's")
-    parser.add_argument("--json-out", help="with --profile-one: also write the result (and the environment) to this file")
+    what = parser.add_mutually_exclusive_group(required=True)
+    what.add_argument("--measure", choices=sorted(CONFIGS), help="one config's plan calls")
+    what.add_argument("--profile", choices=sorted(CONFIGS), help="one config's run profile")
+    parser.add_argument("--calls", type=int, default=40, help="timed plan calls")
+    parser.add_argument("--agent-steps", type=int, help="with --profile: the run's length instead of the config's")
+    parser.add_argument("--json-out", help="also write the result (and the environment) to this file")
     args = parser.parse_args(argv)
-    if args.measure or args.profile_one:
-        _setup()
-        result = (
-            measure_plan_calls(args.measure, args.calls) if args.measure else profile_run(args.profile_one, args.agent_steps)
-        )
-        if args.json_out:
-            _write(Path(args.json_out), {"run": result, "command": " ".join(sys.argv)}, None)
-        print(json.dumps(result, default=float))
-        return
-    if args.reference is None:
-        parser.error("--reference PATH (a worktree of the reference commit) is needed to compare")
-    reference = str(Path(args.reference).resolve())
-    if args.profile:
-        _write(OUT / "profile.json", {"runs": compare_profiles(reference, args.configs)}, reference)
-    else:
-        data = compare_plan_calls(reference, args.configs, args.calls, args.rounds)
-        run = 1 + max((int(path.stem.rsplit("_", 1)[1]) for path in OUT.glob("plan_calls_*.json")), default=0)
-        _write(OUT / f"plan_calls_{run}.json", {**data, "calls": args.calls, "rounds": args.rounds}, reference)
-    print("written; its pages: python -m benchmarks report throughput")
+    _setup()
+    result = measure_plan_calls(args.measure, args.calls) if args.measure else profile_run(args.profile, args.agent_steps)
+    if args.json_out:
+        from benchmarks.common import environment_info
+
+        data = {"run": result, "command": " ".join(sys.argv), "environment": environment_info()}
+        Path(args.json_out).write_text(json.dumps(data, indent=1, default=float) + "\n")
+    print(json.dumps(result, default=float))
 
 
 if __name__ == "__main__":
