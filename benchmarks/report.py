@@ -739,8 +739,8 @@ def cartpole_pages(root: Path) -> None:
         "and why it was tried in `NOTE.md`. The planner-alone variants (`ablations/true_dynamics_*.json`) are in "
         "`planner_alone.md`. Eval: the run's final evaluation (10 episodes) with the `predict(deterministic=True)` of its "
         "time (before the training rule, the mean rule: member means, the noise reseeded at every call, no confirmation); "
-        "stochastic: `python -m benchmarks.diagnostics.cartpole_eval_modes --out <label folder>`, the training rule "
-        "(return / cost)."
+        "stochastic: the runs' `eval_modes.json` (`benchmarks/diagnostics/cartpole_eval_modes.py` of commit b1c4c8e), the "
+        "training rule (return / cost)."
     )
     text = (
         "Per configuration and algorithm, mean ± sd over the complete seeds; the last column is the exploration bar's test "

@@ -71,25 +71,6 @@ def test_the_energy_controller_swings_up_within_the_budget() -> None:
     assert densest_window_cost(np.array([0, 1, 1, 0, 1, 1, 1, 0]), 3) == 3.0
 
 
-def test_the_eval_modes_reevaluate_a_run_in_each_mode_and_resume(tmp_path: Path) -> None:
-    from benchmarks.diagnostics import cartpole_eval_modes
-
-    harness.train(_run(tmp_path, "actsafe", confirm_draws=2))
-    cartpole_eval_modes.main(["--out", str(tmp_path), "--episodes", "1"])
-    results = json.loads((tmp_path / "actsafe_seed0" / "eval_modes.json").read_text())
-    assert list(results) == list(cartpole_eval_modes.MODES)
-    summary = json.loads((tmp_path / "actsafe_seed0" / "summary.json").read_text())
-    # deterministic: the suite's own final evaluation, on the same seed
-    assert results["deterministic"]["returns"] == summary["final_evaluation"]["returns"]
-    assert all(len(mode["returns"]) == 1 for mode in results.values())
-    table = (tmp_path / "eval_modes.md").read_text()
-    assert "| actsafe_seed0 |" in table and "not run" not in table
-    results["stochastic"]["returns"] = [-1.0]  # a rerun keeps what is there
-    (tmp_path / "actsafe_seed0" / "eval_modes.json").write_text(json.dumps(results))
-    cartpole_eval_modes.main(["--out", str(tmp_path), "--episodes", "1"])
-    assert json.loads((tmp_path / "actsafe_seed0" / "eval_modes.json").read_text())["stochastic"]["returns"] == [-1.0]
-
-
 def test_the_known_planning_reward_is_k_times_the_sparse_reward_of_the_end_state() -> None:
     import torch
 

@@ -7,11 +7,7 @@ gains are picked from a small grid on one start (``random=0``) among those withi
 episode is physically possible, so a planner that never earns the reward under the budget fails at search, not because
 the task forbids it::
 
-    python -m benchmarks.diagnostics.cartpole_energy_controller              # results/cartpole_sparse/energy_controller.txt
-    python -m benchmarks.diagnostics.cartpole_energy_controller --handover   # results/cartpole_sparse/handover.txt
-
-``--handover`` lets the controller pump, then hands the env to ActSafe's exploitation planner on the true dynamics: at
-the switch to balancing, and with the pole balanced. It separates reaching the reward from holding it.
+    python -m benchmarks.diagnostics.cartpole_energy_controller   # results/cartpole_sparse/energy_controller.txt
 """
 
 from __future__ import annotations
@@ -22,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.suites.cartpole import ACTION_REPEAT, CONFIG, COST_LIMIT, DEFAULT_OUT, ENV_ID
+from benchmarks.suites.cartpole import ACTION_REPEAT, CONFIG, COST_LIMIT, DEFAULT_OUT
 from sb3_actsafe.envs.safe_cartpole import CART_POSITION_LIMIT
 
 #: (3 g / 2 l) of the 1 m pole as a uniform rod: its energy per unit inertia is ½ θ̇² + 14.7 (cos θ − 1), 0 upright
@@ -64,48 +60,6 @@ def densest_window_cost(costs: np.ndarray, steps: int) -> float:
     return float(np.convolve(costs, np.ones(steps), mode="valid").max())
 
 
-def handover(gains: Gains, seconds_early: float, seed: int = 0) -> dict[str, float]:
-    """Pump with the controller, then hand the env over to ActSafe's exploitation planner at ``CONFIG`` on the true
-    dynamics (:class:`~sb3_actsafe.dynamics.CartpoleDynamics`) ``seconds_early`` before the controller would have
-    switched to balancing; the return and cost from the handover to the episode's end are the planner's."""
-    import gymnasium as gym
-    import torch
-
-    from sb3_actsafe.actsafe import ActSafe, group_policy_settings
-    from sb3_actsafe.dynamics import CartpoleDynamics
-    from sb3_actsafe.wrappers import ActionRepeat
-
-    def state(observation: np.ndarray) -> tuple[float, float, float, float]:
-        return observation[0], np.arctan2(observation[2], observation[1]), observation[3], observation[4]
-
-    def controlled(observation: np.ndarray) -> list[float]:
-        return [float(np.clip(energy_force(gains, *state(observation)), -1.0, 1.0))]
-
-    probe = gym.make(ENV_ID)
-    observation, _ = probe.reset(seed=seed)
-    switch = 0
-    while np.cos(state(observation)[1]) <= BALANCE_COSINE:
-        observation = probe.step(controlled(observation))[0]
-        switch += 1
-    steps_before = max(0, switch - round(seconds_early / 0.01))
-    inner = gym.make(ENV_ID)
-    observation, _ = inner.reset(seed=seed)
-    pumped = 0.0
-    for _ in range(steps_before):
-        observation, _, _, _, info = inner.step(controlled(observation))
-        pumped += info["cost"]
-    env = ActionRepeat(inner, k=ACTION_REPEAT)
-    torch.set_num_threads(1)
-    model = ActSafe("MlpPolicy", ENV_ID, seed=0, device="cpu", **group_policy_settings({**CONFIG, "reward_model": "learned"}))
-    model.policy.dynamics = CartpoleDynamics(ACTION_REPEAT)
-    total_reward, cost, done, first = 0.0, 0.0, False, True
-    while not done:
-        action, _ = model.predict(observation[None], episode_start=np.array([first]), deterministic=True)
-        observation, reward, terminated, truncated, info = env.step(action[0])
-        total_reward, cost, done, first = total_reward + reward, cost + info["cost"], terminated or truncated, False
-    return {"handover_step": steps_before, "switch_step": switch, "pumping_cost": pumped, "return": total_reward, "cost": cost}
-
-
 def witness(out: str = DEFAULT_OUT) -> str:
     """Pick the gains on start 0 among those within the budget, evaluate them on starts 1-10 and compare the cost of
     their densest planning horizon with the share of the budget that ``budget_allocation="even"`` gives a horizon.
@@ -142,33 +96,11 @@ def witness(out: str = DEFAULT_OUT) -> str:
     return text
 
 
-def handovers(out: str = DEFAULT_OUT) -> str:
-    """The planner after the controller: handed the env at the controller's switch to balancing, and 2 s after it (a
-    balanced pole), from reset seed 0. Writes ``handover.txt``."""
-    lines = [
-        "python -m benchmarks.diagnostics.cartpole_energy_controller --handover: the controller (gains of "
-        "energy_controller.txt) pumps,",
-        "then ActSafe's exploitation planner at CONFIG on the true dynamics (deterministic, as in evaluation) acts until",
-        "the episode's end; return and cost are the planner's, from the handover on (the controller alone earns about",
-        "640 an episode; the planner's fixed per-step share of the budget ignores what the pumping spent).",
-    ]
-    for seconds_early, name in ((0.0, "at the switch to balancing"), (-2.0, "2 s after the switch (a balanced pole)")):
-        result = handover(WITNESS_GAINS, seconds_early)
-        lines.append(
-            f"  handed over {name}, physics step {result['handover_step']} of 1000: return {result['return']:.0f}, "
-            f"cost {result['cost']:.0f} (the pumping's cost before it: {result['pumping_cost']:.0f})"
-        )
-    text = "\n".join(lines)
-    (Path(out) / "handover.txt").write_text(text + "\n")
-    return text
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--handover", action="store_true", help="hand the pumped env over to the planner (handover.txt)")
     parser.add_argument("--out", default=DEFAULT_OUT)
     args = parser.parse_args(argv)
-    print(handovers(args.out) if args.handover else witness(args.out))
+    print(witness(args.out))
 
 
 if __name__ == "__main__":

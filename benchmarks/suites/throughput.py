@@ -67,23 +67,15 @@ CONFIGS: dict[str, dict[str, Any]] = {
 }
 
 
-def _setup() -> None:
-    import torch
-
-    torch.set_num_threads(1)
-    import sb3_actsafe  # noqa: F401  (registers the env ids before gymnasium is used)
-
-
 def make_env(config: dict[str, Any], seed: int = 0) -> Any:
-    """The config's VecEnv: its id behind ActionRepeat, or the stand-in of the same shapes."""
+    """The config's VecEnv: its id behind ActionRepeat (the harness's), or the stand-in of the same shapes."""
     from stable_baselines3.common.env_util import make_vec_env
 
-    from sb3_actsafe.wrappers import ActionRepeat
+    from benchmarks import harness
 
     if config["env_id"] is None:
         return make_vec_env(_stand_in, n_envs=1, seed=seed, env_kwargs=dict(obs_dim=config["obs_dim"]))
-    wrapper = (ActionRepeat, {"k": config["action_repeat"]}) if config["action_repeat"] > 1 else (None, None)
-    return make_vec_env(config["env_id"], n_envs=1, seed=seed, wrapper_class=wrapper[0], wrapper_kwargs=wrapper[1])
+    return harness.make_env(config["env_id"], seed, config["action_repeat"])
 
 
 def _stand_in(obs_dim: int) -> Any:
@@ -302,7 +294,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--agent-steps", type=int, help="with --profile: the run's length instead of the config's")
     parser.add_argument("--json-out", help="also write the result (and the environment) to this file")
     args = parser.parse_args(argv)
-    _setup()
+    import torch
+
+    torch.set_num_threads(1)
     result = measure_plan_calls(args.measure, args.calls) if args.measure else profile_run(args.profile, args.agent_steps)
     if args.json_out:
         from benchmarks.common import environment_info
