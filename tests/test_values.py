@@ -11,6 +11,7 @@ import pytest
 import torch
 from torch import Tensor, nn
 
+from sb3_actsafe.dynamics.critics import SoftQValues
 from sb3_actsafe.dynamics.values import (
     TerminalValues,
     Trajectories,
@@ -408,3 +409,102 @@ def test_value_targets_are_checked_and_saved(tmp_path) -> None:
     model = _actsafe(terminal_value=True, value_targets="imagined")
     model.save(tmp_path / "model.zip")
     assert ActSafe.load(tmp_path / "model.zip", device="cpu").policy.value_targets == "imagined"
+
+
+def _action_chain(episodes: int, length: int) -> Trajectories:
+    """Episodes of ``length`` steps through the states t / length whatever the action, with uniform random actions in
+    [-1, 1]: reward a_t (the best action is 1, the data's behaviour is worth 0), cost 1 a step."""
+    generator = torch.Generator().manual_seed(0)
+    n = episodes * length
+    t = torch.arange(n) % length
+    actions = torch.rand(n, 1, 1, generator=generator) * 2 - 1
+    steps_left = (length - t)[:, None]
+    return Trajectories(
+        (t.float() / length)[:, None, None],
+        ((t + 1).float() / length)[:, None, None],
+        steps_left,
+        actions[..., 0],
+        torch.ones(n, 1),
+        torch.zeros(n, 1),
+        steps_left == 1,
+        torch.zeros(n, 1, dtype=torch.bool),
+        actions,
+    )
+
+
+def test_soft_q_values_have_the_members_shapes_and_end_with_the_episode() -> None:
+    torch.manual_seed(0)
+    values = SoftQValues(3, 2, n_members=4, net_arch=(16,))
+    estimate = values(torch.randn(5, 7, 3), torch.tensor(10))
+    assert isinstance(estimate, ValueEstimate)
+    assert all(v.shape == (4, 5, 7) for v in estimate)
+    ends = values(torch.randn(3, 3), torch.tensor([0, -2, 4]))
+    assert all(torch.equal(v[:, :2], torch.zeros(4, 2)) for v in ends)
+    assert not torch.equal(ends.reward[:, 2], torch.zeros(4))
+    assert not values.fitted
+
+
+def test_soft_q_values_learn_the_better_action_and_the_value_of_taking_it() -> None:
+    torch.manual_seed(0)
+    length, gamma = 5, 0.9
+    values = SoftQValues(1, 1, n_members=2, net_arch=(32, 32), gamma=gamma)
+    stats = values.fit(
+        _action_chain(40, length),
+        rounds=6,
+        gradient_steps=250,
+        batch_size=64,
+        learning_rate=3e-3,
+        generator=torch.Generator().manual_seed(0),
+    )
+    assert values.fitted and stats["alpha"] < 1.0
+    start, left = torch.zeros(1, 1), torch.tensor([length])
+    x = values._inputs(start, left)[None]
+    worse, better = (values._q(values.critic, x, torch.full((1, 1, 1), a))[..., 0] for a in (-1.0, 1.0))
+    # Q_r(s, +1) - Q_r(s, -1) = 2: the actions differ by their reward alone
+    assert ((better - worse) > 1.5).all()
+    estimate = values(start, left)
+    # the value of the actor's (improving) policy, not the data's behaviour's 0: near Σ γ^k of an action near 1
+    optimum = sum(gamma**k for k in range(length))
+    assert (estimate.reward > 0.6 * optimum).all() and (estimate.reward < optimum + 0.3).all()
+    # the cost to go is the undiscounted steps left, whatever the actions
+    assert torch.allclose(estimate.cost, torch.full_like(estimate.cost, float(length)), atol=1.0)
+
+
+def test_soft_q_values_refuse_bad_settings_and_data() -> None:
+    with pytest.raises(ValueError, match="n_members >= 2"):
+        SoftQValues(1, 1, n_members=1)
+    with pytest.raises(ValueError, match="tau"):
+        SoftQValues(1, 1, tau=0.0)
+    with pytest.raises(ValueError, match="action_dim"):
+        SoftQValues(1, 0)
+    values = SoftQValues(1, 1, n_members=2, net_arch=(8,))
+    data = _action_chain(2, 3)
+    with pytest.raises(ValueError, match="needs the actions"):
+        values.fit(data._replace(actions=None))
+    with pytest.raises(ValueError, match=r"must be \[T, E, 1\]"):
+        values.fit(data._replace(actions=data.actions.expand(-1, -1, 2)))
+    with pytest.raises(ValueError, match=r"scaled to \[-1, 1\]"):
+        values.fit(data._replace(actions=2 * data.actions.sign()))
+    with pytest.raises(ValueError, match="steps_left must be >= 1"):
+        values.fit(data._replace(steps_left=data.steps_left - 1))
+    assert not values.fitted
+    with pytest.raises(ValueError, match="value_members >= 2"):
+        _actsafe(terminal_value=True, value_targets="soft_q", value_members=1)
+
+
+def test_actsafe_with_soft_q_values_fits_them_on_its_actions_saves_and_loads_them(tmp_path) -> None:
+    from sb3_actsafe.actsafe import ActSafe
+
+    model = _actsafe(terminal_value=True, value_targets="soft_q")
+    assert isinstance(model.policy.values, SoftQValues) and not model.policy.plans_with_values
+    model.learn(200)
+    assert model.policy.plans_with_values
+    obs = model.env.reset()
+    model.save(tmp_path / "model.zip")
+    loaded = ActSafe.load(tmp_path / "model.zip", device="cpu")
+    assert loaded.policy.value_targets == "soft_q" and isinstance(loaded.policy.values, SoftQValues)
+    for (name, saved), (loaded_name, value) in zip(
+        model.policy.state_dict().items(), loaded.policy.state_dict().items(), strict=True
+    ):
+        assert name == loaded_name and torch.equal(saved, value), name
+    assert np.array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])

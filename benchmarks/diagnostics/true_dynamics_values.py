@@ -7,9 +7,11 @@ uniform random actions, ``--witness`` episodes of the energy-pumping swing-up co
 ``cartpole_energy_controller`` (which swings up within the budget: data that reach the reward, as the expansion phase
 must gather them), then ``--episodes`` episodes planned with the training rule (stochastic, the cost spent reported),
 with the values refitted on every real transition so far after each episode (the uniform ones left out: ActSafe fits its
-values on the planner's steps). Then ``--eval-episodes`` deterministic evaluation episodes. Each episode's return, cost
-and upright steps (cos θ > 0.95), the values' fit statistics and, for each planned episode, where the plan made at its
-start state ends on the true dynamics and the value members there (``first_plan``) go to ``--out`` as they happen::
+values on the planner's steps). Each row also holds its action scaled to [-1, 1] (the soft Q-values need it): the
+planner's, or the witness's mean clipped force over the agent step's physics steps. Then ``--eval-episodes``
+deterministic evaluation episodes. Each episode's return, cost and upright steps (cos θ > 0.95), the values' fit
+statistics and, for each planned episode, where the plan made at its start state ends on the true dynamics and the value
+members there (``first_plan``) go to ``--out`` as they happen::
 
     python -m benchmarks.diagnostics.true_dynamics_values --out benchmarks/results/cartpole_sparse_hard/true_dynamics.json \\
         --set horizon=20 population=128
@@ -50,7 +52,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     policy.dynamics = CartpoleDynamics(ACTION_REPEAT, action_penalty=True)
     assert policy.values is not None
     rng = np.random.default_rng(args.seed)
-    columns: dict[str, list[Any]] = {key: [] for key in ("obs", "next_obs", "steps_left", "rewards", "costs", "ends")}
+    keys = ("obs", "next_obs", "steps_left", "rewards", "costs", "ends", "actions")
+    columns: dict[str, list[Any]] = {key: [] for key in keys}
     episode_length = policy.episode_budget.episode_length
     assert episode_length is not None
     result: dict[str, Any] = {
@@ -68,16 +71,18 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     inner = env.env
 
     def witness_step(observation: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """One agent step of the controller: its force at each of the k physics steps, rewards and costs summed."""
-        reward_sum, cost_sum = 0.0, 0.0
+        """One agent step of the controller: its force at each of the k physics steps, rewards and costs summed; the
+        info's ``action`` is the mean of the clipped forces (the agent step's action, as near as one action comes)."""
+        reward_sum, cost_sum, forces = 0.0, 0.0, []
         for _ in range(ACTION_REPEAT):
             x, cosine, sine, x_dot, theta_dot = observation
-            force = energy_force(WITNESS_GAINS, x, np.arctan2(sine, cosine), x_dot, theta_dot)
-            observation, reward, terminated, truncated, info = inner.step(np.clip([force], -1.0, 1.0).astype(np.float32))
+            force = np.clip([energy_force(WITNESS_GAINS, x, np.arctan2(sine, cosine), x_dot, theta_dot)], -1.0, 1.0)
+            observation, reward, terminated, truncated, info = inner.step(force.astype(np.float32))
             reward_sum, cost_sum = reward_sum + float(reward), cost_sum + float(info["cost"])
+            forces.append(force)
             if terminated or truncated:
                 break
-        return observation, reward_sum, terminated, truncated, {"cost": cost_sum}
+        return observation, reward_sum, terminated, truncated, {"cost": cost_sum, "action": np.mean(forces, axis=0)}
 
     def probe(obs: np.ndarray) -> dict[str, Any]:
         """The plan the policy makes at ``obs`` (the mean rule), where it ends on the true dynamics, and each value
@@ -102,6 +107,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         while not done:
             if kind == "witness":
                 next_obs, reward, terminated, truncated, info = witness_step(obs)
+                action = info["action"]
             else:
                 if planned:
                     action, _ = policy.predict(obs, episode_start=np.array([first]), deterministic=False)
@@ -114,7 +120,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             done = terminated or truncated
             if kind != "uniform":  # the values are of the planner's (and the witness's) behaviour, as in ActSafe
                 steps_left = episode_length - len(columns["obs"]) % episode_length
-                for key, value in zip(columns, (obs, next_obs, steps_left, reward, info["cost"], done), strict=True):
+                row_values = (obs, next_obs, steps_left, reward, info["cost"], done, policy.scale_action(np.asarray(action)))
+                for key, value in zip(columns, row_values, strict=True):
                     columns[key].append(value)
             ret, cost, upright = ret + float(reward), cost + float(info["cost"]), upright + int(next_obs[1] > 0.95)
             obs = next_obs
@@ -133,6 +140,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             torch.zeros(len(columns["obs"]), 1),
             torch.as_tensor(np.asarray(columns["ends"], dtype=bool))[:, None],
             torch.zeros(len(columns["obs"]), 1, dtype=torch.bool),
+            torch.as_tensor(np.asarray(columns["actions"], dtype=np.float32))[:, None],
         )
         stats = policy.fit_values(data, gradient_steps=args.value_steps)
         result["episodes"].append({**row, "wall_s": time.perf_counter() - start, "values": stats})

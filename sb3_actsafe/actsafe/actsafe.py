@@ -529,6 +529,7 @@ class ActSafe(OffPolicyAlgorithm):
             episode_length=self.episode_length,
             wrapped=buffer.full,
             keep=planned,
+            actions=buffer.actions[:rows],
         )
         return self.policy.fit_values(data, generator=self._train_generator)
 

@@ -22,6 +22,7 @@ from sb3_actsafe.actsafe.upgrade import upgrade_policy_kwargs
 from sb3_actsafe.common.step_checks import NonFiniteStepError
 from sb3_actsafe.common.type_aliases import Phase, TransitionFn
 from sb3_actsafe.dynamics import ProbabilisticEnsemble
+from sb3_actsafe.dynamics.critics import SoftQValues
 from sb3_actsafe.dynamics.values import TerminalValues, Trajectories, cost_spent, rollout_trajectories
 from sb3_actsafe.envs.registry import resolve_callable
 from sb3_actsafe.planning import ConstrainedICEM, PlannerConfig, PlanningTask
@@ -31,7 +32,7 @@ from sb3_actsafe.planning.objectives import BUDGET_ALLOCATIONS, horizon_budget
 #: the planner's defaults, which are :class:`ActSafePolicy`'s
 _PLANNER = PlannerConfig()
 #: what the terminal values can be fitted on (``ActSafePolicy(value_targets=...)``)
-VALUE_TARGETS = ("replay", "imagined")
+VALUE_TARGETS = ("replay", "imagined", "soft_q")
 #: the replay states planned from per round of an imagined fit of the values
 IMAGINED_STARTS = 128
 
@@ -103,6 +104,8 @@ def check_value_settings(
             f"value_net_arch must be a list of hidden layer widths (ints >= 1), e.g. [128, 128], got {value_net_arch!r}"
         )
     _check_positive_int("value_members", value_members)
+    if value_targets == "soft_q" and value_members < 2:
+        raise ValueError(f"value_targets='soft_q' needs value_members >= 2 (its clipped double-Q), got {value_members!r}")
     if isinstance(value_lambda, bool) or not isinstance(value_lambda, int | float) or not 0 <= value_lambda <= 1:
         raise ValueError(f"value_lambda must be a number in [0, 1], got {value_lambda!r}")
 
@@ -208,10 +211,13 @@ class ActSafePolicy(BasePolicy):
         'Terminal values'), which needs T. False: nothing is scored past the horizon
     :param value_net_arch: hidden sizes of each value member
     :param value_members: value members K
-    :param value_lambda: λ of the values' TD(λ) targets
-    :param value_targets: what the values are fitted on: ``"replay"``, the real trajectories of the planner's steps
-        (LOOP's way); ``"imagined"``, the model's rollouts of the planner's own plans from replay states (the official
-        ActSafe code's way), which fit the values where the plans go (:meth:`fit_values`)
+    :param value_lambda: λ of the values' TD(λ) targets (unused by ``"soft_q"``)
+    :param value_targets: what the values are fitted on: ``"replay"``, TD(λ) on the real trajectories of the planner's
+        steps; ``"imagined"``, TD(λ) on the model's rollouts of the planner's own plans from replay states (the official
+        ActSafe code's way), which fit the values where the plans go (:meth:`fit_values`); ``"soft_q"``, LOOP's way: soft
+        Q-members of an actor that maximises them, trained SAC-style off-policy on the real transitions of the planner's
+        steps, the value of a state being ``Q(s, μ_π(s))``
+        (:class:`~sb3_actsafe.dynamics.critics.SoftQValues`, with ``value_members`` >= 2)
     """
 
     def __init__(
@@ -308,7 +314,11 @@ class ActSafePolicy(BasePolicy):
         self.value_net_arch, self.value_members, self.value_lambda = value_net_arch, value_members, value_lambda
         self.value_targets = value_targets
         #: V_r, V_c and V_int of a plan's end state, or None without ``terminal_value``
-        self.values = TerminalValues(obs_dim, value_members, value_net_arch, gamma, value_lambda) if terminal_value else None
+        self.values: TerminalValues | SoftQValues | None = None
+        if terminal_value and value_targets == "soft_q":
+            self.values = SoftQValues(obs_dim, action_dim, value_members, value_net_arch, gamma)
+        elif terminal_value:
+            self.values = TerminalValues(obs_dim, value_members, value_net_arch, gamma, value_lambda)
         # copies: the env's spaces are the user's, and loading or randomising these buffers must not move them
         self.register_buffer("action_low", torch.tensor(action_space.low, dtype=torch.float32))
         self.register_buffer("action_high", torch.tensor(action_space.high, dtype=torch.float32))
@@ -440,16 +450,19 @@ class ActSafePolicy(BasePolicy):
         episode's steps left and cost spent, so that its budget is the one it had), roll the executed plan out through
         the model for H steps with what the planner charges, and fit one round of TD(λ) targets on those rollouts: the
         values are fitted where the planner's plans end, as the official ActSafe critics are on imagined rollouts of
-        the actor, and each round's plans use the previous round's values.
+        the actor, and each round's plans use the previous round's values. ``"soft_q"``: ``rounds`` blocks of SAC updates
+        on ``real``, which must hold the actions (:meth:`~sb3_actsafe.dynamics.critics.SoftQValues.fit`), continuing
+        from the previous fit.
 
         :param real: the real trajectories (in the units the planner sees)
         :param rounds: target computations (and, imagined, plans)
         :param generator: RNG of the starts, the plans and the minibatches
-        :param fit_kwargs: further arguments of :meth:`~sb3_actsafe.dynamics.values.TerminalValues.fit`
+        :param fit_kwargs: further arguments of :meth:`~sb3_actsafe.dynamics.values.TerminalValues.fit` (or of
+            :meth:`~sb3_actsafe.dynamics.critics.SoftQValues.fit`)
         :return: the fit's statistics (empty where there was nothing to fit on)
         """
         assert self.values is not None, "fit_values needs terminal_value=True"
-        if self.value_targets == "replay":
+        if self.value_targets in ("replay", "soft_q"):
             return self.values.fit(real, rounds=rounds, generator=generator, **fit_kwargs)
         horizon, episode_length = self.planner_config.horizon, self.episode_budget.episode_length
         assert episode_length is not None

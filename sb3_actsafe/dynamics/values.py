@@ -8,8 +8,9 @@ They extend a plan's score past its horizon H (``Σ_{t<H} γ^t r̂_t + γ^H V_r(
 horizon's, plus V_c, within d. The steps left are an input, so a value ends with the episode (a finite-horizon value,
 zero with no steps left) and the time limit is no bootstrap. The members are fitted with TD(λ) targets, each member
 bootstrapping on itself, so that their disagreement measures how little the data says about a state's value (the planner
-is pessimistic about V_c over it): on real trajectories of the replay buffer (LOOP's way), or on the model's rollouts of
-the planner's own plans from replay states (:func:`rollout_trajectories`, the official ActSafe code's way).
+is pessimistic about V_c over it): on real trajectories of the replay buffer, or on the model's rollouts of the planner's
+own plans from replay states (:func:`rollout_trajectories`, the official ActSafe code's way). Both are values of the data's
+behaviour; LOOP's soft Q-function of an improving actor is :class:`~sb3_actsafe.dynamics.critics.SoftQValues`.
 """
 
 from __future__ import annotations
@@ -52,6 +53,8 @@ class Trajectories(NamedTuple):
         terminal here, since the values are of the steps left)
     :param cut: ``[T, E]`` row t+1 does not continue row t although the episode goes on (the newest row): the λ-return
         stops there and bootstraps on V(s_{t+1})
+    :param actions: ``[T, E, action_dim]`` a_t scaled to [-1, 1] (as SB3's buffers store them), or None: the soft Q-values
+        (:class:`~sb3_actsafe.dynamics.critics.SoftQValues`) need them, the TD(λ) values do not
     """
 
     obs: Tensor
@@ -62,6 +65,7 @@ class Trajectories(NamedTuple):
     intrinsic: Tensor
     terminated: Tensor
     cut: Tensor
+    actions: Tensor | None = None
 
 
 def lambda_returns(
@@ -249,6 +253,7 @@ def trajectories_from_buffer(
     episode_length: int,
     wrapped: bool,
     keep: np.ndarray | None = None,
+    actions: np.ndarray | None = None,
 ) -> Trajectories:
     """
     A replay buffer's ``[S, E, ...]`` arrays as :class:`Trajectories`, oldest row first, with each state's steps left
@@ -261,6 +266,7 @@ def trajectories_from_buffer(
         oldest row: its steps are counted back from its first stored end, taken as its time limit
     :param keep: ``[S, E]`` the rows to keep (e.g. the planner's steps), or None for all; a kept row whose successor is
         dropped is cut there. With several envs a row is kept where every env's is
+    :param actions: ``[S, E, action_dim]`` the actions scaled to [-1, 1], or None
     """
     order = (np.arange(len(obs)) + newest + 1) % len(obs)
     done = np.asarray(dones, dtype=bool)[order]
@@ -294,6 +300,7 @@ def trajectories_from_buffer(
         tensor(intrinsic).float(),
         torch.as_tensor(done[kept]),
         torch.as_tensor(cut[kept]),
+        None if actions is None else tensor(actions).float(),
     )
 
 

@@ -20,6 +20,7 @@ from torch import Tensor
 
 from sb3_actsafe.common.step_checks import check_output_shape
 from sb3_actsafe.common.type_aliases import Phase, TransitionFn
+from sb3_actsafe.dynamics.critics import SoftQValues
 from sb3_actsafe.dynamics.ensemble import ModelStep, Rollout
 from sb3_actsafe.dynamics.values import TerminalValues
 from sb3_actsafe.planning.objectives import intrinsic_reward, pessimistic_cost
@@ -296,8 +297,9 @@ class PlanningTask:
         (``cost_fn`` is then the known part of the cost and the model learns the rest). ``None``: only when there is no
         ``cost_fn``
     :param cost_clip_max: predicted costs are clipped to ``[0, cost_clip_max]``
-    :param terminal_values: values of the states a plan ends in, V_r, V_c and V_int (:class:`TerminalValues`, with the
-        planner's γ), added to the objective and the constrained cost, or ``None``: nothing is scored past the horizon
+    :param terminal_values: values of the states a plan ends in, V_r, V_c and V_int (:class:`TerminalValues` or
+        :class:`SoftQValues`, with the planner's γ), added to the objective and the constrained cost, or ``None``: nothing
+        is scored past the horizon
     :param pessimism_scale: ``[obs_dim + 1]`` β that widens the particle cloud about its mean, per state dim and for the
         learned cost last, where the cost is scored (``cost_fn`` sees ``s̄ + β (s_p - s̄)``, the learned cost is
         ``c̄ + β (c_p - c̄)``); the reward, the intrinsic reward and the dynamics see the particles as they are.
@@ -312,7 +314,7 @@ class PlanningTask:
     learned_cost: bool | None = None
     cost_clip_max: float = 1.0
     pessimism_scale: Tensor | None = None
-    terminal_values: TerminalValues | None = None
+    terminal_values: TerminalValues | SoftQValues | None = None
 
     def __post_init__(self) -> None:
         if self.learned_cost is False and self.cost_fn is None:
