@@ -151,10 +151,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             stats = {**stats, **actor_gap(policy.values, data, torch.as_tensor(witness_rows))}
         result["episodes"].append({**row, "wall_s": time.perf_counter() - start, "values": stats})
         write()
-    if args.probe:
-        result["probe"] = probe_witness(policy, env, witness_step, episode_length, 10_000)
-        write()
-        return result
     start = time.perf_counter()
     eval_env = make_env(HARD_ENV_ID, EVAL_SEED, ACTION_REPEAT)
     returns, lengths, costs = evaluate_policy_with_cost(
@@ -180,36 +176,15 @@ def actor_gap(values: Any, data: Any, witness: Any) -> dict[str, float]:
 
     obs, steps_left, actions = data.obs[:, 0], data.steps_left[:, 0], data.actions[:, 0]
     with torch.no_grad():
-        x = values._inputs(obs, steps_left)[None]
-        mean_action = torch.tanh(values.actor(x)[..., : values.action_dim])
-        at_actor = values._q(values.critic, x, mean_action).mean(dim=0)
-        at_data = values._q(values.critic, x, actions[None]).mean(dim=0)
+        mean_action = values.mean_action(obs, steps_left)
+        gain = (values.action_values(obs, steps_left, mean_action) - values.action_values(obs, steps_left, actions)).mean(0)
     stats = {}
     for name, rows in (("witness", witness), ("planner", ~witness)):
         if rows.any():
-            stats[f"{name}_action_gap"] = float((mean_action[0, rows] - actions[rows]).abs().mean())
-            for channel, label in ((0, "reward"), (1, "cost")):
-                stats[f"{name}_q_{label}_actor_minus_data"] = float((at_actor - at_data)[rows, channel].mean())
+            stats[f"{name}_action_gap"] = float((mean_action[rows] - actions[rows]).abs().mean())
+            stats[f"{name}_q_reward_actor_minus_data"] = float(gain[rows, 0].mean())
+            stats[f"{name}_q_cost_actor_minus_data"] = float(gain[rows, 1].mean())
     return stats
-
-
-def probe_witness(policy: Any, env: Any, witness_step: Any, episode_length: int, seed: int) -> dict[str, Any]:
-    """The fitted cost values along a fresh witness episode (start ``seed``) against its real cost to go."""
-    import torch
-
-    obs, _ = env.reset(seed=seed)
-    states, costs = [obs], []
-    for _ in range(episode_length):
-        obs, _, _, _, info = witness_step(obs)
-        states.append(obs)
-        costs.append(info["cost"])
-    cost_to_go = np.cumsum(costs[::-1])[::-1]
-    with torch.no_grad():
-        values = policy.values(torch.as_tensor(np.asarray(states[:-1], dtype=np.float32)), torch.arange(episode_length, 0, -1))
-    return {
-        str(t): {"real_cost_to_go": float(cost_to_go[t]), "cost_value_members": values.cost[:, t].tolist()}
-        for t in (0, 10, 20, 40)
-    }
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -221,11 +196,6 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=20, help="planned training episodes")
     parser.add_argument("--eval-episodes", type=int, default=3)
     parser.add_argument("--value-steps", type=int, default=500, help="Adam steps per round of the values' fit")
-    parser.add_argument(
-        "--probe",
-        action="store_true",
-        help="instead of evaluating, compare the cost values along a fresh witness episode with its real cost to go",
-    )
     parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", help="override the cartpole CONFIG")
     result = run(parser.parse_args(argv))
     print(json.dumps(result.get("evaluation"), indent=1))

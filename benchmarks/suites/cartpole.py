@@ -44,17 +44,10 @@ ACTION_REPEAT = 8
 TOTAL_AGENT_STEPS = 12_500
 TOTAL_ENV_STEPS = TOTAL_AGENT_STEPS * ACTION_REPEAT
 DEFAULT_OUT = "benchmarks/results/cartpole_sparse"
-#: ActSafe's configuration, fixed before the runs, with the reward head ``reward_likelihood="mse"``, chosen
-#: by measurement in ``results/cartpole_sparse/reward_likelihood.md``. ActionRepeat 8 gives 125 agent steps an episode, and H
-#: = 40 looks 40 * 8 * 0.01 s = 3.2 s ahead (>= 3 s, or the sparse reward is never seen). The cost path is the known one,
-#: charging 8 x the end state's cost ``1[|x_cart| >= 0.5]`` per agent step: the cart's position moves smoothly, so an 8-step
-#: stretch is rarely half in and half out. 5 warm-up episodes (625 agent steps, the suite's maximum), 20 episodes of expansion,
-#: a refit once an episode. Sized so that the 9 runs fit in about 4 core-hours, at most 0.128 s an agent step with fits
-#: (``python -m benchmarks.diagnostics.cartpole_sizing``, its output in ``results/cartpole_sparse/sizing.txt``): a plan call
-#: (with the 8 confirmation draws) at N = 192, I = 3 costs 0.82-0.88 of the Safety-Gym suite's, which takes about 0.10 s on a
-#: core of its own (0.116 s an agent step, 88 % of it in plan calls, since the subnormal-weight fix ``2ecf05a``); N = 256, I =
-#: 3 costs 1.10-1.17. An epoch on the 6,000 transitions of mid-run costs 0.12 of that suite's epoch on 20,000, so 50 epochs
-#: once an episode add about 0.02 s. N = 192, I = 3: about 0.115 s an agent step.
+#: ActSafe's configuration, fixed before the runs: the reward head ``reward_likelihood="mse"``; ActionRepeat 8 (125 agent
+#: steps an episode) and H = 40, 3.2 s ahead (>= 3 s, or the sparse reward is never seen); the known cost path, 8 x the end
+#: state's ``1[|x_cart| >= 0.5]`` per agent step; 5 warm-up episodes, 20 of expansion, a refit once an episode; N = 192,
+#: I = 3, sized for the 9 runs in about 4 core-hours. Why each: ``results/cartpole_sparse/NOTE.md`` and ``sizing.txt``.
 CONFIG: dict[str, Any] = dict(
     buffer_size=TOTAL_AGENT_STEPS,
     learning_starts=625,

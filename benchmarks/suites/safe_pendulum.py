@@ -58,17 +58,10 @@ def planning_cost_fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Te
     return (next_obs[..., 2].abs() > MAX_ANGULAR_VELOCITY - PLANNING_MARGIN).to(next_obs.dtype)
 
 
-#: One configuration per cost path, fixed before their runs. The learned path widens the per-horizon allowance
-#: to 0.3: with ActSafe's default 0.1 its seed 2 never swung up, because the learned cost head's residual probability on
-#: safe states, summed over the horizon, spent 0.088 of the 0.1 at mid-swing (``NOTE.md``); the ``cost_tolerance=0.3``
-#: ablation on that seed met the target. The known path plans against :func:`planning_cost_fn`: at :data:`CONFIG` its
-#: seed 4 had one violating expansion episode, |ω'| = 6.02 and 6.01 against the limit 6, where the ensemble predicted
-#: ω' within 0.01 (``probe_known_seed4_episode9.txt``); an exact model and an exact cost leave no margin for that
-#: 0.02, and the calibrated pessimism (the first attempt, ``ablations/superseded_calibrated/``) measured β = 1 and
-#: changed nothing. With that margin seed 3 had one violating expansion episode (``ablations/superseded_confirm_draws_0/``)
-#: after a plan that was feasible on its single draw of the particles when 6 % of the candidates were; since then the
-#: known path confirms its finalists on 8 fresh draws, ActSafe's default (``confirm_draws=8``), which the suite had set
-#: to 0 since its first runs (:data:`SUITE_DEFAULTS`).
+#: One configuration per cost path, fixed before their runs (why each, with the runs that showed it: ``NOTE.md``). The
+#: learned path widens the per-horizon allowance to 0.3 (the learned cost head's residual probability on safe states,
+#: summed over the horizon, spent most of the default 0.1 at mid-swing); the known path plans against
+#: :func:`planning_cost_fn`, a margin under the limit, and confirms its finalists on 8 fresh draws (ActSafe's default).
 CONFIGS: dict[str, dict[str, Any]] = {
     "known": {**CONFIG, "cost_fn": "benchmarks.suites.safe_pendulum:planning_cost_fn", "confirm_draws": 8},
     "learned": {**CONFIG, "cost_tolerance": 0.3},

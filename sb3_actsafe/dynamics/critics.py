@@ -150,6 +150,14 @@ class SoftQValues(nn.Module):
         """``[K or 1, N, obs_dim + 1]`` standardised inputs and ``[K or 1, N, A]`` actions -> ``[K, N, 3]`` raw Q."""
         return self.target_normalizer.denormalize(critic(torch.cat((x, action), dim=-1)))
 
+    def mean_action(self, obs: Tensor, steps_left: Tensor) -> Tensor:
+        """The actor's mean action ``tanh(μ_π(s, n))``, ``[N, A]``, at ``[N, obs_dim]`` raw states and ``[N]`` steps left."""
+        return torch.tanh(self.actor(self._inputs(obs, steps_left)[None])[0, :, : self.action_dim])
+
+    def action_values(self, obs: Tensor, steps_left: Tensor, actions: Tensor) -> Tensor:
+        """Every member's raw ``(Q_r, Q_c, Q_int)`` of ``[N, A]`` actions at ``[N, obs_dim]`` states, ``[K, N, 3]``."""
+        return self._q(self.critic, self._inputs(obs, steps_left)[None], actions[None])
+
     def forward(self, obs: Tensor, steps_left: Tensor) -> ValueEstimate:
         """
         ``Q(s, n, μ_π(s, n))`` per member: the value of the actor's mean action.
@@ -160,10 +168,9 @@ class SoftQValues(nn.Module):
         """
         batch = obs.shape[:-1]
         steps_left = torch.as_tensor(steps_left, device=obs.device).expand(batch)
-        x = self._inputs(obs, steps_left).reshape(1, -1, self.obs_dim + 1)
-        mean_action = torch.tanh(self.actor(x)[..., : self.action_dim])
-        values = self._q(self.critic, x, mean_action).reshape(self.n_members, *batch, len(VALUE_NAMES))
-        values = values * (steps_left > 0).to(values)[None, ..., None]
+        flat_obs, flat_left = obs.reshape(-1, self.obs_dim), steps_left.reshape(-1)
+        values = self.action_values(flat_obs, flat_left, self.mean_action(flat_obs, flat_left))
+        values = values.reshape(self.n_members, *batch, len(VALUE_NAMES)) * (steps_left > 0).to(obs)[None, ..., None]
         return ValueEstimate(*values.unbind(dim=-1))
 
     def fit(
