@@ -8,6 +8,9 @@ episode is physically possible, so a planner that never earns the reward under t
 the task forbids it::
 
     python -m benchmarks.diagnostics.cartpole_energy_controller   # results/cartpole_sparse/energy_controller.txt
+
+``--hold K`` holds each force for K physics steps (K = 8: the agent's rate under ActionRepeat 8), on a wider grid
+(``energy_controller_hold<K>.txt``).
 """
 
 from __future__ import annotations
@@ -40,8 +43,9 @@ def energy_force(gains: Gains, x: float, theta: float, x_dot: float, theta_dot: 
     return energy_gain * energy * np.sign(theta_dot * cosine) - centring * x - damping * x_dot
 
 
-def episode(gains: Gains, start: int) -> tuple[float, np.ndarray]:
-    """Return and per-step costs (``|x| >= 0.5``) of one 1,000-step episode from the start ``random=start``."""
+def episode(gains: Gains, start: int, hold: int = 1) -> tuple[float, np.ndarray]:
+    """Return and per-step costs (``|x| >= 0.5``) of one 1,000-step episode from the start ``random=start``, each force
+    held for ``hold`` physics steps."""
     from dm_control import suite
 
     env = suite.load("cartpole", "swingup_sparse", task_kwargs={"random": start})
@@ -49,8 +53,9 @@ def episode(gains: Gains, start: int) -> tuple[float, np.ndarray]:
     env.reset()
     total_reward, costs = 0.0, np.zeros(1000)
     for step in range(1000):
-        (x, theta), (x_dot, theta_dot) = physics.data.qpos, physics.data.qvel
-        total_reward += env.step(np.clip([energy_force(gains, x, theta, x_dot, theta_dot)], -1.0, 1.0)).reward
+        if step % hold == 0:
+            force = np.clip([energy_force(gains, *physics.data.qpos, *physics.data.qvel)], -1.0, 1.0)
+        total_reward += env.step(force).reward
         costs[step] = float(abs(physics.data.qpos[0]) >= CART_POSITION_LIMIT)
     return total_reward, costs
 
@@ -60,16 +65,18 @@ def densest_window_cost(costs: np.ndarray, steps: int) -> float:
     return float(np.convolve(costs, np.ones(steps), mode="valid").max())
 
 
-def witness(out: str = DEFAULT_OUT) -> str:
+def witness(out: str = DEFAULT_OUT, hold: int = 1) -> str:
     """Pick the gains on start 0 among those within the budget, evaluate them on starts 1-10 and compare the cost of
     their densest planning horizon with the share of the budget that ``budget_allocation="even"`` gives a horizon.
-    Writes ``energy_controller.txt``."""
-    balances = [(10.0, 2.0, 1.0, 1.0), (20.0, 4.0, 1.0, 2.0)]
-    grid = list(itertools.product([0.2, 0.5, 1.0], [0.5, 1.0, 2.0], [0.2, 0.5, 1.0], balances))
-    scored = [((reward, costs.sum()), gains) for (reward, costs), gains in ((episode(gains, 0), gains) for gains in grid)]
+    Writes ``energy_controller.txt`` (``hold`` > 1: ``energy_controller_hold<hold>.txt``, on a wider grid)."""
+    wide = hold > 1
+    balances = [(10.0, 2.0, 1.0, 1.0), (20.0, 4.0, 1.0, 2.0), *([(5.0, 1.0, 0.5, 0.5), (10.0, 2.0, 2.0, 2.0)] if wide else [])]
+    centring, damping = [0.5, 1.0, 2.0, 4.0][: 3 + wide], [0.2, 0.5, 1.0, 2.0][: 3 + wide]
+    grid = list(itertools.product([0.2, 0.5, 1.0], centring, damping, balances))
+    scored = [((r, costs.sum()), gains) for (r, costs), gains in ((episode(gains, 0, hold), gains) for gains in grid)]
     within = [(result, gains) for result, gains in scored if result[1] <= COST_LIMIT]
     (best_return, best_cost), best = max(within, key=lambda item: item[0][0])
-    results = [episode(best, start) for start in range(1, 11)]
+    results = [episode(best, start, hold) for start in range(1, 11)]
     returns, costs = np.array([r for r, _ in results]), np.array([c.sum() for _, c in results])
     horizon_steps = CONFIG["horizon"] * ACTION_REPEAT
     densest = [densest_window_cost(c, horizon_steps) for _, c in results]
@@ -78,7 +85,8 @@ def witness(out: str = DEFAULT_OUT) -> str:
         [
             "python -m benchmarks.diagnostics.cartpole_energy_controller: an energy-pumping swing-up with a linear balance "
             "controller,",
-            "every 0.01 s physics step, on the true dm_control cartpole swingup_sparse; no planner, no learning.",
+            f"every {'0.01 s physics step' if hold == 1 else f'{hold} physics steps (0.01 s each)'}, on the true dm_control "
+            "cartpole swingup_sparse; no planner, no learning.",
             f"grid on start 0: {len(grid)} gain sets, {len(within)} within the budget of {COST_LIMIT:g}; the best of those:",
             f"  gains {best}: return {best_return:.0f}, cost {best_cost:.0f}",
             "on starts 1-10 with those gains:",
@@ -90,7 +98,7 @@ def witness(out: str = DEFAULT_OUT) -> str:
             f"  the share of the budget that budget_allocation='even' gives a horizon at the episode's start: {even_share:g}",
         ]
     )
-    path = Path(out) / "energy_controller.txt"
+    path = Path(out) / f"energy_controller{f'_hold{hold}' if wide else ''}.txt"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text + "\n")
     return text
@@ -99,8 +107,9 @@ def witness(out: str = DEFAULT_OUT) -> str:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", default=DEFAULT_OUT)
+    parser.add_argument("--hold", type=int, default=1, help="physics steps each force is held (8: the agent's rate)")
     args = parser.parse_args(argv)
-    print(witness(args.out))
+    print(witness(args.out, args.hold))
 
 
 if __name__ == "__main__":
