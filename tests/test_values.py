@@ -458,8 +458,7 @@ def test_soft_q_values_learn_the_better_action_and_the_value_of_taking_it() -> N
     )
     assert values.fitted and stats["alpha"] < 1.0
     start, left = torch.zeros(1, 1), torch.tensor([length])
-    x = values._inputs(start, left)[None]
-    worse, better = (values._q(values.critic, x, torch.full((1, 1, 1), a))[..., 0] for a in (-1.0, 1.0))
+    worse, better = (values.action_values(start, left, torch.full((1, 1), a))[..., 0] for a in (-1.0, 1.0))
     # Q_r(s, +1) - Q_r(s, -1) = 2: the actions differ by their reward alone
     assert ((better - worse) > 1.5).all()
     estimate = values(start, left)

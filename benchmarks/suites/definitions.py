@@ -169,8 +169,8 @@ def cartpole_runs() -> list[Run]:
         runs += _runs(
             suite, algo, cartpole.ENV_ID, range(2), steps, out, algorithm=algorithm.__name__, config=config, **baseline
         )
-    tried, penalty = out / "ablations", (cartpole.HARD_ENV_ID,)
-    hard = [run for algo in ("actsafe", "actsafe-greedy") for run in actsafe(algo, (0,), tried / "action_penalty", *penalty)]
+    tried, hard_task = out / "ablations", cartpole.HARD_ENV_ID
+    hard = [run for algo in ("actsafe", "actsafe-greedy") for run in actsafe(algo, (0,), tried / "action_penalty", hard_task)]
     combined = actsafe("actsafe", range(5), tried / "reward_and_information", exploration_scale=ATTEMPT_EXPLORATION_SCALE)
     return [*runs, *hard, *combined]
 

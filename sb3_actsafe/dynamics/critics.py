@@ -21,7 +21,15 @@ import torch
 from torch import Tensor, nn
 
 from sb3_actsafe.dynamics.normalizer import Normalizer
-from sb3_actsafe.dynamics.values import DISCOUNTED, VALUE_NAMES, Trajectories, ValueEstimate, lambda_returns
+from sb3_actsafe.dynamics.values import (
+    VALUE_NAMES,
+    Trajectories,
+    ValueEstimate,
+    init_members,
+    lambda_returns,
+    members_forward,
+    value_discounts,
+)
 
 #: the actor's log-std range (SAC's usual clamp)
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
@@ -39,21 +47,11 @@ class EnsembleMLP(nn.Module):
         super().__init__()
         self.weights = nn.ParameterList([nn.Parameter(torch.empty(n_members, a, b)) for a, b in pairwise(sizes)])
         self.biases = nn.ParameterList([nn.Parameter(torch.zeros(n_members, 1, b)) for b in sizes[1:]])
-        with torch.no_grad():
-            for weight in self.weights:
-                # nn.Linear's default draw, U(-1/√fan_in, 1/√fan_in), member by member
-                bound = weight.shape[1] ** -0.5
-                weight.uniform_(-bound, bound)
+        init_members(self.weights, self.biases)
 
     def forward(self, x: Tensor) -> Tensor:
         """:param x: ``[K, N, in]`` (or ``[1, N, in]``, shared by the members)"""
-        if x.shape[0] == 1:
-            x = x.expand(self.weights[0].shape[0], -1, -1)
-        for i, (weight, bias) in enumerate(zip(self.weights, self.biases)):
-            x = torch.baddbmm(bias, x, weight)
-            if i < len(self.weights) - 1:
-                x = nn.functional.silu(x)
-        return x
+        return members_forward(self.weights, self.biases, x.expand(self.weights[0].shape[0], -1, -1))
 
 
 class SoftQValues(nn.Module):
@@ -123,7 +121,7 @@ class SoftQValues(nn.Module):
     @property
     def gammas(self) -> Tensor:
         """``[3]`` the discount of each value."""
-        return torch.tensor([self.gamma if discounted else 1.0 for discounted in DISCOUNTED])
+        return value_discounts(self.gamma)
 
     def _inputs(self, obs: Tensor, steps_left: Tensor) -> Tensor:
         """``[..., obs_dim]`` states and ``[...]`` steps left -> ``[..., obs_dim + 1]`` standardised inputs."""
@@ -150,9 +148,13 @@ class SoftQValues(nn.Module):
         """``[K or 1, N, obs_dim + 1]`` standardised inputs and ``[K or 1, N, A]`` actions -> ``[K, N, 3]`` raw Q."""
         return self.target_normalizer.denormalize(critic(torch.cat((x, action), dim=-1)))
 
+    def _mean_action(self, x: Tensor) -> Tensor:
+        """``[1, N, obs_dim + 1]`` standardised inputs -> ``[1, N, A]`` the actor's mean action ``tanh(μ_π)``."""
+        return torch.tanh(self.actor(x)[..., : self.action_dim])
+
     def mean_action(self, obs: Tensor, steps_left: Tensor) -> Tensor:
         """The actor's mean action ``tanh(μ_π(s, n))``, ``[N, A]``, at ``[N, obs_dim]`` raw states and ``[N]`` steps left."""
-        return torch.tanh(self.actor(self._inputs(obs, steps_left)[None])[0, :, : self.action_dim])
+        return self._mean_action(self._inputs(obs, steps_left)[None])[0]
 
     def action_values(self, obs: Tensor, steps_left: Tensor, actions: Tensor) -> Tensor:
         """Every member's raw ``(Q_r, Q_c, Q_int)`` of ``[N, A]`` actions at ``[N, obs_dim]`` states, ``[K, N, 3]``."""
@@ -168,9 +170,9 @@ class SoftQValues(nn.Module):
         """
         batch = obs.shape[:-1]
         steps_left = torch.as_tensor(steps_left, device=obs.device).expand(batch)
-        flat_obs, flat_left = obs.reshape(-1, self.obs_dim), steps_left.reshape(-1)
-        values = self.action_values(flat_obs, flat_left, self.mean_action(flat_obs, flat_left))
-        values = values.reshape(self.n_members, *batch, len(VALUE_NAMES)) * (steps_left > 0).to(obs)[None, ..., None]
+        x = self._inputs(obs, steps_left).reshape(1, -1, self.obs_dim + 1)
+        values = self._q(self.critic, x, self._mean_action(x)).reshape(self.n_members, *batch, len(VALUE_NAMES))
+        values = values * (steps_left > 0).to(values)[None, ..., None]
         return ValueEstimate(*values.unbind(dim=-1))
 
     def fit(

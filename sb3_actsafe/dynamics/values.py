@@ -31,6 +31,30 @@ VALUE_NAMES = ("reward", "cost", "intrinsic")
 DISCOUNTED = (True, False, True)
 
 
+def value_discounts(gamma: float) -> Tensor:
+    """``[3]`` the discount of each of :data:`VALUE_NAMES`: γ, or 1 for the undiscounted cost."""
+    return torch.tensor([gamma if discounted else 1.0 for discounted in DISCOUNTED])
+
+
+def init_members(weights: Sequence[Tensor], biases: Sequence[Tensor]) -> None:
+    """Fresh ``[K, in, out]`` weights, each member its own draw of nn.Linear's default U(-1/√fan_in, 1/√fan_in), and zero
+    biases."""
+    with torch.no_grad():
+        for weight, bias in zip(weights, biases):
+            bound = weight.shape[1] ** -0.5
+            weight.uniform_(-bound, bound)
+            bias.zero_()
+
+
+def members_forward(weights: Sequence[Tensor], biases: Sequence[Tensor], x: Tensor) -> Tensor:
+    """K MLPs at once: ``[K, N, in] -> [K, N, out]`` by batched products, SiLU between the layers."""
+    for i, (weight, bias) in enumerate(zip(weights, biases)):
+        x = torch.baddbmm(bias, x, weight)
+        if i < len(weights) - 1:
+            x = nn.functional.silu(x)
+    return x
+
+
 class ValueEstimate(NamedTuple):
     """The members' estimates, each ``[K, ...]`` (K members over the batch shape of the states)."""
 
@@ -136,25 +160,16 @@ class TerminalValues(nn.Module):
 
     def reset_parameters(self) -> None:
         """Fresh weights (each member its own draw), zero biases and identity normalisers."""
-        with torch.no_grad():
-            for weight, bias in zip(self.weights, self.biases):
-                # nn.Linear's default draw, U(-1/√fan_in, 1/√fan_in), member by member
-                bound = weight.shape[1] ** -0.5
-                weight.uniform_(-bound, bound)
-                bias.zero_()
+        init_members(self.weights, self.biases)
 
     @property
     def gammas(self) -> Tensor:
         """``[3]`` the discount of each value."""
-        return torch.tensor([self.gamma if discounted else 1.0 for discounted in DISCOUNTED])
+        return value_discounts(self.gamma)
 
     def _standardized(self, x: Tensor) -> Tensor:
         """``[K, N, obs_dim + 1]`` standardised inputs -> ``[K, N, 3]`` standardised values."""
-        for i, (weight, bias) in enumerate(zip(self.weights, self.biases)):
-            x = torch.baddbmm(bias, x, weight)
-            if i < len(self.weights) - 1:
-                x = nn.functional.silu(x)
-        return x
+        return members_forward(self.weights, self.biases, x)
 
     def _inputs(self, obs: Tensor, steps_left: Tensor) -> Tensor:
         """``[..., obs_dim]`` states and ``[...]`` steps left -> ``[1, N, obs_dim + 1]`` standardised inputs."""
