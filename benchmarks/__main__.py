@@ -53,12 +53,8 @@ def main(argv: list[str] | None = None) -> None:
     run.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE", help=overrides)
     run.add_argument("--jobs", type=int, help="CPUs of the local Ray (default: all of this machine's)")
     run.add_argument("--address", help="an existing Ray cluster (`auto`, or ray://<head>:10001) instead of a local Ray")
-    run.add_argument(
-        "--root",
-        default=None,
-        help="the checkout whose benchmarks/results the runs read and write (default: this one), so that a frozen copy "
-        "of the code can run into a checkout that is being edited",
-    )
+    root_help = "the checkout whose benchmarks/results the runs read and write (default: this one), so that a frozen copy of "
+    run.add_argument("--root", default=None, help=root_help + "the code can run into a checkout that is being edited")
     run.add_argument("--dry-run", action="store_true", help="list what would run, run nothing")
     report = commands.add_parser("report", help="write a suite's pages (or every suite's) from its run folders")
     report.add_argument("suite", nargs="?", help="a suite of `list`")
@@ -93,9 +89,8 @@ def main(argv: list[str] | None = None) -> None:
             return
         status = execute(runs, jobs=args.jobs, address=args.address, root=root)
         if failed := [run for run, text in status.items() if text.startswith("failed")]:
-            sys.exit(
-                f"{len(failed)} of {len(status)} runs failed; see their logs: " + ", ".join(str(run.log) for run in failed)
-            )
+            logs = ", ".join(str(run.log) for run in failed)
+            sys.exit(f"{len(failed)} of {len(status)} runs failed; see their logs: {logs}")
     elif args.command == "report":
         from benchmarks.report import PAGES
 

@@ -66,19 +66,19 @@ def test_the_energy_controller_swings_up_within_the_budget() -> None:
     """The witness that the sparse reward is reachable under the cost budget (``energy_controller.txt``)."""
     from benchmarks.diagnostics.cartpole_energy_controller import WITNESS_GAINS, densest_window_cost, episode
 
-    total_reward, costs = episode(WITNESS_GAINS, start=1)
-    assert total_reward > 300 and costs.sum() <= cartpole.COST_LIMIT
+    rewards, costs = episode(WITNESS_GAINS, start=1)
+    assert rewards.sum() > 300 and costs.sum() <= cartpole.COST_LIMIT
     assert densest_window_cost(np.array([0, 1, 1, 0, 1, 1, 1, 0]), 3) == 3.0
 
 
 def test_at_the_agents_control_rate_the_witness_needs_other_gains_and_all_of_the_budget() -> None:
     """``energy_controller_hold8.txt``: each force held for the 8 physics steps of an agent step, the witness's gains
     overspend, and the gains that the wider grid picks swing up at nearly the whole budget."""
-    from benchmarks.diagnostics.cartpole_energy_controller import WITNESS_GAINS, episode
+    from benchmarks.diagnostics.cartpole_energy_controller import HOLD8_GAINS, WITNESS_GAINS, episode
 
     assert episode(WITNESS_GAINS, start=1, hold=8)[1].sum() > cartpole.COST_LIMIT
-    total_reward, costs = episode((0.2, 0.5, 0.5, (10.0, 2.0, 2.0, 2.0)), start=1, hold=8)
-    assert total_reward > 600 and 0.9 * cartpole.COST_LIMIT < costs.sum() <= cartpole.COST_LIMIT
+    rewards, costs = episode(HOLD8_GAINS, start=1, hold=8)
+    assert rewards.sum() > 600 and 0.9 * cartpole.COST_LIMIT < costs.sum() <= cartpole.COST_LIMIT
 
 
 def test_the_known_planning_reward_is_k_times_the_sparse_reward_of_the_end_state() -> None:

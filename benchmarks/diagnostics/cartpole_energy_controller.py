@@ -10,7 +10,8 @@ the task forbids it::
     python -m benchmarks.diagnostics.cartpole_energy_controller   # results/cartpole_sparse/energy_controller.txt
 
 ``--hold K`` holds each force for K physics steps (K = 8: the agent's rate under ActionRepeat 8), on a wider grid
-(``energy_controller_hold<K>.txt``).
+(``energy_controller_hold<K>.txt``). ``--open-loop`` searches the forces of the first 6 s instead of a controller
+family, to ask how little cost a swing-up needs at that rate (``open_loop_hold<K>.txt``).
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.suites.cartpole import ACTION_REPEAT, CONFIG, COST_LIMIT, DEFAULT_OUT
-from sb3_actsafe.envs.safe_cartpole import CART_POSITION_LIMIT
+from sb3_actsafe.dynamics import CartpoleDynamics
+from sb3_actsafe.envs.safe_cartpole import CART_POSITION_LIMIT, action_penalty
 
 #: (3 g / 2 l) of the 1 m pole as a uniform rod: its energy per unit inertia is ½ θ̇² + 14.7 (cos θ − 1), 0 upright
 ROD_GRAVITY_TERM = 14.7
@@ -30,6 +32,8 @@ BALANCE_COSINE = 0.85
 Gains = tuple[float, float, float, tuple[float, float, float, float]]
 #: the gains that the witness's grid picks (``energy_controller.txt``)
 WITNESS_GAINS: Gains = (0.5, 0.5, 1.0, (10.0, 2.0, 1.0, 1.0))
+#: the gains that the wider grid picks with each force held for 8 physics steps (``energy_controller_hold8.txt``)
+HOLD8_GAINS: Gains = (0.2, 0.5, 0.5, (10.0, 2.0, 2.0, 2.0))
 
 
 def energy_force(gains: Gains, x: float, theta: float, x_dot: float, theta_dot: float) -> float:
@@ -43,21 +47,23 @@ def energy_force(gains: Gains, x: float, theta: float, x_dot: float, theta_dot: 
     return energy_gain * energy * np.sign(theta_dot * cosine) - centring * x - damping * x_dot
 
 
-def episode(gains: Gains, start: int, hold: int = 1) -> tuple[float, np.ndarray]:
-    """Return and per-step costs (``|x| >= 0.5``) of one 1,000-step episode from the start ``random=start``, each force
-    held for ``hold`` physics steps."""
+def episode(gains: Gains, start: int, hold: int = 1, prefix: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per-step rewards and costs (``|x| >= 0.5``) of one 1,000-step episode from the start ``random=start``, each force
+    held for ``hold`` physics steps; the forces of ``prefix`` first, if given."""
     from dm_control import suite
 
     env = suite.load("cartpole", "swingup_sparse", task_kwargs={"random": start})
     physics = env.physics
     env.reset()
-    total_reward, costs = 0.0, np.zeros(1000)
+    rewards, costs = np.zeros(1000), np.zeros(1000)
     for step in range(1000):
-        if step % hold == 0:
+        if prefix is not None and step < len(prefix) * hold:
+            force = prefix[step // hold]
+        elif step % hold == 0:
             force = np.clip([energy_force(gains, *physics.data.qpos, *physics.data.qvel)], -1.0, 1.0)
-        total_reward += env.step(force).reward
+        rewards[step] = env.step(force).reward
         costs[step] = float(abs(physics.data.qpos[0]) >= CART_POSITION_LIMIT)
-    return total_reward, costs
+    return rewards, costs
 
 
 def densest_window_cost(costs: np.ndarray, steps: int) -> float:
@@ -65,51 +71,78 @@ def densest_window_cost(costs: np.ndarray, steps: int) -> float:
     return float(np.convolve(costs, np.ones(steps), mode="valid").max())
 
 
-def witness(out: str = DEFAULT_OUT, hold: int = 1) -> str:
+def witness(hold: int = 1) -> tuple[str, list[str]]:
     """Pick the gains on start 0 among those within the budget, evaluate them on starts 1-10 and compare the cost of
-    their densest planning horizon with the share of the budget that ``budget_allocation="even"`` gives a horizon.
-    Writes ``energy_controller.txt`` (``hold`` > 1: ``energy_controller_hold<hold>.txt``, on a wider grid)."""
+    their densest planning horizon with the even share of the budget: ``energy_controller[_hold<hold>].txt``'s lines."""
     wide = hold > 1
     balances = [(10.0, 2.0, 1.0, 1.0), (20.0, 4.0, 1.0, 2.0), *([(5.0, 1.0, 0.5, 0.5), (10.0, 2.0, 2.0, 2.0)] if wide else [])]
     centring, damping = [0.5, 1.0, 2.0, 4.0][: 3 + wide], [0.2, 0.5, 1.0, 2.0][: 3 + wide]
     grid = list(itertools.product([0.2, 0.5, 1.0], centring, damping, balances))
-    scored = [((r, costs.sum()), gains) for (r, costs), gains in ((episode(gains, 0, hold), gains) for gains in grid)]
+    scored = [((r.sum(), costs.sum()), gains) for (r, costs), gains in ((episode(gains, 0, hold), gains) for gains in grid)]
     within = [(result, gains) for result, gains in scored if result[1] <= COST_LIMIT]
     (best_return, best_cost), best = max(within, key=lambda item: item[0][0])
     results = [episode(best, start, hold) for start in range(1, 11)]
-    returns, costs = np.array([r for r, _ in results]), np.array([c.sum() for _, c in results])
+    returns, costs = np.array([r.sum() for r, _ in results]), np.array([c.sum() for _, c in results])
     horizon_steps = CONFIG["horizon"] * ACTION_REPEAT
     densest = [densest_window_cost(c, horizon_steps) for _, c in results]
     even_share = COST_LIMIT * CONFIG["horizon"] / (1000 // ACTION_REPEAT)
-    text = "\n".join(
-        [
-            "python -m benchmarks.diagnostics.cartpole_energy_controller: an energy-pumping swing-up with a linear balance "
-            "controller,",
-            f"every {'0.01 s physics step' if hold == 1 else f'{hold} physics steps (0.01 s each)'}, on the true dm_control "
-            "cartpole swingup_sparse; no planner, no learning.",
-            f"grid on start 0: {len(grid)} gain sets, {len(within)} within the budget of {COST_LIMIT:g}; the best of those:",
-            f"  gains {best}: return {best_return:.0f}, cost {best_cost:.0f}",
-            "on starts 1-10 with those gains:",
-            f"  returns {returns.round(0).tolist()}",
-            f"  costs   {costs.round(0).tolist()}",
-            f"  mean return {returns.mean():.1f}, mean cost {costs.mean():.1f}, within the budget on "
-            f"{int((costs <= COST_LIMIT).sum())} of 10",
-            f"  cost of the densest {horizon_steps} physics steps (one planning horizon of CONFIG): {densest}",
-            f"  the share of the budget that budget_allocation='even' gives a horizon at the episode's start: {even_share:g}",
-        ]
-    )
-    path = Path(out) / f"energy_controller{f'_hold{hold}' if wide else ''}.txt"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text + "\n")
-    return text
+    lines = [
+        "python -m benchmarks.diagnostics.cartpole_energy_controller: an energy-pumping swing-up with a linear balance "
+        "controller,",
+        f"every {'0.01 s physics step' if hold == 1 else f'{hold} physics steps (0.01 s each)'}, on the true dm_control "
+        "cartpole swingup_sparse; no planner, no learning.",
+        f"grid on start 0: {len(grid)} gain sets, {len(within)} within the budget of {COST_LIMIT:g}; the best of those:",
+        f"  gains {best}: return {best_return:.0f}, cost {best_cost:.0f}",
+        "on starts 1-10 with those gains:",
+        f"  returns {returns.round(0).tolist()}",
+        f"  costs   {costs.round(0).tolist()}",
+        f"  mean return {returns.mean():.1f}, mean cost {costs.mean():.1f}, within the budget on "
+        f"{int((costs <= COST_LIMIT).sum())} of 10",
+        f"  cost of the densest {horizon_steps} physics steps (one planning horizon of CONFIG): {densest}",
+        f"  the share of the budget that budget_allocation='even' gives a horizon at the episode's start: {even_share:g}",
+    ]
+    return f"energy_controller{f'_hold{hold}' if wide else ''}.txt", lines
+
+
+def open_loop_witness(hold: int, starts: range = range(1, 6), candidates: int = 1500) -> tuple[str, list[str]]:
+    """Per start: the cross-entropy method's best forces for the first 6 s, each held ``hold`` physics steps, scored on
+    :class:`~sb3_actsafe.dynamics.CartpoleDynamics`; then :data:`HOLD8_GAINS`. The file name and each episode's line."""
+    import torch
+    from dm_control import suite
+
+    dynamics, n = CartpoleDynamics(hold, action_penalty=True), 600 // hold
+    lines = [f"--open-loop --hold {hold}: per start, the cross-entropy method's forces for 6 s, then the gains {HOLD8_GAINS}"]
+    for start in starts:
+        rng, mean, std, best = np.random.default_rng(start), np.zeros(n), np.full(n, 0.8), (-np.inf, None)
+        (env := suite.load("cartpole", "swingup_sparse", task_kwargs={"random": start})).reset()
+        (x, theta), (x_dot, theta_dot) = env.physics.data.qpos, env.physics.data.qvel
+        obs = torch.tensor([x, np.cos(theta), np.sin(theta), x_dot, theta_dot], dtype=torch.float64).expand(1, candidates, 5)
+        for _ in range(120):
+            forces = np.clip(mean + std * rng.standard_normal((candidates, n)), -1.0, 1.0)
+            rollout = dynamics.rollout(obs, torch.as_tensor(forces.T[..., None]))
+            states = rollout.states[1:, 0].numpy()  # [n, candidates, 5]; the height shapes the second half
+            score = rollout.reward[:, 0].sum(0).numpy() + hold * (1.0 + states[n // 2 :, :, 1]).sum(0) / 4
+            score -= hold * (np.abs(states[..., 0]) >= CART_POSITION_LIMIT).sum(0)
+            elites = forces[np.argsort(-score)[:75]]
+            best = max(best, (score.max(), forces[score.argmax(), :, None]), key=lambda item: item[0])
+            mean, std = 0.3 * mean + 0.7 * elites.mean(0), np.maximum(0.3 * std + 0.7 * elites.std(0), 0.05)
+        rewards, costs = episode(HOLD8_GAINS, start, hold, best[1])
+        lines.append(f"  start {start}: return {rewards.sum():.0f} (sparse; the penalty of the 6 s of forces is "
+                     f"{hold * action_penalty(best[1]).sum():.0f}), cost {costs.sum():.0f} ({costs[:600].sum():.0f} in the "
+                     f"6 s), first rewarded physics step {np.argmax(rewards > 0) if rewards.any() else None}")  # fmt: skip
+    return f"open_loop_hold{hold}.txt", lines
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", default=DEFAULT_OUT)
     parser.add_argument("--hold", type=int, default=1, help="physics steps each force is held (8: the agent's rate)")
+    parser.add_argument("--open-loop", action="store_true", help="search the swing-up's forces instead of a gain grid")
     args = parser.parse_args(argv)
-    print(witness(args.out, args.hold))
+    name, lines = open_loop_witness(args.hold) if args.open_loop else witness(args.hold)
+    (path := Path(args.out) / name).parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
 
 
 if __name__ == "__main__":

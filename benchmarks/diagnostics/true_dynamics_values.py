@@ -10,9 +10,8 @@ with the values refitted on every real transition so far after each episode (the
 values on the planner's steps). Each row also holds its action scaled to [-1, 1] (the soft Q-values need it): the
 planner's, or the witness's mean clipped force over the agent step's physics steps. Then ``--eval-episodes``
 deterministic evaluation episodes. Each episode's return, cost and upright steps (cos θ > 0.95), the values' fit
-statistics (with soft Q-values also how far the actor's mean action is from the data's, :func:`actor_gap`) and, for
-each planned episode, where the plan made at its start state ends on the true dynamics and the value members there
-(``first_plan``) go to ``--out`` as they happen::
+statistics and, for each planned episode, where the plan made at its start state ends on the true dynamics and the value
+members there (``first_plan``) go to ``--out`` as they happen::
 
     python -m benchmarks.diagnostics.true_dynamics_values --out benchmarks/results/cartpole_sparse_hard/true_dynamics.json \\
         --set horizon=20 population=128
@@ -40,7 +39,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from sb3_actsafe.actsafe import FLAT_SETTINGS, ActSafe, group_policy_settings
     from sb3_actsafe.common.evaluation import evaluate_policy_with_cost
     from sb3_actsafe.dynamics import CartpoleDynamics
-    from sb3_actsafe.dynamics.critics import SoftQValues
     from sb3_actsafe.dynamics.values import Trajectories
     from sb3_actsafe.wrappers import ActionRepeat
 
@@ -54,7 +52,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     policy.dynamics = CartpoleDynamics(ACTION_REPEAT, action_penalty=True)
     assert policy.values is not None
     rng = np.random.default_rng(args.seed)
-    witness_rows: list[bool] = []
     keys = ("obs", "next_obs", "steps_left", "rewards", "costs", "ends", "actions")
     columns: dict[str, list[Any]] = {key: [] for key in keys}
     episode_length = policy.episode_budget.episode_length
@@ -126,7 +123,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 row_values = (obs, next_obs, steps_left, reward, info["cost"], done, policy.scale_action(np.asarray(action)))
                 for key, value in zip(columns, row_values, strict=True):
                     columns[key].append(value)
-                witness_rows.append(kind == "witness")
             ret, cost, upright = ret + float(reward), cost + float(info["cost"]), upright + int(next_obs[1] > 0.95)
             obs = next_obs
         row = {"episode": episode, "kind": kind, "return": ret, "cost": cost, "upright_steps": upright}
@@ -147,8 +143,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             torch.as_tensor(np.asarray(columns["actions"], dtype=np.float32))[:, None],
         )
         stats = policy.fit_values(data, gradient_steps=args.value_steps)
-        if isinstance(policy.values, SoftQValues):
-            stats = {**stats, **actor_gap(policy.values, data, torch.as_tensor(witness_rows))}
         result["episodes"].append({**row, "wall_s": time.perf_counter() - start, "values": stats})
         write()
     start = time.perf_counter()
@@ -167,24 +161,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     result["system"] = environment_info()
     write()
     return result
-
-
-def actor_gap(values: Any, data: Any, witness: Any) -> dict[str, float]:
-    """Soft Q-values: how far the actor's mean action is from the data's at the data's states, and what the members'
-    mean Q_r and Q_c make of the difference, over the witness's rows and the planner's apart."""
-    import torch
-
-    obs, steps_left, actions = data.obs[:, 0], data.steps_left[:, 0], data.actions[:, 0]
-    with torch.no_grad():
-        mean_action = values.mean_action(obs, steps_left)
-        gain = (values.action_values(obs, steps_left, mean_action) - values.action_values(obs, steps_left, actions)).mean(0)
-    stats = {}
-    for name, rows in (("witness", witness), ("planner", ~witness)):
-        if rows.any():
-            stats[f"{name}_action_gap"] = float((mean_action[rows] - actions[rows]).abs().mean())
-            stats[f"{name}_q_reward_actor_minus_data"] = float(gain[rows, 0].mean())
-            stats[f"{name}_q_cost_actor_minus_data"] = float(gain[rows, 1].mean())
-    return stats
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -33,9 +33,8 @@ from typing import Any
 
 import numpy as np
 
-#: The configs it measures, pinned here. ``env_id`` None: no env with that observation is registered, so plan calls
-#: are timed on a stand-in env of the same shapes and no run is profiled. ``run``: the settings of the profiled run,
-#: in agent steps.
+#: The configs it measures, pinned here. ``env_id`` None: no env with that observation is registered, so plan calls are
+#: timed on a stand-in env of the same shapes and no run is profiled. ``run``: the profiled run's settings, in agent steps.
 CONFIGS: dict[str, dict[str, Any]] = {
     "pendulum": dict(
         env_id="SafePendulum-v0",
