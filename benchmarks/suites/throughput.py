@@ -138,7 +138,8 @@ def matmul_gflops(size: int = 1536, repeats: int = 10) -> float:
 def standalone_forward_gflops(model: Any, repeats: int = 30) -> float:
     """The member MLPs on one iteration's N rows each, with nothing else."""
     import torch
-    import torch.nn.functional as F
+
+    from sb3_actsafe.dynamics.ensemble import members_forward
 
     dynamics = model.policy.dynamics
     weights, biases = list(dynamics.weights), list(dynamics.biases)
@@ -147,11 +148,7 @@ def standalone_forward_gflops(model: Any, repeats: int = 30) -> float:
 
     def forward() -> None:
         with torch.no_grad():
-            h = x
-            for i, (w, b) in enumerate(zip(weights, biases, strict=True)):
-                h = torch.baddbmm(b, h, w)
-                if i < len(weights) - 1:
-                    h = F.silu(h)
+            members_forward(weights, biases, x)
 
     forward()
     rows = weights[0].shape[0] * x.shape[1]

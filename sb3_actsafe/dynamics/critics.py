@@ -20,6 +20,7 @@ from itertools import pairwise
 import torch
 from torch import Tensor, nn
 
+from sb3_actsafe.dynamics.ensemble import members_forward
 from sb3_actsafe.dynamics.normalizer import Normalizer
 from sb3_actsafe.dynamics.values import (
     VALUE_NAMES,
@@ -27,7 +28,6 @@ from sb3_actsafe.dynamics.values import (
     ValueEstimate,
     init_members,
     lambda_returns,
-    members_forward,
     value_discounts,
 )
 
@@ -148,14 +148,6 @@ class SoftQValues(nn.Module):
         """``[K or 1, N, obs_dim + 1]`` standardised inputs and ``[K or 1, N, A]`` actions -> ``[K, N, 3]`` raw Q."""
         return self.target_normalizer.denormalize(critic(torch.cat((x, action), dim=-1)))
 
-    def _mean_action(self, x: Tensor) -> Tensor:
-        """``[1, N, obs_dim + 1]`` standardised inputs -> ``[1, N, A]`` the actor's mean action ``tanh(μ_π)``."""
-        return torch.tanh(self.actor(x)[..., : self.action_dim])
-
-    def mean_action(self, obs: Tensor, steps_left: Tensor) -> Tensor:
-        """The actor's mean action ``tanh(μ_π(s, n))``, ``[N, A]``, at ``[N, obs_dim]`` raw states and ``[N]`` steps left."""
-        return self._mean_action(self._inputs(obs, steps_left)[None])[0]
-
     def action_values(self, obs: Tensor, steps_left: Tensor, actions: Tensor) -> Tensor:
         """Every member's raw ``(Q_r, Q_c, Q_int)`` of ``[N, A]`` actions at ``[N, obs_dim]`` states, ``[K, N, 3]``."""
         return self._q(self.critic, self._inputs(obs, steps_left)[None], actions[None])
@@ -171,7 +163,8 @@ class SoftQValues(nn.Module):
         batch = obs.shape[:-1]
         steps_left = torch.as_tensor(steps_left, device=obs.device).expand(batch)
         x = self._inputs(obs, steps_left).reshape(1, -1, self.obs_dim + 1)
-        values = self._q(self.critic, x, self._mean_action(x)).reshape(self.n_members, *batch, len(VALUE_NAMES))
+        mean_action = torch.tanh(self.actor(x)[..., : self.action_dim])
+        values = self._q(self.critic, x, mean_action).reshape(self.n_members, *batch, len(VALUE_NAMES))
         values = values * (steps_left > 0).to(values)[None, ..., None]
         return ValueEstimate(*values.unbind(dim=-1))
 

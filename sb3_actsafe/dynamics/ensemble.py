@@ -30,6 +30,15 @@ REWARD_LIKELIHOODS = ("mse", "beta_nll", "gaussian")
 BETA_NLL = 0.5
 
 
+def members_forward(weights: Sequence[Tensor], biases: Sequence[Tensor], x: Tensor) -> Tensor:
+    """K MLPs at once: ``[K, N, in] -> [K, N, out]`` by batched products, SiLU between the layers."""
+    for i, (weight, bias) in enumerate(zip(weights, biases, strict=True)):
+        x = torch.baddbmm(bias, x, weight)
+        if i < len(weights) - 1:
+            x = F.silu(x)
+    return x
+
+
 class ModelStep(NamedTuple):
     """
     One propagation step of P particles for M rows each.
@@ -251,14 +260,10 @@ class ProbabilisticEnsemble(nn.Module):
         return mean, logvar
 
     def _forward_raw(self, x: Tensor, members: Tensor | None) -> tuple[Tensor, Tensor]:
-        n_layers = len(self.weights)
-        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            if members is not None:
-                w, b = w[members], b[members]
-            x = torch.baddbmm(b, x, w)
-            if i < n_layers - 1:
-                x = F.silu(x)
-        mean, raw_logvar = x.split(self.out_dim, dim=-1)
+        weights, biases = list(self.weights), list(self.biases)
+        if members is not None:
+            weights, biases = [w[members] for w in weights], [b[members] for b in biases]
+        mean, raw_logvar = members_forward(weights, biases, x).split(self.out_dim, dim=-1)
         return mean, raw_logvar
 
     def _bound_logvar(self, raw_logvar: Tensor, members: Tensor | None) -> Tensor:

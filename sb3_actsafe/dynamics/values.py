@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from sb3_actsafe.dynamics.ensemble import members_forward
 from sb3_actsafe.dynamics.normalizer import Normalizer
 
 #: the three values each member outputs, in order
@@ -44,15 +45,6 @@ def init_members(weights: Sequence[Tensor], biases: Sequence[Tensor]) -> None:
             bound = weight.shape[1] ** -0.5
             weight.uniform_(-bound, bound)
             bias.zero_()
-
-
-def members_forward(weights: Sequence[Tensor], biases: Sequence[Tensor], x: Tensor) -> Tensor:
-    """K MLPs at once: ``[K, N, in] -> [K, N, out]`` by batched products, SiLU between the layers."""
-    for i, (weight, bias) in enumerate(zip(weights, biases)):
-        x = torch.baddbmm(bias, x, weight)
-        if i < len(weights) - 1:
-            x = nn.functional.silu(x)
-    return x
 
 
 class ValueEstimate(NamedTuple):
