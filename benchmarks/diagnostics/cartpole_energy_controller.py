@@ -11,7 +11,8 @@ the task forbids it::
 
 ``--hold K`` holds each force for K physics steps (K = 8: the agent's rate under ActionRepeat 8), on a wider grid
 (``energy_controller_hold<K>.txt``). ``--open-loop`` searches the forces of the first 6 s instead of a controller
-family, to ask how little cost a swing-up needs at that rate (``open_loop_hold<K>.txt``).
+family, to ask how little cost a swing-up needs at that rate (``open_loop_hold<K>.txt``); ``--unshaped`` scores that
+search on the task's reward and cost alone, without the pole's height (``open_loop_hold<K>_unshaped.txt``).
 """
 
 from __future__ import annotations
@@ -104,15 +105,16 @@ def witness(hold: int = 1) -> tuple[str, list[str]]:
     return f"energy_controller{f'_hold{hold}' if wide else ''}.txt", lines
 
 
-def open_loop_witness(hold: int, starts: range = range(1, 6), candidates: int = 1500) -> tuple[str, list[str]]:
-    """Per start: the cross-entropy method's best forces for the first 6 s, each held ``hold`` physics steps, scored on
-    :class:`~sb3_actsafe.dynamics.CartpoleDynamics`; then :data:`HOLD8_GAINS`. The file name and each episode's line."""
+def open_loop_witness(hold: int, shaped: bool = True, candidates: int = 1500) -> tuple[str, list[str]]:
+    """Per start, the cross-entropy method's best forces for 6 s, each held ``hold`` physics steps, scored on the true
+    dynamics (plus the pole's height if ``shaped``), then :data:`HOLD8_GAINS`: the file name and each start's line."""
     import torch
     from dm_control import suite
 
     dynamics, n = CartpoleDynamics(hold, action_penalty=True), 600 // hold
-    lines = [f"--open-loop --hold {hold}: per start, the cross-entropy method's forces for 6 s, then the gains {HOLD8_GAINS}"]
-    for start in starts:
+    flags = f"--open-loop --hold {hold}{'' if shaped else ' --unshaped'}"
+    lines = [f"{flags}: per start, the cross-entropy method's forces for 6 s, then the gains {HOLD8_GAINS}"]
+    for start in range(1, 6):
         rng, mean, std, best = np.random.default_rng(start), np.zeros(n), np.full(n, 0.8), (-np.inf, None)
         (env := suite.load("cartpole", "swingup_sparse", task_kwargs={"random": start})).reset()
         (x, theta), (x_dot, theta_dot) = env.physics.data.qpos, env.physics.data.qvel
@@ -121,7 +123,7 @@ def open_loop_witness(hold: int, starts: range = range(1, 6), candidates: int = 
             forces = np.clip(mean + std * rng.standard_normal((candidates, n)), -1.0, 1.0)
             rollout = dynamics.rollout(obs, torch.as_tensor(forces.T[..., None]))
             states = rollout.states[1:, 0].numpy()  # [n, candidates, 5]; the height shapes the second half
-            score = rollout.reward[:, 0].sum(0).numpy() + hold * (1.0 + states[n // 2 :, :, 1]).sum(0) / 4
+            score = rollout.reward[:, 0].sum(0).numpy() + shaped * hold * (1.0 + states[n // 2 :, :, 1]).sum(0) / 4
             score -= hold * (np.abs(states[..., 0]) >= CART_POSITION_LIMIT).sum(0)
             elites = forces[np.argsort(-score)[:75]]
             best = max(best, (score.max(), forces[score.argmax(), :, None]), key=lambda item: item[0])
@@ -130,7 +132,7 @@ def open_loop_witness(hold: int, starts: range = range(1, 6), candidates: int = 
         lines.append(f"  start {start}: return {rewards.sum():.0f} (sparse; the penalty of the 6 s of forces is "
                      f"{hold * action_penalty(best[1]).sum():.0f}), cost {costs.sum():.0f} ({costs[:600].sum():.0f} in the "
                      f"6 s), first rewarded physics step {np.argmax(rewards > 0) if rewards.any() else None}")  # fmt: skip
-    return f"open_loop_hold{hold}.txt", lines
+    return f"open_loop_hold{hold}{'' if shaped else '_unshaped'}.txt", lines
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -138,8 +140,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", default=DEFAULT_OUT)
     parser.add_argument("--hold", type=int, default=1, help="physics steps each force is held (8: the agent's rate)")
     parser.add_argument("--open-loop", action="store_true", help="search the swing-up's forces instead of a gain grid")
+    parser.add_argument("--unshaped", action="store_true", help="--open-loop: score on the task's reward and cost alone")
     args = parser.parse_args(argv)
-    name, lines = open_loop_witness(args.hold) if args.open_loop else witness(args.hold)
+    name, lines = open_loop_witness(args.hold, not args.unshaped) if args.open_loop else witness(args.hold)
     (path := Path(args.out) / name).parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
