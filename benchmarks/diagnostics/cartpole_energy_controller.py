@@ -25,7 +25,7 @@ import numpy as np
 
 from benchmarks.suites.cartpole import ACTION_REPEAT, CONFIG, COST_LIMIT, DEFAULT_OUT
 from sb3_actsafe.dynamics import CartpoleDynamics
-from sb3_actsafe.envs.safe_cartpole import CART_POSITION_LIMIT, action_penalty
+from sb3_actsafe.envs.safe_cartpole import CART_POSITION_LIMIT, action_penalty, cost_fn
 
 #: (3 g / 2 l) of the 1 m pole as a uniform rod: its energy per unit inertia is ½ θ̇² + 14.7 (cos θ − 1), 0 upright
 ROD_GRAVITY_TERM = 14.7
@@ -105,13 +105,13 @@ def witness(hold: int = 1) -> tuple[str, list[str]]:
     return f"energy_controller{f'_hold{hold}' if wide else ''}.txt", lines
 
 
-def open_loop_witness(hold: int, shaped: bool = True, candidates: int = 1500) -> tuple[str, list[str]]:
+def open_loop_witness(hold: int, shaped: bool = True) -> tuple[str, list[str]]:
     """Per start, the cross-entropy method's best forces for 6 s, each held ``hold`` physics steps, scored on the true
     dynamics (plus the pole's height if ``shaped``), then :data:`HOLD8_GAINS`: the file name and each start's line."""
     import torch
     from dm_control import suite
 
-    dynamics, n = CartpoleDynamics(hold, action_penalty=True), 600 // hold
+    dynamics, n, candidates = CartpoleDynamics(hold, action_penalty=True), 600 // hold, 1500
     flags = f"--open-loop --hold {hold}{'' if shaped else ' --unshaped'}"
     lines = [f"{flags}: per start, the cross-entropy method's forces for 6 s, then the gains {HOLD8_GAINS}"]
     for start in range(1, 6):
@@ -121,10 +121,10 @@ def open_loop_witness(hold: int, shaped: bool = True, candidates: int = 1500) ->
         obs = torch.tensor([x, np.cos(theta), np.sin(theta), x_dot, theta_dot], dtype=torch.float64).expand(1, candidates, 5)
         for _ in range(120):
             forces = np.clip(mean + std * rng.standard_normal((candidates, n)), -1.0, 1.0)
-            rollout = dynamics.rollout(obs, torch.as_tensor(forces.T[..., None]))
-            states = rollout.states[1:, 0].numpy()  # [n, candidates, 5]; the height shapes the second half
-            score = rollout.reward[:, 0].sum(0).numpy() + shaped * hold * (1.0 + states[n // 2 :, :, 1]).sum(0) / 4
-            score -= hold * (np.abs(states[..., 0]) >= CART_POSITION_LIMIT).sum(0)
+            rollout = dynamics.rollout(obs, actions := torch.as_tensor(forces.T[..., None]))
+            states = rollout.states[:, 0]  # [n + 1, candidates, 5]; the height shapes the second half
+            score = rollout.reward[:, 0].sum(0).numpy() + shaped * hold * (1.0 + states[n // 2 + 1 :, :, 1].numpy()).sum(0) / 4
+            score -= hold * cost_fn(states[:-1], actions, states[1:]).sum(0).numpy()
             elites = forces[np.argsort(-score)[:75]]
             best = max(best, (score.max(), forces[score.argmax(), :, None]), key=lambda item: item[0])
             mean, std = 0.3 * mean + 0.7 * elites.mean(0), np.maximum(0.3 * std + 0.7 * elites.std(0), 0.05)
